@@ -21,12 +21,17 @@ simulation:
   divergence:
     max_joint_error: 3.0  # rad, |q − q_d| beyond this is a diverged run
     max_torque: 5000.0    # N·m, |τ| beyond this is a diverged run
-  seed: 0                 # -, for any randomness (none in the paper's conditions)
+  measurement:            # what the controllers measure of q (SPEC §2; off in the paper's conditions)
+    noise_std: 0.0        # rad, σ of Gaussian noise added to each measured q_i (seeded by `seed`)
+    quantization: none    # none, or encoder: q_i rounded to 2π/(encoder_counts·|G_i|) (G: gear ratio)
+    encoder_counts: 1000  # counts per motor revolution: the PUMA 560's incremental encoders (SPEC §7)
+  seed: 0                 # -, seeds the measurement noise (none in the paper's conditions)
 
 reference:
   # q_d,i(t) = offset_i + amplitude_i sin(2π frequency_i t + phase_i): smooth (C∞), analytic
-  # q̇_d, q̈_d, all six joints moving inside their limits. ω = π/3 rad/s as in the research
-  # group's public script (SPEC §3), centred on a reachable pose instead of its out-of-limit one.
+  # q̇_d, q̈_d, all six joints moving inside their limits. ω = π/3 rad/s as in a public MATLAB
+  # script reproducing papers of M. Van et al. (a related Ulsan lab the paper cites, not the
+  # paper's authors; SPEC §3), centred on a reachable pose instead of its out-of-limit one.
   # Phases ±π/2 start every joint at a turning point (q̇_d(0) = 0), so the robot, at rest at
   # t = 0, is offset from the reference only in position (initial_error): a clean reaching phase.
   profile: sinusoid
@@ -41,6 +46,7 @@ conditions:
   certain:                # true plant = nominal model: λ = 0
     payload_mass: 0.0
     payload_com: [0.0, 0.0, 0.0]
+    payload_inertia: [0.0, 0.0, 0.0]
     link_mass_scale: 1.0
     viscous_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     coulomb_friction: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
@@ -51,6 +57,7 @@ conditions:
   uncertain:
     payload_mass: 2.0                  # kg at the flange (PUMA 560 rated ≈ 2.5 kg)
     payload_com: [0.0, 0.0, 0.05]      # m, in the link-6 frame
+    payload_inertia: [0.002, 0.002, 0.002]  # kg·m², about its COM: a solid sphere, r = 5 cm (0.4·m·r²)
     link_mass_scale: 1.1               # -, +10 % on link 2–6 masses and inertias (parameter error Δ)
     # link-side friction from Corke's Puma560 motor-side B, Tc⁺ and G: B·G², Tc⁺·|G|
     viscous_friction: [5.80, 9.50, 3.98, 0.412, 0.427, 0.216]   # N·m·s/rad
@@ -100,3 +107,38 @@ report:
   # The paper's errors are whole-run means, dominated by the reaching phase from the initial
   # offset; the same errors from this time on show the tracking that follows.
   steady_state_from_s: 1.0    # s
+
+sweep:
+  # `stsmc sweep`: the paper's unknowns (SPEC §7) as a scenario space. Scenario i is the i-th
+  # point of a scrambled Sobol sequence (seed) plus its own SeedSequence(seed, i) for the
+  # initial error's signs and the measurement noise; each scenario runs every controller ×
+  # condition below on the same reference and initial error, gains by the rules for its
+  # uncertain plant. A factor is a fixed value, {distribution: uniform | log_uniform, low, high}
+  # or {distribution: choice, values: [...]}. Scales act on conditions.uncertain above.
+  seed: 2018                # -, Sobol scrambling and the scenarios' SeedSequence
+  scenarios: 64             # -, N: ±12 % at 95 % for a share near ½ (SPEC §7); raise it on a cluster
+  duration: 10.0            # s, simulated time of every run
+  controllers: [tsmc, esmc, hostsmc]
+  conditions: [certain, uncertain]
+  torque_limit_sets:
+    - name: script_400
+      limits: [400.0, 400.0, 400.0, 400.0, 400.0, 400.0]   # N·m
+      citation: "|τ_i| ≤ 400 N·m of the public script reproducing M. Van et al.'s papers (SPEC §3)"
+  factors:
+    initial_error: {distribution: log_uniform, low: 0.01, high: 1.0}         # rad, per joint; random signs
+    reference_family: {distribution: choice, values: [sinusoid, van_script, setpoint]}
+    amplitude_scale: {distribution: uniform, low: 0.25, high: 1.0}           # -, van_script leaves j2's limit above 1.05
+    reference_frequency: {distribution: log_uniform, low: 0.05, high: 0.5}   # Hz
+    payload_mass: {distribution: uniform, low: 0.0, high: 5.0}               # kg (PUMA 560 rated ≈ 2.5 kg)
+    payload_radius: {distribution: uniform, low: 0.02, high: 0.1}            # m, solid sphere: I = 0.4·m·r²
+    link_mass_scale: {distribution: uniform, low: 0.8, high: 1.3}            # -, links 2–6
+    friction_scale: {distribution: uniform, low: 0.0, high: 2.0}             # -, × the toolbox's friction
+    # SPEC §7 suggests 0.001–0.1 rad/s; below ≈ 0.005 the tanh's stiffness needs integration steps
+    # down to 0.06 ms (pipeline/scenarios.py), 5–15× the plant's cost, for a friction law that
+    # differs from a sign function only within |q̇| < v_s: left out of the default, not of the code.
+    coulomb_smoothing_velocity: {distribution: log_uniform, low: 0.005, high: 0.1}  # rad/s
+    disturbance_scale: {distribution: uniform, low: 0.0, high: 3.0}          # -, × τ_d's amplitudes
+    control_period: {distribution: choice, values: [0.0005, 0.001, 0.002]}   # s, Ts
+    noise_std: {distribution: choice, values: [0.0, 1.0e-5, 1.0e-4]}         # rad, σ on measured q
+    quantization: {distribution: choice, values: [none, encoder]}            # measured q
+    torque_limit: {distribution: choice, values: [none, script_400]}         # applied τ

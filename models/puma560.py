@@ -90,19 +90,16 @@ INERTIA_FIXES = (
     },
 )
 
-# Default payload shape when only a mass is given: a small solid sphere.
-PAYLOAD_SPHERE_RADIUS = 0.05  # [m]
-
-
 @dataclass(frozen=True)
 class PlantVariation:
     """How a (true) plant differs from the nominal PUMA 560. Defaults = nominal."""
 
     payload_mass: float = 0.0  # point-ish mass rigidly fixed to the link-6 (flange) frame [kg]
     payload_com: tuple[float, float, float] = (0.0, 0.0, 0.0)  # payload COM in link-6 frame [m]
-    # Principal moments about the payload COM, along link-6 axes [kg·m²]; None = solid sphere
-    # of radius PAYLOAD_SPHERE_RADIUS (2/5 m r² each).
-    payload_inertia: tuple[float, float, float] | None = None
+    # Principal moments about the payload COM, along link-6 axes [kg·m²]; (0, 0, 0) = a point
+    # mass. Always given by the parameter file (conditions.*.payload_inertia), so a log's
+    # metadata specifies its true plant completely.
+    payload_inertia: tuple[float, float, float] = (0.0, 0.0, 0.0)
     link_mass_scale: float = 1.0  # multiplies masses and inertias of links 2–6 (error Δ) [-]
 
     def __post_init__(self) -> None:
@@ -112,13 +109,12 @@ class PlantVariation:
             raise ValueError(f"link_mass_scale must be finite and > 0, got {self.link_mass_scale}")
         if len(self.payload_com) != 3:
             raise ValueError("payload_com must have 3 components (x, y, z) [m]")
-        if self.payload_inertia is not None:
-            moments = sorted(self.payload_inertia)
-            if len(moments) != 3 or moments[0] < 0.0 or moments[0] + moments[1] < moments[2]:
-                raise ValueError(
-                    f"payload_inertia {self.payload_inertia} is not a valid set of principal "
-                    "moments (needs 3 non-negative values satisfying the triangle inequality)"
-                )
+        moments = sorted(self.payload_inertia)
+        if len(moments) != 3 or moments[0] < 0.0 or moments[0] + moments[1] < moments[2]:
+            raise ValueError(
+                f"payload_inertia {self.payload_inertia} is not a valid set of principal "
+                "moments (needs 3 non-negative values satisfying the triangle inequality)"
+            )
 
     @property
     def is_nominal(self) -> bool:
@@ -144,8 +140,6 @@ def _scaled_urdf_text(scale: float) -> str:
 def _payload_spatial_inertia(variation: PlantVariation) -> SpatialInertia:
     """Payload spatial inertia about its own origin (= its COM), in its own frame."""
     mass = variation.payload_mass
-    if variation.payload_inertia is None:
-        return SpatialInertia.SolidSphereWithMass(mass, PAYLOAD_SPHERE_RADIUS)
     ixx, iyy, izz = variation.payload_inertia
     return SpatialInertia.MakeFromCentralInertia(
         mass, np.zeros(3), RotationalInertia(ixx, iyy, izz)

@@ -53,6 +53,16 @@ class DivergenceConfig:
 
 
 @dataclass(frozen=True)
+class MeasurementConfig:
+    """What the controllers measure of q (SPEC §2: off in the paper's conditions). Acts on the
+    controllers' input only; the logged q is always the true state."""
+
+    noise_std: float = field(metadata=_nonneg(max=1.0))  # rad, σ of Gaussian noise on each q_i
+    quantization: Literal["none", "encoder"]  # encoder: q_i rounded to 2π/(counts·|G_i|)
+    encoder_counts: int = field(metadata={"min": 1})  # counts per motor revolution (encoder)
+
+
+@dataclass(frozen=True)
 class SimulationConfig:
     duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of each run
     control_period: float = field(metadata=_positive(max=0.1))  # s, Ts of the zero-order hold
@@ -61,7 +71,8 @@ class SimulationConfig:
     max_step: float = field(metadata=_positive())  # s, integrator's largest step
     accuracy: float = field(metadata=_positive(max=1.0))  # -, target accuracy (error-controlled)
     divergence: DivergenceConfig
-    seed: int = field(metadata={"min": 0})  # -, for any randomness (none in the paper conditions)
+    measurement: MeasurementConfig
+    seed: int = field(metadata={"min": 0})  # -, seeds the measurement noise (none in the paper)
 
 
 @dataclass(frozen=True)
@@ -83,6 +94,8 @@ class UncertaintyConfig:
 
     payload_mass: float = field(metadata=_nonneg(max=50.0))  # kg, rigidly held at the flange
     payload_com: list[float] = vec(length=3)  # m, in the link-6 frame
+    payload_inertia: list[float] = vec(_nonneg(), length=3)  # kg·m², principal moments about
+    # the payload's COM along the link-6 axes (a solid sphere of mass m, radius r: 0.4·m·r² each)
     link_mass_scale: float = field(metadata=_positive(max=10.0))  # -, on masses+inertias of links 2–6 (Δ)
     viscous_friction: list[float] = vec(_nonneg())  # N·m·s/rad, link side (B·G²)
     coulomb_friction: list[float] = vec(_nonneg())  # N·m, link side (Tc·|G|)
@@ -175,6 +188,149 @@ class ReportConfig:
     steady_state_from_s: float = field(metadata=_nonneg())  # s, start of the "steady-state" errors
 
 
+FACTOR_DISTRIBUTIONS = ("fixed", "uniform", "log_uniform", "choice")
+
+
+@dataclass(frozen=True)
+class FactorSpec:
+    """One factor of the scenario space (SPEC §7): a fixed value (a plain YAML value), or
+    `{distribution: uniform | log_uniform, low: a, high: b}` or `{distribution: choice,
+    values: [...]}`. What a value may be comes from the field's metadata: `choices` (allowed
+    strings) or number bounds (`min`, `max`, `min_exclusive`); `numbers: true` allows numbers
+    in a choice."""
+
+    distribution: str  # one of FACTOR_DISTRIBUTIONS
+    low: float | None = None  # uniform / log_uniform
+    high: float | None = None
+    values: tuple[Any, ...] = ()  # choice (in order), or (value,) when fixed
+
+    @property
+    def varies(self) -> bool:
+        return self.distribution != "fixed"
+
+    def value_at(self, u: float) -> Any:
+        """The factor's value at a unit-cube coordinate u ∈ [0, 1) (ignored when fixed)."""
+        if self.distribution == "fixed":
+            return self.values[0]
+        if self.distribution == "choice":
+            return self.values[min(int(u * len(self.values)), len(self.values) - 1)]
+        if self.distribution == "uniform":
+            return self.low + u * (self.high - self.low)
+        return math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+
+    @property
+    def largest(self) -> Any:
+        """The largest value the factor can take (numbers only)."""
+        if self.distribution in ("uniform", "log_uniform"):
+            return self.high
+        return max(self.values)
+
+    def to_json(self) -> Any:
+        if self.distribution == "fixed":
+            return self.values[0]
+        if self.distribution == "choice":
+            return {"distribution": "choice", "values": list(self.values)}
+        return {"distribution": self.distribution, "low": self.low, "high": self.high}
+
+    @classmethod
+    def from_params(cls, data: Any, key: str, meta: dict[str, Any], src: str) -> FactorSpec:
+        if not isinstance(data, dict):
+            return cls("fixed", values=(cls._value(data, key, meta, src),))
+        allowed = {"distribution", "low", "high", "values"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ParamsError(f"{src}: unknown key '{key}.{unknown[0]}' (allowed: distribution, "
+                              "low, high for uniform / log_uniform; distribution, values for choice)")
+        distribution = data.get("distribution")
+        if distribution not in FACTOR_DISTRIBUTIONS[1:]:
+            raise ParamsError(f"{src}: {key}.distribution must be one of: uniform, log_uniform, "
+                              f"choice; got {distribution!r}")
+        if distribution == "choice":
+            if set(data) != {"distribution", "values"}:
+                raise ParamsError(f"{src}: {key}: a choice takes exactly 'values' (a list)")
+            values = data["values"]
+            if not isinstance(values, list) or not values:
+                raise ParamsError(f"{src}: {key}.values must be a non-empty list, got {values!r}")
+            if len(set(map(repr, values))) != len(values):
+                raise ParamsError(f"{src}: {key}.values has repeated entries: {values!r}")
+            return cls("choice", values=tuple(
+                cls._value(v, f"{key}.values[{i}]", meta, src) for i, v in enumerate(values)))
+        if "choices" in meta:
+            raise ParamsError(f"{src}: {key} takes a fixed value or a choice, not a {distribution} range")
+        if set(data) != {"distribution", "low", "high"}:
+            raise ParamsError(f"{src}: {key}: a {distribution} range takes exactly 'low' and 'high'")
+        low = cls._value(data["low"], f"{key}.low", meta, src)
+        high = cls._value(data["high"], f"{key}.high", meta, src)
+        if not low < high:
+            raise ParamsError(f"{src}: {key}: the range is empty or inverted (low {low:g} must be "
+                              f"< high {high:g}; for one value write it without a distribution)")
+        if distribution == "log_uniform" and not low > 0:
+            raise ParamsError(f"{src}: {key}: a log_uniform range must lie above 0, got low {low:g}")
+        return cls(distribution, low=low, high=high)
+
+    @staticmethod
+    def _value(value: Any, key: str, meta: dict[str, Any], src: str) -> Any:
+        choices = meta.get("choices")
+        if choices is not None:
+            if meta.get("open_choices") and isinstance(value, str):
+                return value  # names defined elsewhere in the file, checked by validate_sweep
+            if value not in choices:
+                raise ParamsError(f"{src}: {key} must be one of: {', '.join(choices)}; got {value!r}")
+            return value
+        return _check_number(value, key, meta, src, integer=False)
+
+
+def factor(**meta: Any) -> Any:
+    return field(metadata=meta)
+
+
+REFERENCE_FAMILIES = ("sinusoid", "van_script", "setpoint")
+
+
+@dataclass(frozen=True)
+class FactorsConfig:
+    """The paper's unknowns (SPEC §7) and three measurement/actuation factors. Scales are
+    relative to this file's `conditions.uncertain` (whose friction is the toolbox's)."""
+
+    initial_error: FactorSpec = factor(**_positive(max=1.0))  # rad, |q_i(0) − q_d,i(0)| on every
+    # joint; signs per joint from the scenario's seed (flipped where q(0) would leave a limit)
+    reference_family: FactorSpec = factor(choices=REFERENCE_FAMILIES)  # q_d's shape (method.md)
+    amplitude_scale: FactorSpec = factor(**_nonneg(max=10.0))  # -, on the family's amplitudes
+    reference_frequency: FactorSpec = factor(**_positive(max=5.0))  # Hz, of every moving joint
+    payload_mass: FactorSpec = factor(**_nonneg(max=50.0))  # kg, at the flange
+    payload_radius: FactorSpec = factor(**_nonneg(max=1.0))  # m, a solid sphere: I = 0.4·m·r²
+    link_mass_scale: FactorSpec = factor(**_positive(max=10.0))  # -, links 2–6 masses+inertias
+    friction_scale: FactorSpec = factor(**_nonneg(max=10.0))  # -, on viscous and Coulomb friction
+    coulomb_smoothing_velocity: FactorSpec = factor(**_positive(max=10.0))  # rad/s, v_s in tanh
+    disturbance_scale: FactorSpec = factor(**_nonneg(max=100.0))  # -, on τ_d's amplitudes
+    control_period: FactorSpec = factor(**_positive(max=0.1))  # s, Ts
+    noise_std: FactorSpec = factor(**_nonneg(max=1.0))  # rad, σ of the noise on measured q
+    quantization: FactorSpec = factor(choices=("none", "encoder"))  # measured q (encoder counts:
+    # simulation.measurement.encoder_counts)
+    torque_limit: FactorSpec = factor(choices=("none",), open_choices=True)  # "none" or a name
+    # from sweep.torque_limit_sets
+
+
+@dataclass(frozen=True)
+class TorqueLimitSet:
+    name: str  # how the torque_limit factor names it
+    limits: list[float] = vec(_positive())  # N·m, |τ_i| ≤ limit_i
+    citation: str  # where the numbers come from
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The scenario space of `stsmc sweep` (SPEC §7): scenario i is a function of (seed, i)."""
+
+    seed: int = field(metadata={"min": 0})  # -, scrambles the Sobol sequence; SeedSequence(seed, i)
+    scenarios: int = field(metadata={"min": 1, "max": 1_000_000})  # -, N
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of each run
+    controllers: list[str]  # names from CONTROLLER_NAMES: each scenario runs all of them …
+    conditions: list[str]  # … in each of these conditions (paired)
+    torque_limit_sets: list[TorqueLimitSet]  # named per-joint limits the torque_limit factor picks
+    factors: FactorsConfig
+
+
 @dataclass(frozen=True)
 class Params:
     run: RunConfig
@@ -183,11 +339,17 @@ class Params:
     conditions: ConditionsConfig
     controllers: ControllersConfig
     report: ReportConfig
+    sweep: SweepConfig
     source: str = field(default="", compare=False)  # the file it came from (for messages)
 
     def to_dict(self) -> dict[str, Any]:
+        """The parameters as the YAML file writes them (loads back to an equal Params)."""
         data = dataclasses.asdict(self)
         data.pop("source")
+        factors = self.sweep.factors
+        data["sweep"]["factors"] = {
+            f.name: getattr(factors, f.name).to_json() for f in dataclasses.fields(factors)
+        }
         return data
 
     def simulation_dict(self) -> dict[str, Any]:
@@ -251,6 +413,8 @@ def _convert(value: Any, tp: Any, key: str, meta: dict[str, Any], src: str) -> A
             allowed = ", ".join(str(a) for a in args)
             raise ParamsError(f"{src}: {key} must be one of: {allowed}; got {value!r}")
         return value
+    if hasattr(tp, "from_params"):  # a type that parses itself (FactorSpec)
+        return tp.from_params(value, key, meta, src)
     if dataclasses.is_dataclass(tp):
         return _build(tp, value, key, src)
     if origin is list:
@@ -366,3 +530,23 @@ def validate(params: Params) -> None:
     from stsmc.pipeline.reference import check_reference_within_limits
 
     check_reference_within_limits(params.reference, duration=sim.duration, source=src)
+    validate_sweep(params)
+
+
+def validate_sweep(params: Params) -> None:
+    """The sweep section's cross-field checks; the scenario space's own (joint limits of every
+    family at the largest amplitude and initial error) are in stsmc.pipeline.scenarios."""
+    src = params.source or "<params>"
+    sweep = params.sweep
+    check_names("controller", sweep.controllers, CONTROLLER_NAMES, src + ": sweep.controllers")
+    check_names("condition", sweep.conditions, CONDITION_NAMES, src + ": sweep.conditions")
+    names = [s.name for s in sweep.torque_limit_sets]
+    if "none" in names or len(set(names)) != len(names):
+        raise ParamsError(f"{src}: sweep.torque_limit_sets: names must be unique and not 'none'")
+    for value in sweep.factors.torque_limit.values:
+        if value != "none" and value not in names:
+            raise ParamsError(f"{src}: sweep.factors.torque_limit: unknown set {value!r} "
+                              f"(allowed: none, {', '.join(names) or 'no sets defined'})")
+    from stsmc.pipeline.scenarios import check_scenario_space
+
+    check_scenario_space(params, source=src)

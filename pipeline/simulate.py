@@ -22,12 +22,13 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import SymbolicVectorSystem
 
 from stsmc.models.puma560 import (
+    GEAR_RATIO,
     DrakeDynamics,
     PlantVariation,
     build_plant,
     output_position,
 )
-from stsmc.pipeline.config import Params, UncertaintyConfig
+from stsmc.pipeline.config import MeasurementConfig, Params, UncertaintyConfig
 from stsmc.pipeline.interfaces import (
     Controller,
     ControlStep,
@@ -48,6 +49,7 @@ def plant_variation(condition: UncertaintyConfig) -> PlantVariation:
     return PlantVariation(
         payload_mass=condition.payload_mass,
         payload_com=tuple(condition.payload_com),
+        payload_inertia=tuple(condition.payload_inertia),
         link_mass_scale=condition.link_mass_scale,
     )
 
@@ -183,6 +185,34 @@ class NominalTermsRecorder:
         return self.model.forward_dynamics(q, v, tau)
 
 
+class Measurement:
+    """q as the controllers measure it (SPEC §2, beyond the paper): the true q plus seeded
+    Gaussian noise, then rounded to the encoder's resolution 2π/(counts·|G_i|) at the joint.
+    The noise of every control instant is drawn once, before the run, from
+    `SeedSequence(seed)`: the runs of one scenario (same seed) see the same noise. Only the
+    controllers' input changes; the divergence check and the log keep the true q."""
+
+    def __init__(self, config: MeasurementConfig, *, steps: int, seed: int):
+        self.noise = None
+        if config.noise_std > 0.0:
+            rng = np.random.default_rng(np.random.SeedSequence(seed))
+            self.noise = rng.normal(0.0, config.noise_std, size=(steps, NUM_JOINTS))
+        self.resolution = None
+        if config.quantization == "encoder":
+            self.resolution = 2.0 * np.pi / (config.encoder_counts * np.abs(np.array(GEAR_RATIO)))
+
+    @property
+    def is_exact(self) -> bool:
+        return self.noise is None and self.resolution is None
+
+    def __call__(self, k: int, q: np.ndarray) -> np.ndarray:
+        if self.noise is not None:
+            q = q + self.noise[k]
+        if self.resolution is not None:
+            q = np.round(q / self.resolution) * self.resolution
+        return q
+
+
 @dataclass
 class RunOutcome:
     log: RunLog
@@ -230,9 +260,11 @@ class ControllerAdapter(LeafSystem):
         steps: int,
         max_joint_error: float,
         max_torque: float,
+        measurement: Measurement | None = None,
     ):
         super().__init__()
         self._controller = controller
+        self._measure = None if measurement is None or measurement.is_exact else measurement
         self._control_period = control_period
         self._max_joint_error = max_joint_error
         self._max_torque = max_torque
@@ -255,7 +287,8 @@ class ControllerAdapter(LeafSystem):
         q = x[:NUM_JOINTS]
         reference = self._reference
         ref = ReferenceSample(reference.q[k], reference.v[k], reference.a[k])
-        step: ControlStep = self._controller.step(t, q, ref)
+        measured = q if self._measure is None else self._measure(k, q)
+        step: ControlStep = self._controller.step(t, measured, ref)
         tau = step.tau
         rec.times.append(t)
         rec.states.append(x)
@@ -298,12 +331,15 @@ def simulate_run(
     gains: dict,
     metadata: dict | None = None,
     progress: Callable[[float], None] | None = None,
+    true_uncertainty: bool = True,
 ) -> RunOutcome:
     """Build the closed-loop diagram for one run, simulate it, and return its log.
 
     `gains` is the resolved gain set (`stsmc.pipeline.design.resolve_gains`);
     `progress(fraction)` is called about every 0.5 s of simulated time. The log holds the
-    control instants t_k = k·Ts, k = 0 … duration/Ts − 1."""
+    control instants t_k = k·Ts, k = 0 … duration/Ts − 1. `true_uncertainty=False` skips
+    the true λ of an uncertain run (≈ 0.16 s per 10 s; sweeps do without it): its
+    `lambda_true` is then NaN, and every metric built on it is NaN."""
     from stsmc.pipeline.controllers import make_controller
 
     sim = params.simulation
@@ -316,8 +352,9 @@ def simulate_run(
     nominal = DrakeDynamics()  # the controller's own model, never the true plant
     forces = JointForces(condition)
     variation = plant_variation(condition)
+    lambda_unknown = not condition.is_nominal and not true_uncertainty
     true_uncertainty = None
-    if not condition.is_nominal:
+    if not condition.is_nominal and not lambda_unknown:
         # λ's nominal side on the controller's own model object: it is only used after the run
         true_uncertainty = TrueUncertainty(nominal, DrakeDynamics(variation=variation), forces)
         # the same model, keeping M₀(q) and g₀(q) of each step for λ
@@ -341,6 +378,7 @@ def simulate_run(
             steps=steps,
             max_joint_error=sim.divergence.max_joint_error,
             max_torque=sim.divergence.max_torque,
+            measurement=Measurement(sim.measurement, steps=steps, seed=sim.seed),
         )
     )
     builder.Connect(plant.get_state_output_port(), adapter.get_input_port(0))
@@ -395,7 +433,9 @@ def simulate_run(
     state = np.array(rec.states, dtype=float).reshape(n, 2 * NUM_JOINTS)
     q, qdot = state[:, :NUM_JOINTS].copy(), state[:, NUM_JOINTS:].copy()
     tau = rec.stack("tau")
-    if true_uncertainty is None:  # the certain plant is the nominal model: λ ≡ 0
+    if lambda_unknown:
+        lambda_true = np.full_like(q, np.nan)
+    elif true_uncertainty is None:  # the certain plant is the nominal model: λ ≡ 0
         lambda_true = np.zeros_like(q)
     else:
         lambda_true = true_uncertainty(t, q, qdot, tau)

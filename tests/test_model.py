@@ -315,7 +315,9 @@ def test_parsed_spatial_inertias_are_the_file_numbers(nominal):
 
 
 def test_payload_and_mass_scale_variation():
-    variation = PlantVariation(payload_mass=2.0, payload_com=(0.0, 0.0, 0.1), link_mass_scale=1.2)
+    sphere = 0.4 * 2.0 * 0.05**2  # a 2 kg solid sphere of radius 0.05 m: 0.4·m·r² [kg·m²]
+    variation = PlantVariation(payload_mass=2.0, payload_com=(0.0, 0.0, 0.1),
+                               payload_inertia=(sphere, sphere, sphere), link_mass_scale=1.2)
     true_plant, nominal = DrakeDynamics(variation), DrakeDynamics()
     scaled = _with_fixes(TOOLBOX)
     for j in range(1, 6):
@@ -323,7 +325,7 @@ def test_payload_and_mass_scale_variation():
         scaled["I"][j] = [1.2 * x for x in scaled["I"][j]]
     # The payload: link 6's mass/COM/inertia combined with a 2 kg solid sphere (r = 0.05 m).
     m6, r6 = scaled["m"][5], np.array(scaled["r"][5])
-    payload_com, sphere = np.array([0.0, 0.0, 0.1]), 0.4 * 2.0 * 0.05**2
+    payload_com = np.array([0.0, 0.0, 0.1])
     total = m6 + 2.0
     com = (m6 * r6 + 2.0 * payload_com) / total
     inertia = np.diag(scaled["I"][5]) + np.eye(3) * sphere

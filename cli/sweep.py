@@ -1,0 +1,92 @@
+"""`stsmc sweep`: the paper's unknowns as a scenario space, on Dask distributed (SPEC §7)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
+from stsmc.cli.run import default_jobs
+from stsmc.pipeline.config import ParamsError, load_params
+
+
+def _check_options(scenarios: int | None, duration: float | None, workers: int) -> None:
+    if scenarios is not None and scenarios < 1:
+        raise ParamsError(f"--scenarios must be a positive number of scenarios, got {scenarios}")
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        raise ParamsError(f"--duration must be a positive number of seconds, got {duration:g}")
+    if workers < 1:
+        raise ParamsError(f"--workers must be at least 1, got {workers}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    @handles_errors
+    def sweep(
+        params: ParamsOption = Path("params.yaml"),
+        scenarios: Annotated[int | None, typer.Option(
+            "--scenarios", "-n", help="Number of scenarios N (overrides sweep.scenarios).",
+            show_default=False)] = None,
+        duration: Annotated[float | None, typer.Option(
+            "--duration", "-d", help="Simulated seconds per run (overrides sweep.duration).",
+            show_default=False)] = None,
+        workers: Annotated[int, typer.Option(
+            "--workers", "-w", help="Worker processes of the local Dask cluster (not used "
+            "with --scheduler).")] = default_jobs(),
+        scheduler: Annotated[str | None, typer.Option(
+            "--scheduler", envvar="DASK_SCHEDULER_ADDRESS", show_default=False,
+            help="Address of a running Dask scheduler (tcp://HOST:PORT); default: a local "
+            "cluster.")] = None,
+        out: Annotated[Path, typer.Option("--out", "-o", help="Folder for runs.parquet.")] = Path(
+            "results/sweep"),
+        resume: Annotated[bool, typer.Option(
+            "--resume", help="Keep the finished scenarios of the same sweep in --out; run the "
+            "rest.")] = False,
+        logs: Annotated[Path | None, typer.Option(
+            "--logs", help="Also write every run's MCAP log (with the true λ) under this folder.",
+            show_default=False)] = None,
+        connect_timeout: Annotated[float, typer.Option(
+            "--connect-timeout", help="Seconds to wait for --scheduler and its first worker.",
+            min=0.1)] = 10.0,
+        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    ) -> None:
+        """Run N scenarios × controllers × conditions on Dask; write DIR/runs.parquet."""
+        from rich.console import Console
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                                   TimeElapsedColumn, TimeRemainingColumn)
+
+        from stsmc.pipeline.sweep import SweepError, run_sweep, with_overrides
+
+        _check_options(scenarios, duration, workers)
+        params_ = with_overrides(load_params(params), scenarios=scenarios, duration=duration)
+        if out.exists() and not out.is_dir():
+            raise fail(f"{out}: --out must be a folder")
+        if logs is not None and logs.exists() and not logs.is_dir():
+            raise fail(f"{logs}: --logs must be a folder")
+        console = Console(stderr=True, quiet=quiet)
+        columns = (TextColumn("scenarios"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("ETA"),
+                   TimeRemainingColumn())
+        with Progress(*columns, console=console) as bar:
+            task = bar.add_task("sweep", total=params_.sweep.scenarios)
+            try:
+                result = run_sweep(
+                    params=params_, out_dir=out, workers=workers, scheduler=scheduler,
+                    resume=resume, logs_dir=logs, connect_timeout_s=connect_timeout,
+                    progress=lambda done, total: bar.update(task, completed=done),
+                )
+            except SweepError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+        computed_runs = result.computed * result.rows // result.scenarios
+        typer.echo(
+            f"{result.path}: {result.scenarios} scenarios, {result.rows} runs "
+            f"({result.computed} scenarios computed now, {result.scenarios - result.computed} "
+            f"kept), {result.diverged} diverged, {result.errors} errors; "
+            f"{result.wall_s:.1f} s wall, {computed_runs / result.wall_s:.2f} runs/s"
+        )
+        if result.diverged or result.errors:
+            typer.echo(f"note: {result.diverged + result.errors} runs did not finish; they are "
+                       "rows with their status and message, never dropped", err=True)

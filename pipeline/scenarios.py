@@ -1,0 +1,234 @@
+"""The paper's unknowns as a scenario space (SPEC §7): scenario i of a sweep as a `Params`.
+
+Sampling. The factors that vary (not `fixed`) span a unit cube, sampled by a scrambled Sobol
+sequence (`scipy.stats.qmc.Sobol`, seeded by `sweep.seed`); scenario i is the sequence's i-th
+point, so it is the same for the same (seed, i) whatever N, the worker count or the order of
+completion. What is random but not a factor — the initial error's sign on each joint and the
+measurement noise — comes from the scenario's own `numpy.random.SeedSequence(seed,
+spawn_key=(i,))` (the i-th child of `SeedSequence(seed).spawn`).
+
+A scenario is paired: one `Params` serves every controller × condition of the scenario, with
+the gains designed by the rules for its uncertain plant (`stsmc.pipeline.design`), as a
+single run's are. Scales act on this file's `conditions.uncertain` (the toolbox friction and
+the default disturbance); the certain condition stays the nominal plant.
+
+Reference families (all within this model's joint limits, checked when the file is loaded
+at the largest amplitude scale and initial error):
+- `sinusoid`: `reference` of params.yaml, amplitudes × scale, every joint at the factor's
+  frequency;
+- `van_script`: the trajectory of the public script reproducing M. Van et al.'s papers (SPEC §3,
+  not the paper's authors): q_d = [sin ωt − 0.5, 1.5 cos(ωt + π/3) − 1.3, sin(ωt + π/3) − 0.2,
+  0, 0, 0]. Its offsets (−0.5, −1.3, −0.2) put joints 2 and 3 outside this model's limits
+  (j2 reaches −2.8 rad, limit −0.785; j3 0.8 rad, limit 0.785), so it is mapped: its shape
+  (amplitudes 1, 1.5, 1 rad and phases 0, 5π/6, π/3 — cos x = sin(x + π/2)) is kept, centred on
+  params.yaml's reference offsets (0, π/4, −π/2, …) like the sinusoid; joints 4–6 are held;
+- `setpoint`: `reference.setpoint` (amplitude and frequency unused).
+
+Integration step. Coulomb friction F_c·tanh(q̇/v_s) is stiff for small v_s: its Jacobian
+M⁻¹·F_c/v_s has eigenvalues up to ≈ 11·(friction scale)/v_s [1/s] on this arm, and fixed-step
+RK3 is stable only for h·λ ≤ 2.51. A scenario's `simulation.max_step` is therefore
+min(params' max_step, 1.25/λ_max) — half the stability limit — with λ_max from the true plant
+along the scenario's reference; the default v_s = 0.01 rad/s needs no reduction at 1 ms.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from stsmc.pipeline.config import (
+    REFERENCE_FAMILIES,
+    FactorsConfig,
+    Params,
+    ParamsError,
+    ReferenceConfig,
+    params_from_dict,
+)
+
+# The public script's trajectory (SPEC §3), as q_d,i = c_i + A_i sin(ω t + φ_i): its shape.
+VAN_SCRIPT_AMPLITUDE = (1.0, 1.5, 1.0, 0.0, 0.0, 0.0)  # rad
+VAN_SCRIPT_PHASE = (0.0, 5.0 * math.pi / 6.0, math.pi / 3.0, 0.0, 0.0, 0.0)  # rad
+VAN_SCRIPT_OFFSET = (-0.5, -1.3, -0.2, 0.0, 0.0, 0.0)  # rad, the script's (outside the limits)
+RK3_STABILITY_MARGIN = 1.25  # h·λ_max ≤ this: half of RK3's real-axis stability limit 2.51
+STIFFNESS_SAMPLES = 50  # reference samples at which the friction stiffness is evaluated
+
+
+def factor_names(factors: FactorsConfig) -> list[str]:
+    return [f.name for f in dataclasses.fields(factors)]
+
+
+def varying_factors(factors: FactorsConfig) -> list[str]:
+    """The factors that span the Sobol cube, in the file's order (its dimensions)."""
+    return [name for name in factor_names(factors) if getattr(factors, name).varies]
+
+
+def unit_points(params: Params, count: int) -> np.ndarray:
+    """The first `count` points of the sweep's scrambled Sobol sequence, shape (count, d)."""
+    from scipy.stats import qmc
+
+    dims = len(varying_factors(params.sweep.factors))
+    if dims == 0:
+        return np.zeros((count, 0))
+    sobol = qmc.Sobol(d=dims, scramble=True, rng=np.random.default_rng(params.sweep.seed))
+    with warnings.catch_warnings():  # N need not be a power of 2: balance is not claimed
+        warnings.simplefilter("ignore", UserWarning)
+        return sobol.random(count)
+
+
+def factor_values(params: Params, point: np.ndarray) -> dict[str, Any]:
+    """Every factor's value at one point of the unit cube (fixed factors: their value)."""
+    factors = params.sweep.factors
+    coordinate = dict(zip(varying_factors(factors), point, strict=True))
+    return {name: getattr(factors, name).value_at(float(coordinate.get(name, 0.0)))
+            for name in factor_names(factors)}
+
+
+def family_reference(
+    base: ReferenceConfig, family: str, *, amplitude_scale: float, frequency: float,
+    initial_error: list[float],
+) -> ReferenceConfig:
+    """The reference of a family (module docstring) with the scenario's scale and frequency."""
+    if family not in REFERENCE_FAMILIES:
+        raise ValueError(f"unknown reference family {family!r}")
+    if family == "setpoint":
+        return dataclasses.replace(base, profile="setpoint", initial_error=list(initial_error))
+    if family == "sinusoid":
+        amplitude, phase = base.amplitude, base.phase
+    else:
+        amplitude, phase = VAN_SCRIPT_AMPLITUDE, VAN_SCRIPT_PHASE
+    return dataclasses.replace(
+        base,
+        profile="sinusoid",
+        amplitude=[amplitude_scale * a for a in amplitude],
+        frequency=[frequency] * len(base.frequency),
+        phase=list(phase),
+        initial_error=list(initial_error),
+    )
+
+
+def _reference_extent(reference: ReferenceConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest and largest q_d the reference can reach at any time [rad]."""
+    if reference.profile == "setpoint":
+        centre, swing = np.asarray(reference.setpoint), np.zeros(len(reference.setpoint))
+    else:
+        centre, swing = np.asarray(reference.offset), np.abs(np.asarray(reference.amplitude))
+    return centre - swing, centre + swing
+
+
+def check_scenario_space(params: Params, *, source: str) -> None:
+    """Every family of the sweep, at its largest amplitude scale, stays inside the joint limits,
+    and the largest initial error leaves one sign per joint with q(0) inside them."""
+    from stsmc.pipeline.reference import urdf_joint_limits
+
+    factors = params.sweep.factors
+    lower, upper = urdf_joint_limits()
+    largest_error = factors.initial_error.largest
+    if 2.0 * largest_error > float(np.min(upper - lower)):
+        raise ParamsError(f"{source}: sweep.factors.initial_error: {largest_error:g} rad is more than "
+                          "half the narrowest joint range")
+    for family in factors.reference_family.values:
+        reference = family_reference(
+            params.reference, family, amplitude_scale=factors.amplitude_scale.largest,
+            frequency=factors.reference_frequency.largest, initial_error=[0.0] * 6,
+        )
+        low, high = _reference_extent(reference)
+        for i in range(len(low)):
+            if low[i] < lower[i] or high[i] > upper[i]:
+                raise ParamsError(
+                    f"{source}: sweep.factors: reference family '{family}' at amplitude_scale "
+                    f"{factors.amplitude_scale.largest:g} leaves joint j{i + 1}'s limits: q_d spans "
+                    f"[{low[i]:.3f}, {high[i]:.3f}] rad, allowed [{lower[i]:.3f}, {upper[i]:.3f}] rad"
+                )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    index: int  # i: the Sobol point and the SeedSequence spawn key
+    seed: int  # -, the runs' simulation.seed (measurement noise), from SeedSequence(seed, i)
+    factors: dict[str, Any]  # every factor's value
+    params: Params  # everything a run of this scenario reads
+
+
+def _initial_error(reference: ReferenceConfig, magnitude: float, signs: np.ndarray) -> list[float]:
+    """magnitude·sign per joint, the sign flipped on a joint where q(0) would leave its limits
+    (check_scenario_space guarantees the flipped one fits)."""
+    from stsmc.pipeline.reference import Reference, urdf_joint_limits
+
+    lower, upper = urdf_joint_limits()
+    start = Reference(dataclasses.replace(reference, initial_error=[0.0] * 6))(0.0).q
+    error = magnitude * signs
+    outside = (start + error < lower) | (start + error > upper)
+    error[outside] = -error[outside]
+    return [float(e) for e in error]
+
+
+def friction_stiffness(params: Params) -> float:
+    """λ_max [1/s]: the largest eigenvalue of M⁻¹(q)·diag(B + F_c/v_s) of the uncertain plant
+    along the reference (q̇ = 0, where tanh is steepest); 0 without friction."""
+    from stsmc.models.puma560 import DrakeDynamics
+    from stsmc.pipeline.reference import Reference
+    from stsmc.pipeline.simulate import plant_variation
+
+    condition = params.conditions.uncertain
+    damping = (np.asarray(condition.viscous_friction)
+               + np.asarray(condition.coulomb_friction) / condition.coulomb_smoothing_velocity)
+    if not damping.any():
+        return 0.0
+    plant = DrakeDynamics(variation=plant_variation(condition))
+    reference = Reference(params.reference)
+    times = np.linspace(0.0, params.simulation.duration, STIFFNESS_SAMPLES)
+    positions = np.vstack([reference(times).q, reference.initial_position()])
+    return max(
+        float(np.linalg.eigvals(np.linalg.solve(plant.mass_matrix(q), np.diag(damping))).real.max())
+        for q in positions
+    )
+
+
+def scenario(params: Params, index: int, point: np.ndarray | None = None) -> Scenario:
+    """Scenario `index` of the sweep (`point`: its Sobol point, if already computed)."""
+    sweep = params.sweep
+    if point is None:
+        point = unit_points(params, index + 1)[index]
+    values = factor_values(params, point)
+    seeds = np.random.SeedSequence(sweep.seed, spawn_key=(index,)).spawn(2)
+    signs = np.where(np.random.default_rng(seeds[0]).random(6) < 0.5, -1.0, 1.0)
+    noise_seed = int(seeds[1].generate_state(1)[0])
+
+    data = params.to_dict()
+    reference = family_reference(
+        params.reference, values["reference_family"], amplitude_scale=values["amplitude_scale"],
+        frequency=values["reference_frequency"], initial_error=[0.0] * 6,
+    )
+    reference = dataclasses.replace(
+        reference, initial_error=_initial_error(reference, values["initial_error"], signs))
+    data["reference"] = dataclasses.asdict(reference)
+    base = params.conditions.uncertain
+    payload_moment = 0.4 * values["payload_mass"] * values["payload_radius"] ** 2
+    data["conditions"]["uncertain"].update(
+        payload_mass=values["payload_mass"],
+        payload_inertia=[payload_moment] * 3,
+        link_mass_scale=values["link_mass_scale"],
+        viscous_friction=[values["friction_scale"] * b for b in base.viscous_friction],
+        coulomb_friction=[values["friction_scale"] * c for c in base.coulomb_friction],
+        coulomb_smoothing_velocity=values["coulomb_smoothing_velocity"],
+        disturbance_amplitude=[values["disturbance_scale"] * a for a in base.disturbance_amplitude],
+    )
+    simulation = data["simulation"]
+    simulation.update(duration=sweep.duration, control_period=values["control_period"],
+                      seed=noise_seed)
+    simulation["measurement"].update(noise_std=values["noise_std"],
+                                     quantization=values["quantization"])
+    limits = {s.name: s.limits for s in sweep.torque_limit_sets}
+    data["controllers"]["torque_limit"] = limits.get(values["torque_limit"])
+    source = f"{params.source or '<params>'} scenario {index}"
+    scenario_params = params_from_dict(data, source=source)
+    stiffness = friction_stiffness(scenario_params)
+    if stiffness * params.simulation.max_step > RK3_STABILITY_MARGIN:
+        simulation["max_step"] = RK3_STABILITY_MARGIN / stiffness
+        scenario_params = params_from_dict(data, source=source)
+    return Scenario(index=index, seed=noise_seed, factors=values, params=scenario_params)

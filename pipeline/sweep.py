@@ -1,0 +1,435 @@
+"""`stsmc sweep`: many scenarios (stsmc.pipeline.scenarios) on Dask distributed, one Parquet table.
+
+Engine. A Dask `Client` on a `LocalCluster` of worker processes (one thread each), or on an
+existing scheduler (`tcp://HOST:PORT`): the same code on a laptop or a cluster. A task is one
+scenario: it takes plain parameters (the parameter file as a dict, the scenario index, the
+provenance), builds Drake inside the worker, runs every controller × condition of the
+scenario and returns plain metric rows — never Drake objects, which do not pickle. A worker
+that dies mid-task is replaced by its nanny and the scheduler re-runs the task elsewhere.
+
+Results. Each finished scenario is written at once, atomically, as `DIR/parts/scenario-NNNNNN.parquet`;
+at the end the parts of scenarios 0 … N−1 become `DIR/runs.parquet` (atomic rename) and the
+parts are removed. `--resume` keeps every finished scenario (from runs.parquet and the parts)
+of the same sweep — same parameters apart from N, same source revision — and computes only
+the rest, so a sweep stopped by Ctrl-C, SIGTERM or a crash loses at most the scenarios in
+flight and never duplicates a row. Rows are sorted (scenario, controller, condition) and every
+value is a pure function of (parameters, scenario index): the table is bit-identical with 1
+or N workers, in one go or resumed. A diverged run is a row with status "diverged"; a
+scenario whose gains cannot be designed is rows with status "error" — none is dropped.
+
+Metrics are `stsmc.pipeline.metrics.run_metrics`, the very function behind `stsmc report`, under
+the same names as metrics.json. Without `--logs` a sweep writes no MCAP logs and skips the
+true λ of uncertain runs (≈ 0.16 s each), so their λ-based metrics (`lambda_*`) are absent.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
+from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+
+RUNS_FILE = "runs.parquet"
+PARTS_DIR = "parts"
+ID_COLUMNS = ("scenario", "controller", "condition")
+PROVENANCE_COLUMNS = ("package_version", "git_revision", "params_hash", "sweep_hash")
+PARQUET_METADATA_KEY = b"stsmc.sweep"
+TASK_RETRIES = 2  # a task whose worker died is re-run by the scheduler anyway; this adds retries
+# for errors raised inside the task (e.g. a worker's memory limit), not for a bug (it repeats)
+
+
+class SweepError(Exception):
+    """A sweep that cannot go on (unreachable scheduler, another sweep's results, a failed task);
+    the message is one line for the user."""
+
+
+# --------------------------------------------------------------------------------- identity
+
+
+def sweep_hash(params: Params) -> str:
+    """sha256 (16 hex digits) of everything a sweep's rows depend on except N: the simulation
+    sections, `report` (the metrics' settings) and `sweep` without `scenarios`."""
+    data = params.to_dict()
+    identity = {key: data[key] for key in (*SIMULATION_SECTIONS, "report", "sweep")}
+    identity["sweep"] = {k: v for k, v in identity["sweep"].items() if k != "scenarios"}
+    blob = json.dumps(identity, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def sweep_provenance(params: Params) -> dict[str, str]:
+    """What every row records of its origin (computed once, by the client: a remote worker
+    may have no git checkout)."""
+    from stsmc.pipeline.provenance import package_version, source_revision
+
+    return {"package_version": package_version(), "git_revision": source_revision(),
+            "sweep_hash": sweep_hash(params)}
+
+
+# --------------------------------------------------------------------------------- one task
+
+
+def _per_joint(prefix: str, values: Any) -> dict[str, float]:
+    return {f"{prefix}_j{j + 1}": float(v) for j, v in enumerate(values)}
+
+
+def gain_columns(gains: Mapping[str, Any]) -> dict[str, float]:
+    """Every numeric gain and bound, `gain_<group>_<name>[_j<i>]` (rules are in the logs)."""
+    columns: dict[str, float] = {}
+    for group, values in sorted(gains.items()):
+        if group == "rules":
+            continue
+        items = values.items() if isinstance(values, Mapping) else [("", values)]
+        for name, value in sorted(items):
+            key = "_".join(part for part in ("gain", group, name) if part)
+            if isinstance(value, list | tuple):
+                columns.update(_per_joint(key, value))
+            else:
+                columns[key] = float(value)
+    return columns
+
+
+def _scenario_columns(scenario: Any, params: Params) -> dict[str, Any]:
+    sim = scenario.params.simulation
+    return {
+        "sweep_seed": params.sweep.seed,
+        "scenario_seed": scenario.seed,
+        **scenario.factors,
+        **_per_joint("initial_error", scenario.params.reference.initial_error),
+        "max_step_s": sim.max_step,
+    }
+
+
+def run_scenario(
+    params_data: dict[str, Any],
+    source: str,
+    index: int,
+    provenance: dict[str, str],
+    logs_dir: str | None = None,
+) -> list[dict[str, Any]]:
+    """The Dask task: every controller × condition of scenario `index`, as table rows."""
+    from stsmc.pipeline.config import params_from_dict
+    from stsmc.pipeline.design import resolve_gains
+    from stsmc.pipeline.metrics import run_metrics
+    from stsmc.pipeline.scenarios import scenario as make_scenario
+    from stsmc.pipeline.simulate import simulate_run
+
+    params = params_from_dict(params_data, source=source)
+    sweep, report = params.sweep, params.report
+    scenario = make_scenario(params, index)
+    common = {"scenario": index, **_scenario_columns(scenario, params), **provenance,
+              "params_hash": scenario.params.hash()}
+    runs = [(c, k) for c in CONTROLLER_NAMES if c in sweep.controllers
+            for k in CONDITION_NAMES if k in sweep.conditions]
+    try:
+        gains = resolve_gains(scenario.params)
+    except ParamsError as exc:
+        return [{**common, "controller": c, "condition": k, "status": "error",
+                 "message": f"gains: {exc}"} for c, k in runs]
+    common.update(gain_columns(gains))
+    with_lambda = logs_dir is not None
+    rows = []
+    for controller, condition in runs:
+        metadata = {"params": scenario.params.simulation_dict(), "gains": gains,
+                    **{k: provenance[k] for k in ("package_version", "git_revision")},
+                    "params_hash": common["params_hash"], "scenario": index,
+                    "factors": scenario.factors}
+        outcome = simulate_run(params=scenario.params, controller_name=controller,
+                               condition_name=condition, gains=gains, metadata=metadata,
+                               true_uncertainty=with_lambda)
+        row = {**common, "controller": controller, "condition": condition,
+               "status": outcome.status, "message": outcome.message}
+        if len(outcome.log.t) >= 2:  # a run that diverged at its first step has no metrics
+            metrics = run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
+                                  reaching_band=report.reaching_band,
+                                  steady_state_from_s=report.steady_state_from_s)
+            if not with_lambda and condition != "certain":
+                metrics = {k: v for k, v in metrics.items() if not k.startswith("lambda_")}
+            row.update(metrics)
+        if logs_dir is not None:
+            from stsmc.pipeline.logs import log_file_name, write_run_log
+
+            folder = Path(logs_dir) / f"scenario-{index:06d}"
+            write_run_log(folder / log_file_name(controller, condition), outcome.log)
+        rows.append(row)
+    return rows
+
+
+# --------------------------------------------------------------------------------- the table
+
+
+def _column_order(columns: list[str], factors: list[str]) -> list[str]:
+    first = [*ID_COLUMNS, "status", "message", "sweep_seed", "scenario_seed", *factors]
+    first += sorted(c for c in columns if c.startswith("initial_error_j")) + ["max_step_s"]
+    first = [c for c in first if c in columns]
+    gains = sorted(c for c in columns if c.startswith("gain_"))
+    tail = [c for c in PROVENANCE_COLUMNS if c in columns]
+    metrics = sorted(set(columns) - set(first) - set(gains) - set(tail))
+    return first + gains + metrics + tail
+
+
+def rows_frame(rows: list[dict[str, Any]], factors: list[str]):
+    """The rows as a DataFrame in the table's order: sorted rows, fixed column order."""
+    import pandas as pd
+
+    frame = pd.DataFrame(rows)
+    order = {name: i for i, name in enumerate(CONTROLLER_NAMES)}
+    conditions = {name: i for i, name in enumerate(CONDITION_NAMES)}
+    frame = frame.assign(_c=frame["controller"].map(order), _k=frame["condition"].map(conditions))
+    frame = frame.sort_values(["scenario", "_c", "_k"], kind="stable").drop(columns=["_c", "_k"])
+    return frame[_column_order(list(frame.columns), factors)].reset_index(drop=True)
+
+
+def _write_parquet(frame, path: Path, metadata: Mapping[str, Any]) -> None:
+    """Write `frame` to `path` atomically (temp file in the same folder, then rename)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    table = table.replace_schema_metadata({
+        **(table.schema.metadata or {}),
+        PARQUET_METADATA_KEY: json.dumps(metadata, sort_keys=True).encode(),
+    })
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(handle)
+    try:
+        pq.write_table(table, temp_name, compression="zstd")
+        os.replace(temp_name, path)
+    except BaseException:
+        Path(temp_name).unlink(missing_ok=True)
+        raise
+
+
+def read_sweep_metadata(path: Path) -> dict[str, Any]:
+    """The sweep's own metadata stored in a runs/part file (sweep section, factors, identity)."""
+    import pyarrow.parquet as pq
+
+    try:
+        metadata = pq.read_schema(path).metadata or {}
+    except Exception as exc:  # pyarrow raises ArrowInvalid / OSError for a broken file
+        raise SweepError(f"{path}: not a readable Parquet file ({exc})") from None
+    if PARQUET_METADATA_KEY not in metadata:
+        raise SweepError(f"{path}: not a stsmc sweep table (no {PARQUET_METADATA_KEY.decode()} metadata)")
+    return json.loads(metadata[PARQUET_METADATA_KEY])
+
+
+class SweepStore:
+    """The finished scenarios of one sweep in `out_dir`: parts as they complete, runs.parquet
+    at the end. `identity` (sweep hash, source revision) decides which files belong to it."""
+
+    def __init__(self, out_dir: Path, params: Params, provenance: Mapping[str, str]):
+        from stsmc.pipeline.scenarios import factor_names
+
+        self.out_dir = Path(out_dir)
+        self.parts_dir = self.out_dir / PARTS_DIR
+        self.factors = factor_names(params.sweep.factors)
+        self.identity = {"sweep_hash": provenance["sweep_hash"],
+                         "git_revision": provenance["git_revision"]}
+        self.metadata = {**self.identity, "package_version": provenance["package_version"],
+                         "sweep": params.to_dict()["sweep"], "factors": self.factors}
+
+    def part_path(self, index: int) -> Path:
+        return self.parts_dir / f"scenario-{index:06d}.parquet"
+
+    def _own_parts(self) -> list[Path]:
+        return sorted(self.parts_dir.glob("scenario-*.parquet")) if self.parts_dir.is_dir() else []
+
+    def start(self, *, resume: bool) -> dict[int, Any]:
+        """Finished scenarios (index → its rows as a DataFrame) to keep; without `resume`, none
+        (and the parts of an earlier sweep are removed). Refuses another sweep's files."""
+        import pandas as pd
+
+        if not resume:
+            for path in self._own_parts():
+                path.unlink()
+            return {}
+        kept: dict[int, Any] = {}
+        runs = self.out_dir / RUNS_FILE
+        for path in ([runs] if runs.is_file() else []) + self._own_parts():
+            stored = read_sweep_metadata(path)
+            theirs = {key: stored.get(key) for key in self.identity}
+            if theirs != self.identity:
+                raise SweepError(
+                    f"{path}: --resume: holds another sweep's runs ({_describe(theirs)}; this one "
+                    f"is {_describe(self.identity)}); run without --resume to start over"
+                )
+            frame = pd.read_parquet(path)
+            for index, rows in frame.groupby("scenario", sort=True):
+                kept[int(index)] = rows
+        return kept
+
+    def add(self, index: int, rows: list[dict[str, Any]]) -> None:
+        _write_parquet(rows_frame(rows, self.factors), self.part_path(index), self.metadata)
+
+    def finish(self, frames: list[Any]) -> Path:
+        """Write runs.parquet from every scenario's rows, then remove the parts."""
+        import pandas as pd
+
+        rows = pd.concat(frames, ignore_index=True).to_dict("records")
+        path = self.out_dir / RUNS_FILE
+        _write_parquet(rows_frame(rows, self.factors), path, self.metadata)
+        for part in self._own_parts():
+            part.unlink()
+        if self.parts_dir.is_dir() and not any(self.parts_dir.iterdir()):
+            self.parts_dir.rmdir()
+        return path
+
+
+def _describe(identity: Mapping[str, Any]) -> str:
+    return f"sweep hash {identity.get('sweep_hash')}, source {identity.get('git_revision')}"
+
+
+# --------------------------------------------------------------------------------- the engine
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    path: Path  # runs.parquet
+    scenarios: int  # N
+    computed: int  # scenarios computed by this call (the rest were kept by --resume)
+    rows: int
+    diverged: int  # rows with status "diverged"
+    errors: int  # rows with status "error"
+    wall_s: float
+
+
+def _local_cluster(workers: int):
+    import logging
+
+    from distributed import LocalCluster
+
+    # Worker processes with one thread each: a simulation holds the GIL, so threads would not
+    # run two at once. No dashboard (it needs bokeh and a port); ephemeral scheduler port, so
+    # parallel sweeps (and tests) never collide.
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                        scheduler_port=0, dashboard_address=None,
+                        silence_logs=logging.ERROR)
+
+
+def _connect(scheduler: str | None, workers: int, timeout_s: float):
+    """(client, cluster or None). An address that does not answer within `timeout_s` is a
+    SweepError, as is a scheduler with no worker after that wait."""
+    from distributed import Client
+
+    if scheduler is None:
+        cluster = _local_cluster(workers)
+        return Client(cluster, set_as_default=False), cluster
+    try:
+        client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise SweepError(f"scheduler {scheduler}: did not answer within {timeout_s:g} s "
+                         f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (TimeoutError, OSError):
+        client.close()
+        raise SweepError(f"scheduler {scheduler}: no worker joined within {timeout_s:g} s") from None
+    return client, None
+
+
+def run_sweep(
+    *,
+    params: Params,
+    out_dir: Path,
+    workers: int,
+    scheduler: str | None = None,
+    resume: bool = False,
+    logs_dir: Path | None = None,
+    connect_timeout_s: float = 10.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepResult:
+    """Run scenarios 0 … N−1 of `params.sweep` (N = sweep.scenarios) and write runs.parquet.
+
+    `progress(done, total)` after each finished scenario (kept ones count as done)."""
+    from distributed import as_completed
+
+    start = time.perf_counter()
+    total = params.sweep.scenarios
+    provenance = sweep_provenance(params)
+    store = SweepStore(out_dir, params, provenance)
+    kept = {i: rows for i, rows in store.start(resume=resume).items() if i < total}
+    todo = [i for i in range(total) if i not in kept]
+    frames = dict(kept)
+    if progress:
+        progress(len(frames), total)
+    if todo:
+        import pandas as pd
+
+        client, cluster = _connect(scheduler, workers, connect_timeout_s)
+        try:
+            data, source = params.to_dict(), params.source or "<params>"
+            logs = None if logs_dir is None else str(Path(logs_dir).resolve())
+            futures = {
+                client.submit(run_scenario, data, source, i, provenance, logs,
+                              key=f"stsmc-scenario-{provenance['sweep_hash']}-{i}",
+                              retries=TASK_RETRIES, pure=False): i
+                for i in todo
+            }
+            for future in as_completed(futures, loop=client.loop):
+                index = futures[future]
+                try:
+                    rows = future.result()
+                except Exception as exc:
+                    raise SweepError(f"scenario {index} failed: {type(exc).__name__}: "
+                                     f"{' '.join(str(exc).split())}") from None
+                store.add(index, rows)
+                frames[index] = pd.DataFrame(rows)
+                if progress:
+                    progress(len(frames), total)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    path = store.finish([frames[i] for i in range(total)])
+    import pandas as pd
+
+    status = pd.read_parquet(path, columns=["status"])["status"]
+    return SweepResult(path=path, scenarios=total, computed=len(todo), rows=len(status),
+                       diverged=int((status == "diverged").sum()),
+                       errors=int((status == "error").sum()),
+                       wall_s=time.perf_counter() - start)
+
+
+def with_overrides(params: Params, *, scenarios: int | None = None,
+                   duration: float | None = None) -> Params:
+    """`params` with sweep.scenarios / sweep.duration replaced (command-line options), checked
+    like the file."""
+    from stsmc.pipeline.config import params_from_dict
+
+    if scenarios is None and duration is None:
+        return params
+    data = params.to_dict()
+    options = []
+    if scenarios is not None:
+        data["sweep"]["scenarios"] = scenarios
+        options.append(f"--scenarios {scenarios}")
+    if duration is not None:
+        data["sweep"]["duration"] = duration
+        options.append(f"--duration {duration:g}")
+    source = f"{params.source or '<params>'} with {' '.join(options)}"
+    return dataclasses.replace(params_from_dict(data, source=source), source=params.source)
+
+
+def frames_equal(a, b) -> bool:
+    """Two sweep tables hold the same rows with bit-identical values (NaN equals NaN)."""
+    if list(a.columns) != list(b.columns) or len(a) != len(b):
+        return False
+    for column in a.columns:
+        x, y = a[column].to_numpy(), b[column].to_numpy()
+        if x.dtype.kind == "f" and y.dtype.kind == "f":
+            if not np.array_equal(x.view(np.uint64), y.view(np.uint64)):
+                return False
+        elif not all((u == v) or (u != u and v != v) for u, v in zip(x, y, strict=True)):
+            return False
+    return True
