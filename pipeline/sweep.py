@@ -204,6 +204,7 @@ def _write_parquet(frame, path: Path, metadata: Mapping[str, Any]) -> None:
     handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(handle)
     try:
+        os.chmod(temp_name, 0o644)  # mkstemp's 0600 is for the temporary name only
         pq.write_table(table, temp_name, compression="zstd")
         os.replace(temp_name, path)
     except BaseException:
@@ -338,6 +339,41 @@ def _connect(scheduler: str | None, workers: int, timeout_s: float):
     return client, None
 
 
+def _completed(client: Any, futures: dict[Any, int]):
+    """(index, rows) of each future as it finishes. SIGINT / SIGTERM only set a flag here (a
+    handler that raised could land inside Dask's event-loop thread and be lost — seen: Ctrl-C
+    had no effect); the loop wakes every 0.1 s and raises `Interrupted` in the main thread."""
+    import signal
+
+    from distributed import as_completed
+
+    from stsmc.pipeline.runner import Interrupted
+
+    received: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, frame: received.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        finished = as_completed(list(futures), loop=client.loop)
+        while not finished.is_empty():
+            if received:
+                raise Interrupted(received[0])
+            if not finished.has_ready():
+                time.sleep(0.1)
+                continue
+            for future in finished.next_batch(block=False):
+                try:
+                    rows = future.result()
+                except Exception as exc:
+                    raise SweepError(f"scenario {futures[future]} failed: {type(exc).__name__}: "
+                                     f"{' '.join(str(exc).split())}") from None
+                yield futures[future], rows
+        if received:
+            raise Interrupted(received[0])
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
 def run_sweep(
     *,
     params: Params,
@@ -352,8 +388,6 @@ def run_sweep(
     """Run scenarios 0 … N−1 of `params.sweep` (N = sweep.scenarios) and write runs.parquet.
 
     `progress(done, total)` after each finished scenario (kept ones count as done)."""
-    from distributed import as_completed
-
     start = time.perf_counter()
     total = params.sweep.scenarios
     provenance = sweep_provenance(params)
@@ -376,13 +410,7 @@ def run_sweep(
                               retries=TASK_RETRIES, pure=False): i
                 for i in todo
             }
-            for future in as_completed(futures, loop=client.loop):
-                index = futures[future]
-                try:
-                    rows = future.result()
-                except Exception as exc:
-                    raise SweepError(f"scenario {index} failed: {type(exc).__name__}: "
-                                     f"{' '.join(str(exc).split())}") from None
+            for index, rows in _completed(client, futures):
                 store.add(index, rows)
                 frames[index] = pd.DataFrame(rows)
                 if progress:
