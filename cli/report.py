@@ -18,7 +18,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
     """Read every log in `logs_dir`, write the report into `out_dir` (atomically)."""
     from stsmc.pipeline.logs import LogError, read_run_logs, run_log_paths
     from stsmc.pipeline.metrics import validate_run_log
-    from stsmc.pipeline.report import write_report
+    from stsmc.pipeline.report.install import write_report
 
     settings = load_params(params_path).report
     logs = read_run_logs(logs_dir)

@@ -11,14 +11,19 @@ import pytest
 
 from stsmc.pipeline import paper
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES, RunLog
-from stsmc.pipeline.report import (
-    OWNED_ENTRIES,
+from stsmc.pipeline.report.claims import (
+    CHATTERING_RANKING,
+    ERROR_RANKING,
+    HOSTSMC_INSENSITIVITY,
+    OUTCOMES,
+    decide_claim,
     evaluate_claims,
-    findings_markdown,
-    paper_comparison_table,
-    write_figures,
-    write_report,
 )
+from stsmc.pipeline.report.common import steady_state_start
+from stsmc.pipeline.report.figures import write_figures
+from stsmc.pipeline.report.findings import findings_markdown
+from stsmc.pipeline.report.install import OWNED_ENTRIES, write_report
+from stsmc.pipeline.report.tables import paper_comparison_table
 
 TS = 1e-3  # s
 NUM_SAMPLES = 501  # 0.5 s: enough for every metric, keeps the 14 figures fast
@@ -461,3 +466,23 @@ def test_figures_are_byte_deterministic(tmp_path):
     assert snapshot(first) == snapshot(second)
     assert len(snapshot(first)) == len(FIGURE_STEMS)
     assert b"Software" not in (first / "torques_certain.png").read_bytes()  # no version tag
+
+
+def test_decide_claim_agrees_with_the_verdicts():
+    # The sweep's reuse of the claims: one scenario's metrics → True / False / None.
+    claims = (ERROR_RANKING, HOSTSMC_INSENSITIVITY, CHATTERING_RANKING)
+    swapped = _metric_set(rms={"tsmc": (0.08, 0.10), "esmc": (0.04, 0.02), "hostsmc": (0.03, 0.03)})
+    missing_esmc = _metric_set()
+    del missing_esmc["esmc"]["uncertain"]
+    for metrics in (_metric_set(t0=1.0), swapped, missing_esmc):
+        verdicts = iter(evaluate_claims(metrics))
+        for claim in claims:
+            whole_run = decide_claim(claim, metrics)
+            assert next(verdicts).outcome == OUTCOMES[whole_run]
+            if steady_state_start(metrics) is not None:
+                steady = decide_claim(claim.over_steady_state(), metrics)
+                assert next(verdicts).outcome == OUTCOMES[steady]
+    assert [decide_claim(claim, swapped) for claim in claims] == [False, True, True]
+    assert decide_claim(ERROR_RANKING, missing_esmc) is None
+    diverged = {("esmc", "certain"): "diverged"}
+    assert decide_claim(CHATTERING_RANKING, _metric_set(), unavailable=diverged) is None

@@ -1,0 +1,292 @@
+"""Verdicts on the paper's claims, decided from an all_metrics() dict.
+
+A claim (`Claim`) is a test on named metrics: the ranking HOSTSMC < ESMC < TSMC in each
+condition, or HOSTSMC's insensitivity certain → uncertain. `decide_claim` decides one on one
+scenario's metrics ({controller: {condition: {metric: value}}}) as True, False or None (a value
+it needs is missing), so a sweep can reuse the claims as they are; `evaluate_claims` states the
+same decisions with their numbers for report.md: each claim on the paper's whole-run numbers
+and, when the metrics record a steady-state start T₀, the same test on t ≥ T₀ as a second,
+labelled line, since the whole-run errors are dominated by the reaching phase. Runs that did not
+finish (`unavailable_runs`) are not used, their metrics covering a truncated run; a check that
+needs one is not evaluated.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+from stsmc.pipeline import paper
+from stsmc.pipeline.interfaces import CONDITION_NAMES, RunLog
+from stsmc.pipeline.metrics import run_key
+from stsmc.pipeline.report.common import (
+    CHATTERING_METRICS,
+    CONTROLLER_LABELS,
+    ERROR_METRICS,
+    STEADY_METRIC_OF,
+    RunKey,
+    format_number,
+    format_percent,
+    is_number,
+    run_value,
+    steady_state_start,
+    window_text,
+)
+
+NEARLY_INSENSITIVE_THRESHOLD_PCT = 5.0  # claim (b): |uncertain/certain − 1| below this [%]
+RANKING_ORDER = ("hostsmc", "esmc", "tsmc")  # the paper's claimed order, smallest first
+OUTCOMES = {True: "reproduced", False: "not reproduced", None: "not evaluated"}
+# Whole-run and t ≥ T₀ metrics carry the same label; the verdict's claim text says which.
+METRIC_LABELS = {**ERROR_METRICS, **CHATTERING_METRICS}
+METRIC_LABELS |= {STEADY_METRIC_OF[metric]: label for metric, label in METRIC_LABELS.items()}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One of the paper's claims as a test on metrics: "ranking" (HOSTSMC < ESMC < TSMC in
+    every metric, both conditions) or "insensitivity" (HOSTSMC's change certain → uncertain
+    within ± a threshold in every metric)."""
+
+    test: Literal["ranking", "insensitivity"]
+    metrics: tuple[str, ...]
+
+    def over_steady_state(self) -> Claim:
+        """The same test on the metrics over t ≥ T₀."""
+        return replace(self, metrics=tuple(STEADY_METRIC_OF[m] for m in self.metrics))
+
+
+ERROR_RANKING = Claim("ranking", tuple(ERROR_METRICS))  # claim (a)
+HOSTSMC_INSENSITIVITY = Claim("insensitivity", tuple(ERROR_METRICS))  # claim (b)
+CHATTERING_RANKING = Claim("ranking", tuple(CHATTERING_METRICS))  # claim (c)
+
+
+@dataclass(frozen=True)
+class Check:
+    """One comparison a claim rests on. Ranking: one metric in one condition, `values` those of
+    RANKING_ORDER. Insensitivity: one metric across the conditions (`condition` None),
+    `values` HOSTSMC's certain, uncertain and change [%]."""
+
+    metric: str
+    condition: str | None
+    holds: bool | None  # None: not evaluated, `missing` says why
+    values: tuple[float | None, ...]
+    missing: tuple[str, ...]
+
+
+def unavailable_runs(logs: Sequence[RunLog]) -> dict[RunKey, str]:
+    """Runs whose `metadata["status"]` is not "ok" (e.g. diverged), each with why."""
+    result = {}
+    for log in logs:
+        status = log.metadata.get("status")
+        if status != "ok":
+            message = log.metadata.get("message") or ""
+            stopped = f", stopped at t = {float(log.t[-1]):.3f} s" if len(log.t) else ""
+            result[run_key(log)] = f"status {status!r}{stopped}" + (
+                f": {message}" if message else ""
+            )
+    return result
+
+
+def _usable_value(
+    metrics: Mapping[str, Any],
+    unavailable: Mapping[RunKey, str],
+    controller: str,
+    condition: str,
+    metric: str,
+) -> tuple[float | None, str | None]:
+    """(value, None) if usable for a verdict, else (None, why not)."""
+    if (controller, condition) in unavailable:
+        return None, f"{controller}/{condition} {unavailable[(controller, condition)]}"
+    if condition not in metrics.get(controller, {}):
+        return None, f"{controller}/{condition} missing"
+    value = run_value(metrics, controller, condition, metric)
+    if value is None and metric not in metrics[controller][condition]:
+        return None, f"{controller}/{condition} {metric} absent"
+    if value is None or not math.isfinite(value):
+        return None, f"{controller}/{condition} {metric} not finite"
+    return value, None
+
+
+def _ranking_checks(
+    claim: Claim, metrics: Mapping[str, Any], unavailable: Mapping[RunKey, str]
+) -> list[Check]:
+    checks = []
+    for metric in claim.metrics:
+        for condition in CONDITION_NAMES:
+            found = [
+                _usable_value(metrics, unavailable, controller, condition, metric)
+                for controller in RANKING_ORDER
+            ]
+            missing = tuple(reason for _, reason in found if reason)
+            values = tuple(value for value, _ in found)
+            holds = None if missing else values[0] < values[1] < values[2]
+            checks.append(Check(metric, condition, holds, values, missing))
+    return checks
+
+
+def _insensitivity_checks(
+    claim: Claim,
+    metrics: Mapping[str, Any],
+    unavailable: Mapping[RunKey, str],
+    threshold_pct: float,
+) -> list[Check]:
+    checks = []
+    for metric in claim.metrics:
+        certain, why_certain = _usable_value(metrics, unavailable, "hostsmc", "certain", metric)
+        uncertain, why_uncertain = _usable_value(
+            metrics, unavailable, "hostsmc", "uncertain", metric
+        )
+        change = paper.relative_change_percent(uncertain, certain)
+        if change is None:
+            missing = tuple(r for r in (why_certain, why_uncertain) if r) or ("zero certain error",)
+            checks.append(Check(metric, None, None, (certain, uncertain, None), missing))
+        else:
+            holds = abs(change) < threshold_pct
+            checks.append(Check(metric, None, holds, (certain, uncertain, change), ()))
+    return checks
+
+
+def claim_checks(
+    claim: Claim,
+    metrics: Mapping[str, Any],
+    *,
+    unavailable: Mapping[RunKey, str] | None = None,
+    threshold_pct: float = NEARLY_INSENSITIVE_THRESHOLD_PCT,
+) -> list[Check]:
+    """Every comparison `claim` rests on, decided on `metrics` ({controller: {condition:
+    {metric: value}}}); runs in `unavailable` are not used. `threshold_pct` [%] is the
+    insensitivity claim's bound."""
+    unavailable = unavailable or {}
+    if claim.test == "ranking":
+        return _ranking_checks(claim, metrics, unavailable)
+    return _insensitivity_checks(claim, metrics, unavailable, threshold_pct)
+
+
+def claim_holds(checks: Sequence[Check]) -> bool | None:
+    """Any failed check refutes the claim; otherwise any unevaluated check leaves it open."""
+    if any(check.holds is False for check in checks):
+        return False
+    if any(check.holds is None for check in checks):
+        return None
+    return True
+
+
+def decide_claim(
+    claim: Claim,
+    metrics: Mapping[str, Any],
+    *,
+    unavailable: Mapping[RunKey, str] | None = None,
+    threshold_pct: float = NEARLY_INSENSITIVE_THRESHOLD_PCT,
+) -> bool | None:
+    """Whether `claim` holds on one scenario's metrics: True, False, or None if not evaluated."""
+    checks = claim_checks(claim, metrics, unavailable=unavailable, threshold_pct=threshold_pct)
+    return claim_holds(checks)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    claim: str  # the paper's claim, in words
+    outcome: str  # "reproduced", "not reproduced" or "not evaluated"
+    details: str  # the numbers behind the outcome
+    steady_state: bool = False  # True: the claim's test on t ≥ T₀ only (not the paper's numbers)
+
+
+def _change_percent(
+    metrics: Mapping[str, Any], unavailable: Mapping[RunKey, str], controller: str, metric: str
+) -> float | None:
+    return paper.relative_change_percent(
+        _usable_value(metrics, unavailable, controller, "uncertain", metric)[0],
+        _usable_value(metrics, unavailable, controller, "certain", metric)[0],
+    )
+
+
+def _check_text(
+    check: Check, metrics: Mapping[str, Any], unavailable: Mapping[RunKey, str]
+) -> str:
+    """One check's numbers, e.g. "RMS error, certain: HOSTSMC 0.03, … — holds"."""
+    label = METRIC_LABELS[check.metric]
+    if check.condition is not None:
+        label = f"{label}, {check.condition}"
+    if check.missing:
+        return f"{label}: not evaluated ({'; '.join(check.missing)})"
+    outcome = "holds" if check.holds else "fails"
+    if check.condition is not None:
+        numbers = ", ".join(
+            f"{CONTROLLER_LABELS[c]} {format_number(v)}"
+            for c, v in zip(RANKING_ORDER, check.values, strict=True)
+        )
+        return f"{label}: {numbers} — {outcome}"
+    certain, uncertain, change = check.values
+    changes = {c: _change_percent(metrics, unavailable, c, check.metric) for c in ("tsmc", "esmc")}
+    others = ", ".join(f"{CONTROLLER_LABELS[c]} {format_percent(v)}" for c, v in changes.items())
+    return (
+        f"{label}: HOSTSMC {format_number(certain)} → {format_number(uncertain)} m = "
+        f"{format_percent(change)} — {outcome} (for context: {others})"
+    )
+
+
+def _verdict(
+    text: str,
+    claim: Claim,
+    metrics: Mapping[str, Any],
+    unavailable: Mapping[RunKey, str],
+    threshold_pct: float,
+    *,
+    steady_state: bool = False,
+) -> Verdict:
+    checks = claim_checks(claim, metrics, unavailable=unavailable, threshold_pct=threshold_pct)
+    details = "; ".join(_check_text(check, metrics, unavailable) for check in checks)
+    return Verdict(text, OUTCOMES[claim_holds(checks)], details, steady_state)
+
+
+def evaluate_claims(
+    metrics: Mapping[str, Any],
+    *,
+    unavailable: Mapping[RunKey, str] | None = None,
+    insensitivity_threshold_pct: float = NEARLY_INSENSITIVE_THRESHOLD_PCT,
+) -> list[Verdict]:
+    """Verdicts (a) error ranking, (b) HOSTSMC insensitivity, (c) chattering ranking, from an
+    all_metrics() dict, on the paper's whole-run numbers. If the provenance records a
+    steady-state start T₀, each is followed by the same test on the t ≥ T₀ metrics
+    (`Verdict.steady_state`, claim labelled "t ≥ T₀"). `unavailable` maps runs that must not be
+    used (e.g. diverged) to why."""
+    unavailable = dict(unavailable or {})
+    threshold = insensitivity_threshold_pct
+    cutoff = metrics.get("provenance", {}).get("chattering_cutoff_hz")
+    cutoff_text = f" > {cutoff:g} Hz" if is_number(cutoff) else ""
+    paper_changes = paper.paper_uncertainty_sensitivity_percent()
+    texts = (
+        "(a) Ranking HOSTSMC < ESMC < TSMC in RMS and average output-position error, "
+        "both conditions",
+        "(b) HOSTSMC nearly insensitive to the uncertain condition: change certain → "
+        f"uncertain within ±{threshold:g} % in RMS and average error (paper: "
+        f"{format_percent(paper_changes['rms_error_m']['hostsmc'])} RMS, "
+        f"{format_percent(paper_changes['average_error_m']['hostsmc'])} average)",
+        "(c) Chattering ranked HOSTSMC < ESMC < TSMC: torque total variation and torque "
+        f"power share{cutoff_text}, both conditions",
+    )
+    claims = (ERROR_RANKING, HOSTSMC_INSENSITIVITY, CHATTERING_RANKING)
+    verdicts = [
+        _verdict(text, claim, metrics, unavailable, threshold)
+        for text, claim in zip(texts, claims, strict=True)
+    ]
+    t0 = steady_state_start(metrics)
+    if t0 is None:
+        return verdicts
+    window = window_text(t0)
+    steady_texts = (
+        f"(a) {window} only: the same ranking on the steady-state errors (not the "
+        "paper's whole-run numbers)",
+        f"(b) {window} only: HOSTSMC's steady-state errors change within ±{threshold:g} % "
+        "certain → uncertain",
+        f"(c) {window} only: the same chattering ranking without the reaching transient",
+    )
+    steady = [
+        _verdict(
+            text, claim.over_steady_state(), metrics, unavailable, threshold, steady_state=True
+        )
+        for text, claim in zip(steady_texts, claims, strict=True)
+    ]
+    return [verdict for pair in zip(verdicts, steady, strict=True) for verdict in pair]
