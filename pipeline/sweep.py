@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from distributed.diagnostics.plugin import WorkerPlugin
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
@@ -305,17 +306,37 @@ class SweepResult:
     wall_s: float
 
 
+class IgnoreInterrupts(WorkerPlugin):
+    """Worker plugin of the local cluster: its worker processes ignore SIGINT. Ctrl-C in a
+    terminal reaches the whole process group; the sweep (the parent) decides and closes the
+    cluster, instead of every worker printing a KeyboardInterrupt traceback. `setup` runs on
+    the worker's event loop, in its main thread, also for a worker the nanny restarts."""
+
+    name = "stsmc-ignore-sigint"
+
+    def setup(self, worker: Any) -> None:
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def _local_cluster(workers: int):
     import logging
+    import signal
 
     from distributed import LocalCluster
 
     # Worker processes with one thread each: a simulation holds the GIL, so threads would not
     # run two at once. No dashboard (it needs bokeh and a port); ephemeral scheduler port, so
-    # parallel sweeps (and tests) never collide.
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                        scheduler_port=0, dashboard_address=None,
-                        silence_logs=logging.ERROR)
+    # parallel sweeps (and tests) never collide. SIGINT is ignored while the workers start:
+    # they inherit that through exec, until IgnoreInterrupts takes over.
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            scheduler_port=0, dashboard_address=None,
+                            silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _connect(scheduler: str | None, workers: int, timeout_s: float):
@@ -325,7 +346,9 @@ def _connect(scheduler: str | None, workers: int, timeout_s: float):
 
     if scheduler is None:
         cluster = _local_cluster(workers)
-        return Client(cluster, set_as_default=False), cluster
+        client = Client(cluster, set_as_default=False)
+        client.register_plugin(IgnoreInterrupts())
+        return client, cluster
     try:
         client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:

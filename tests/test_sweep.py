@@ -1,0 +1,401 @@
+"""`stsmc sweep` on Dask: the scenario space (Sobol points and seeds a function of (seed, i)
+alone, families inside the joint limits, the stiffness step rule), and the engine with real
+scheduler and worker processes — a LocalCluster, a `dask scheduler` + `dask worker` started
+as separate processes on localhost, resume after a signal, a worker killed mid-task, 1 vs 2
+workers — always giving the same table, bit for bit."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import psutil
+import pytest
+
+from stsmc.pipeline.config import ParamsError, load_params, params_from_dict
+from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.reference import Reference, urdf_joint_limits
+from stsmc.pipeline.scenarios import (
+    VAN_SCRIPT_OFFSET,
+    factor_names,
+    family_reference,
+    friction_stiffness,
+    scenario,
+    unit_points,
+)
+from stsmc.pipeline.simulate import Measurement
+from stsmc.pipeline.sweep import RUNS_FILE, frames_equal, read_sweep_metadata
+
+REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+STSMC, DASK = BIN / "stsmc", BIN / "dask"
+SCENARIOS, DURATION = 4, 1.5  # 4 scenarios × 6 runs of 1.5 s (0.5 s past T₀ = 1 s); every factor varies
+RUNS = [(c, k) for c in CONTROLLER_NAMES for k in CONDITION_NAMES]
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_params(REPO / "params.yaml")
+
+
+def sweep_args(out: Path, *extra: str | Path) -> list[str]:
+    return [str(STSMC), "sweep", "-p", str(REPO / "params.yaml"), "--scenarios", str(SCENARIOS),
+            "--duration", str(DURATION), "--out", str(out), "-q", *map(str, extra)]
+
+
+def run_sweep_cli(out: Path, *extra: str | Path, timeout: float = 240) -> subprocess.CompletedProcess:
+    return subprocess.run(sweep_args(out, *extra), capture_output=True, text=True, cwd="/",
+                          timeout=timeout, check=False)
+
+
+def wait_until(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.05)
+
+
+def parts(out: Path) -> list[Path]:
+    return sorted((out / "parts").glob("scenario-*.parquet")) if (out / "parts").is_dir() else []
+
+
+@pytest.fixture(scope="module")
+def reference_table(tmp_path_factory) -> Path:
+    """The uninterrupted sweep on a LocalCluster of 2 worker processes."""
+    out = tmp_path_factory.mktemp("sweep") / "two-workers"
+    done = run_sweep_cli(out, "--workers", "2")
+    assert done.returncode == 0, done.stderr
+    return out / RUNS_FILE
+
+
+# ------------------------------------------------------------------------ scenario space
+
+
+def test_scenario_i_depends_on_seed_and_i_only(params) -> None:
+    # scenario 2 computed alone, as the 3rd of 4 and as the 3rd of 64 points: identical
+    alone = scenario(params, 2)
+    for count in (4, 64):
+        again = scenario(params, 2, unit_points(params, count)[2])
+        assert again.factors == alone.factors and again.seed == alone.seed
+        assert again.params == alone.params
+    other_seed = params_from_dict({**params.to_dict(), "sweep": {**params.to_dict()["sweep"],
+                                                                 "seed": params.sweep.seed + 1}})
+    assert scenario(other_seed, 2).factors != alone.factors
+    assert scenario(params, 3).seed != alone.seed
+
+
+def test_every_varied_factor_spans_its_range(params) -> None:
+    points = unit_points(params, 64)
+    values = [scenario(params, i, points[i]).factors for i in range(0, 64, 4)]
+    frame = pd.DataFrame(values)
+    factors = params.sweep.factors
+    for name in factor_names(factors):
+        spec = getattr(factors, name)
+        if spec.distribution in ("uniform", "log_uniform"):
+            assert frame[name].between(spec.low, spec.high).all(), name
+            assert frame[name].nunique() == len(frame), name  # a Sobol point per scenario
+        elif spec.distribution == "choice":
+            assert set(frame[name]) <= set(spec.values), name
+            assert frame[name].nunique() > 1, name
+
+
+def test_scenarios_stay_inside_the_joint_limits_and_record_their_plant(params) -> None:
+    lower, upper = urdf_joint_limits()
+    points = unit_points(params, 32)
+    for i in range(32):
+        s = scenario(params, i, points[i])
+        reference = Reference(s.params.reference)
+        low, high = reference.range(s.params.simulation.duration)  # includes q(0)
+        assert np.all(low >= lower) and np.all(high <= upper), i
+        error = np.asarray(s.params.reference.initial_error)
+        np.testing.assert_allclose(np.abs(error), s.factors["initial_error"], rtol=0, atol=0)
+        uncertain = s.params.conditions.uncertain
+        moment = 0.4 * s.factors["payload_mass"] * s.factors["payload_radius"] ** 2
+        assert uncertain.payload_inertia == [moment] * 3
+        assert s.params.simulation.control_period == s.factors["control_period"]
+        assert s.params.simulation.measurement.noise_std == s.factors["noise_std"]
+
+
+def test_van_script_family_keeps_the_script_shape(params) -> None:
+    """Mapped family minus its centre = the script's q_d minus the script's offsets (SPEC §3)."""
+    reference = Reference(family_reference(params.reference, "van_script", amplitude_scale=1.0,
+                                           frequency=1.0 / 6.0, initial_error=[0.0] * 6))
+    t = np.linspace(0.0, 6.0, 61)
+    w = np.pi / 3.0
+    script = np.stack([np.sin(w * t) - 0.5, 1.5 * np.cos(w * t + np.pi / 3) - 1.3,
+                       np.sin(w * t + np.pi / 3) - 0.2, 0 * t, 0 * t, 0 * t], axis=1)
+    shape = reference(t).q - np.asarray(params.reference.offset)
+    # 1e-12 rad: the same sines, phases written as cos x = sin(x + π/2) (round-off only)
+    np.testing.assert_allclose(shape, script - np.asarray(VAN_SCRIPT_OFFSET), atol=1e-12)
+
+
+def test_step_rule_makes_stiff_friction_accurate(params) -> None:
+    """v_s = 0.001 rad/s: at 1 ms fixed-step RK3 is outside its stability region on the friction
+    mode (h·λ ≈ 7.8) and tanh's saturation turns that into a spurious velocity oscillation; the
+    scenario rule's step (h·λ = 1.25) agrees with error-controlled RK3 at 1e-9."""
+    from stsmc.pipeline.design import resolve_gains
+    from stsmc.pipeline.simulate import simulate_run
+
+    data = params.to_dict()
+    data["conditions"]["uncertain"]["coulomb_smoothing_velocity"] = 0.001
+    data["simulation"]["duration"] = 0.3
+    stiff = params_from_dict(data)
+    stiffness = friction_stiffness(stiff)
+    data["conditions"]["uncertain"]["coulomb_smoothing_velocity"] = 0.01
+    # λ ∝ 1/v_s (the viscous part B is < 0.1 % of F_c/v_s): ×10 within 1 %
+    assert friction_stiffness(params_from_dict(data)) == pytest.approx(stiffness / 10, rel=0.01)
+    assert friction_stiffness(params) * params.simulation.max_step < 1.25  # default: no reduction
+    gains = resolve_gains(stiff)
+
+    def positions(**simulation):
+        edited = stiff.to_dict()
+        edited["simulation"].update(simulation)
+        return simulate_run(params=params_from_dict(edited), controller_name="esmc",
+                            condition_name="uncertain", gains=gains, true_uncertainty=False).log.q
+
+    accurate = positions(error_control=True, accuracy=1e-9)
+    fixed_1ms = np.abs(positions(max_step=1e-3) - accurate).max()
+    by_rule = np.abs(positions(max_step=1.25 / stiffness) - accurate).max()
+    # measured: 7.9e-4 rad at 1 ms, 4.6e-6 rad by the rule; the bounds leave 5× room each way
+    assert fixed_1ms > 1.5e-4 and by_rule < 2.5e-5, (fixed_1ms, by_rule)
+
+
+def test_measurement_noise_is_seeded_and_quantization_is_the_encoder_resolution(params) -> None:
+    config = params.simulation.measurement
+    noisy = type(config)(noise_std=1e-4, quantization="none", encoder_counts=1000)
+    a, b = Measurement(noisy, steps=10, seed=7), Measurement(noisy, steps=10, seed=7)
+    q = np.linspace(-1.0, 1.0, 6)
+    assert np.array_equal(a(3, q), b(3, q)) and not np.array_equal(a(3, q), q)
+    assert not np.array_equal(Measurement(noisy, steps=10, seed=8)(3, q), a(3, q))
+    encoder = Measurement(type(config)(noise_std=0.0, quantization="encoder", encoder_counts=1000),
+                          steps=10, seed=0)
+    resolution = 2 * np.pi / (1000 * np.abs([62.6111, 107.815, 53.7063, 76.0364, 71.923, 76.686]))
+    measured = encoder(0, q)
+    # on the grid k·resolution (to round-off of the product), within half a count of the truth
+    np.testing.assert_allclose(measured / resolution, np.round(measured / resolution), atol=1e-6)
+    assert np.all(np.abs(measured - q) <= resolution / 2 + 1e-15)
+    assert Measurement(config, steps=10, seed=0).is_exact
+
+
+@pytest.mark.parametrize(
+    ("factor", "value", "mentions"),
+    [
+        ("initial_errr", {"distribution": "uniform", "low": 0.1, "high": 0.2}, "unknown key"),
+        ("payload_mass", {"distribution": "uniform", "low": 2.0, "high": 1.0}, "inverted"),
+        ("payload_mass", {"distribution": "uniform", "low": 1.0, "high": 1.0}, "empty"),
+        ("payload_mass", {"distribution": "log_uniform", "low": 0.0, "high": 5.0}, "above 0"),
+        ("reference_frequency", {"distribution": "log_uniform", "low": 0.0, "high": 0.5}, "> 0"),
+        ("friction_scale", {"distribution": "normal", "low": 0.0, "high": 1.0}, "distribution"),
+        ("reference_family", {"distribution": "choice", "values": ["sinusoid", "spiral"]}, "spiral"),
+        ("reference_family", {"distribution": "uniform", "low": 0, "high": 1}, "choice"),
+        ("torque_limit", {"distribution": "choice", "values": ["none", "huge"]}, "huge"),
+        ("amplitude_scale", {"distribution": "uniform", "low": 0.5, "high": 2.0}, "van_script"),
+        ("control_period", {"distribution": "choice", "values": []}, "non-empty"),
+    ],
+)
+def test_bad_scenario_space_is_one_line_and_exit_2(write_params, tmp_path, factor, value, mentions):
+    path = write_params({f"sweep.factors.{factor}": value})
+    with pytest.raises(ParamsError, match=mentions):
+        load_params(path)
+    out = tmp_path / "out"
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(path), "--out", str(out), "-q"],
+                          capture_output=True, text=True, timeout=60, cwd="/", check=False)
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and mentions in done.stderr, done.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args", [["--scenarios", "0"], ["--duration", "-1"], ["--workers", "0"]])
+def test_bad_options_are_one_line_and_exit_2(tmp_path, args) -> None:
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(REPO / "params.yaml"), "--out",
+                           str(tmp_path / "out"), *args], capture_output=True, text=True,
+                          timeout=60, cwd="/", check=False)
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_scheduler_that_does_not_answer_is_one_line_exit_1(tmp_path) -> None:
+    with socket.socket() as s:  # a free port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.monotonic()
+    done = run_sweep_cli(tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}",
+                         "--connect-timeout", "2", timeout=60)
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip().startswith(f"error: scheduler tcp://127.0.0.1:{port}")
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert time.monotonic() - start < 30  # bounded: 2 s of waiting plus start-up
+    assert not (tmp_path / "out" / RUNS_FILE).exists()
+
+
+# ------------------------------------------------------------------------ the engine
+
+
+def test_local_cluster_sweep_writes_every_run_with_factors_and_metrics(reference_table, params):
+    table = pd.read_parquet(reference_table)
+    assert len(table) == SCENARIOS * len(RUNS)
+    keys = list(zip(table["scenario"], table["controller"], table["condition"], strict=True))
+    assert keys == [(i, c, k) for i in range(SCENARIOS) for c, k in RUNS]  # sorted, each once
+    assert (table["status"] == "ok").all(), table[["status", "message"]]
+    for column in (*factor_names(params.sweep.factors), "initial_error_j1", "scenario_seed",
+                   "gain_tsmc_switching_gain_j1", "gain_bounds_gamma_j6", "rms_error_m",
+                   "average_error_m", "rms_error_steady_m", "torque_total_variation_nm_per_s",
+                   "torque_hf_power_share", "reaching_time_s", "package_version",
+                   "git_revision", "params_hash", "sweep_hash"):
+        assert column in table.columns, column
+    assert table["rms_error_m"].gt(0).all()
+    # no λ_true without --logs: the λ metrics of uncertain runs are absent (NaN), not zero
+    uncertain = table[(table["condition"] == "uncertain") & (table["controller"] != "tsmc")]
+    assert uncertain["lambda_estimation_rms_error_rad_per_s2"].isna().all()
+    metadata = read_sweep_metadata(reference_table)
+    assert metadata["factors"] == factor_names(params.sweep.factors)
+    assert metadata["sweep"]["seed"] == params.sweep.seed
+
+
+def test_one_worker_gives_the_same_table_bit_for_bit(reference_table, tmp_path) -> None:
+    out = tmp_path / "one-worker"
+    done = run_sweep_cli(out, "--workers", "1")
+    assert done.returncode == 0, done.stderr
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+@pytest.mark.parametrize(("signum", "exit_code", "to_group"),
+                         [(signal.SIGINT, 130, True), (signal.SIGTERM, 143, False)],
+                         ids=["SIGINT-to-group", "SIGTERM-to-parent"])
+def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
+    reference_table, tmp_path, signum, exit_code, to_group
+) -> None:
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen(sweep_args(out, "--workers", "1"), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, cwd="/",
+                               start_new_session=True)
+    try:
+        wait_until(lambda: len(parts(out)) >= 1, 120, "the first finished scenario")
+        if to_group:
+            os.killpg(process.pid, signum)  # as Ctrl-C in a terminal: every process of the group
+        else:
+            process.send_signal(signum)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+    assert process.returncode == exit_code, stderr
+    assert "Traceback" not in stderr and "interrupted" in stderr
+    finished = parts(out)
+    assert 1 <= len(finished) < SCENARIOS
+    assert not (out / RUNS_FILE).exists()
+    assert sorted(p.name for p in out.rglob("*") if p.is_file()) == [p.name for p in finished]
+    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"({SCENARIOS - len(finished)} scenarios computed now, {len(finished)} kept)" in resumed.stdout
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+    assert not (out / "parts").exists()
+
+
+def test_resume_refuses_another_sweeps_table(reference_table, tmp_path, write_params) -> None:
+    out = tmp_path / "other"
+    out.mkdir()
+    (out / RUNS_FILE).write_bytes(reference_table.read_bytes())
+    changed = write_params({"sweep.seed": 7})
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(changed), "--scenarios", "2", "--out",
+                           str(out), "--resume", "-q"], capture_output=True, text=True,
+                          timeout=60, cwd="/", check=False)
+    assert done.returncode == 1, done.stderr
+    assert "another sweep" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()  # untouched
+
+
+@pytest.fixture
+def external_cluster(tmp_path) -> Iterator[tuple[str, subprocess.Popen]]:
+    """`dask scheduler` and one `dask worker` (a nanny and its worker process), each its own
+    process on localhost with an ephemeral port; yields (address, worker's nanny process)."""
+    scheduler_file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - closed below
+    common = dict(stdout=log, stderr=subprocess.STDOUT, cwd="/", start_new_session=True)
+    scheduler = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                  "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                                 **common)
+    worker = None
+    try:
+        wait_until(scheduler_file.exists, 60, "the scheduler file")
+        wait_until(lambda: scheduler_file.stat().st_size > 0, 10, "the scheduler address")
+        address = json.loads(scheduler_file.read_text())["address"]
+        worker = subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads",
+                                   "1", "--no-dashboard", "--host", "127.0.0.1"], **common)
+        yield address, worker
+    finally:
+        for process in (worker, scheduler):
+            if process is not None and process.poll() is None:
+                os.killpg(process.pid, signal.SIGTERM)
+                try:
+                    process.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(process.pid, signal.SIGKILL)
+                    process.wait(timeout=10)
+        log.close()
+
+
+def test_external_scheduler_and_worker_give_the_same_table(reference_table, external_cluster,
+                                                           tmp_path) -> None:
+    address, _ = external_cluster
+    out = tmp_path / "external"
+    done = run_sweep_cli(out, "--scheduler", address, "--connect-timeout", "60")
+    assert done.returncode == 0, done.stderr
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+def test_worker_killed_mid_sweep_is_replaced_and_every_row_comes_once(
+    reference_table, external_cluster, tmp_path
+) -> None:
+    address, nanny = external_cluster
+    out = tmp_path / "killed"
+    process = subprocess.Popen(sweep_args(out, "--scheduler", address, "--connect-timeout", "60"),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
+    try:
+        wait_until(lambda: len(parts(out)) >= 1, 120, "the first finished scenario")
+        # the worker process (the nanny's child) is inside the next scenario's task now
+        (worker,) = [child for child in psutil.Process(nanny.pid).children(recursive=True)
+                     if "spawn_main" in " ".join(child.cmdline())]
+        worker.kill()
+        stdout, stderr = process.communicate(timeout=240)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)
+    assert process.returncode == 0, stderr
+    assert f"{SCENARIOS} scenarios, {SCENARIOS * len(RUNS)} runs" in stdout
+    table = pd.read_parquet(out / RUNS_FILE)
+    assert not table.duplicated(["scenario", "controller", "condition"]).any()
+    assert frames_equal(table, pd.read_parquet(reference_table))
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+def test_logs_option_writes_every_run_with_its_true_lambda(tmp_path) -> None:
+    from stsmc.pipeline.logs import read_run_log
+
+    out, logs = tmp_path / "out", tmp_path / "logs"
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(REPO / "params.yaml"), "--scenarios",
+                           "1", "--duration", "0.3", "--workers", "1", "--out", str(out),
+                           "--logs", str(logs), "-q"], capture_output=True, text=True,
+                          timeout=120, cwd="/", check=False)
+    assert done.returncode == 0, done.stderr
+    names = sorted(p.name for p in (logs / "scenario-000000").iterdir())
+    assert names == sorted(f"{c}-{k}.mcap" for c, k in RUNS)
+    log = read_run_log(logs / "scenario-000000" / "hostsmc-uncertain.mcap")
+    assert log.metadata["scenario"] == 0 and np.all(np.isfinite(log.lambda_true))
+    assert log.metadata["params"]["conditions"]["uncertain"]["payload_inertia"]
+    table = pd.read_parquet(out / RUNS_FILE)
+    row = table[(table.controller == "hostsmc") & (table.condition == "uncertain")].iloc[0]
+    assert np.isfinite(row["lambda_estimation_rms_error_rad_per_s2"])
