@@ -5,6 +5,10 @@
 #   records them all, so the stage declares exactly simulation, reference, conditions and
 #   controllers — not `run` (which runs a bare `stsmc run` starts) nor `report`.
 # report: metrics from the logs alone, tables, figures and report.md (committed to git).
+# sweep: the scenario space of params.yaml's `sweep` section on a local Dask cluster; its
+#   runs.parquet is committed to git (cache: false), so a fresh clone has the table its claims
+#   were computed from. Each row depends on the simulation sections, `report` (the metrics'
+#   settings) and `sweep`.
 stages:
   simulate:
     matrix:
@@ -25,6 +29,24 @@ stages:
       - controllers
     outs:
       - results/logs/${item.controller}-${item.condition}.mcap
+
+  sweep:
+    cmd: stsmc sweep --params params.yaml --out results/sweep --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep
+    outs:
+      - results/sweep/runs.parquet:
+          cache: false
 
   report:
     cmd: stsmc report --params params.yaml --logs results/logs --out results

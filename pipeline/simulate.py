@@ -302,6 +302,13 @@ class ControllerAdapter(LeafSystem):
         discrete_state.set_value(tau)  # the only discrete group (one call, not two)
         return _SUCCEEDED
 
+    def release(self) -> None:
+        """Drop what the run recorded and holds. The adapter itself is never freed: its bound
+        update callback, held by Drake's C++ event, makes a cycle the garbage collector cannot
+        see (measured: ≈ 10 MB kept per 10 s run, which a sweep's worker would accumulate)."""
+        self.recorder = _Recorder(0)
+        self._controller = self._measure = self._reference = None
+
     def reference_rows(self, count: int) -> ReferenceSample:
         return ReferenceSample(*(array[:count] for array in self._reference))
 
@@ -439,6 +446,7 @@ def simulate_run(
         lambda_true = np.zeros_like(q)
     else:
         lambda_true = true_uncertainty(t, q, qdot, tau)
+    adapter.release()
     wall = time.perf_counter() - start
     log = RunLog(
         t=t,

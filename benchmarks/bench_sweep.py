@@ -1,0 +1,131 @@
+"""Throughput of `stsmc sweep` (10 s runs per second of wall time) at 1 and 2 workers, the
+scaling efficiency, Dask's overhead per task, and where a scenario's time goes.
+
+    python benchmarks/bench_sweep.py [--scenarios 8] [--duration 10] [--workers 1 2]
+
+Run it on an idle machine: it measures wall time. Every sweep here is the real engine
+(`stsmc.pipeline.sweep.run_sweep` on a LocalCluster of worker processes) on the default
+params.yaml scenario space; the breakdown calls the task's own steps in this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from stsmc.pipeline.config import load_params
+from stsmc.pipeline.sweep import run_sweep, with_overrides
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def breakdown(params, scenarios: int) -> dict[str, list[float]]:
+    """Seconds per step of each scenario's task, run here serially (no Dask)."""
+    from stsmc.pipeline.design import resolve_gains
+    from stsmc.pipeline.metrics import run_metrics
+    from stsmc.pipeline.scenarios import scenario, unit_points
+    from stsmc.pipeline.simulate import simulate_run
+
+    points = unit_points(params, scenarios)
+    report = params.report
+    times: dict[str, list[float]] = {"scenario + step rule": [], "gains (bounds along q_d)": [],
+                                     "simulate (per run)": [], "metrics (per run)": []}
+    for i in range(scenarios):
+        start = time.perf_counter()
+        s = scenario(params, i, points[i])
+        times["scenario + step rule"].append(time.perf_counter() - start)
+        start = time.perf_counter()
+        gains = resolve_gains(s.params)
+        times["gains (bounds along q_d)"].append(time.perf_counter() - start)
+        for controller in params.sweep.controllers:
+            for condition in params.sweep.conditions:
+                start = time.perf_counter()
+                outcome = simulate_run(params=s.params, controller_name=controller,
+                                       condition_name=condition, gains=gains,
+                                       true_uncertainty=False)
+                times["simulate (per run)"].append(time.perf_counter() - start)
+                start = time.perf_counter()
+                run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
+                            reaching_band=report.reaching_band,
+                            steady_state_from_s=report.steady_state_from_s)
+                times["metrics (per run)"].append(time.perf_counter() - start)
+    return times
+
+
+def cluster_start_s(workers: int) -> float:
+    """Wall time to start and stop a LocalCluster with a client, no task."""
+    from stsmc.pipeline.sweep import _connect
+
+    start = time.perf_counter()
+    client, cluster = _connect(None, workers, 10.0)
+    client.close()
+    cluster.close()
+    return time.perf_counter() - start
+
+
+def task_overhead_s(workers: int, tasks: int = 200) -> float:
+    """Dask's own cost per task: submit, schedule, run a no-op, return (seconds per task)."""
+    from distributed import wait
+
+    from stsmc.pipeline.sweep import _connect
+
+    client, cluster = _connect(None, workers, 10.0)
+    try:
+        wait(client.map(abs, range(-20, 0), pure=False))  # warm the workers up
+        start = time.perf_counter()
+        wait(client.map(abs, range(tasks), pure=False))
+        return (time.perf_counter() - start) / tasks
+    finally:
+        client.close()
+        cluster.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenarios", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=10.0)
+    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--breakdown-scenarios", type=int, default=2)
+    args = parser.parse_args()
+
+    params = with_overrides(load_params(REPO / "params.yaml"), scenarios=args.scenarios,
+                            duration=args.duration)
+    runs_per_scenario = len(params.sweep.controllers) * len(params.sweep.conditions)
+    runs = args.scenarios * runs_per_scenario
+    print(f"sweep of {args.scenarios} scenarios × {runs_per_scenario} runs of "
+          f"{args.duration:g} s (default params.yaml scenario space)\n")
+
+    times = breakdown(params, args.breakdown_scenarios)
+    print(f"where a scenario's time goes (serial, {args.breakdown_scenarios} scenarios, "
+          "median [min–max] s):")
+    for step, values in times.items():
+        print(f"  {step:<26} {statistics.median(values):6.3f}  [{min(values):.3f}–{max(values):.3f}]")
+    per_scenario = sum(sum(v) for v in times.values()) / args.breakdown_scenarios
+    print(f"  {'one scenario, all steps':<26} {per_scenario:6.3f}  "
+          f"({per_scenario / runs_per_scenario:.3f} s per run)\n")
+
+    throughput = {}
+    for workers in args.workers:
+        start_s = cluster_start_s(workers)
+        overhead = task_overhead_s(workers)
+        with tempfile.TemporaryDirectory() as folder:
+            result = run_sweep(params=params, out_dir=Path(folder), workers=workers)
+        compute_s = result.wall_s - start_s
+        throughput[workers] = runs / result.wall_s
+        print(f"{workers} worker(s): {result.wall_s:6.1f} s wall for {runs} runs → "
+              f"{throughput[workers]:.2f} runs/s ({runs / compute_s:.2f} runs/s without the "
+              f"cluster's {start_s:.1f} s start/stop); Dask overhead {1e3 * overhead:.1f} ms "
+              f"per task ({100 * overhead / (result.wall_s / args.scenarios * workers):.2f} % "
+              "of a scenario task)")
+    if 1 in throughput and len(throughput) > 1:
+        for workers, rate in throughput.items():
+            if workers != 1:
+                print(f"scaling efficiency at {workers} workers: "
+                      f"{100 * rate / (workers * throughput[1]):.0f} %")
+
+
+if __name__ == "__main__":
+    main()
