@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: reproduce test check bench lint clean constraints results
+.PHONY: reproduce test check bench lint clean constraints results sweep
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -20,6 +20,10 @@ constraints: $(BIN)/.stsmc-installed
 
 reproduce: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc reproduce
+
+# The scenario space of params.yaml's `sweep` section on a local Dask cluster (results/sweep/).
+sweep: $(BIN)/.stsmc-installed
+	$(BIN)/stsmc sweep
 
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks
@@ -37,6 +41,7 @@ check: $(BIN)/.stsmc-installed
 bench: $(BIN)/.stsmc-installed
 	$(BIN)/python benchmarks/bench_run.py
 	$(BIN)/python benchmarks/bench_logs.py
+	$(BIN)/python benchmarks/bench_sweep.py
 
 lint: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks

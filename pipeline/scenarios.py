@@ -25,7 +25,8 @@ at the largest amplitude scale and initial error):
 - `setpoint`: `reference.setpoint` (amplitude and frequency unused).
 
 Integration step. Coulomb friction F_c·tanh(q̇/v_s) is stiff for small v_s: its Jacobian
-M⁻¹·F_c/v_s has eigenvalues up to ≈ 11·(friction scale)/v_s [1/s] on this arm, and fixed-step
+M⁻¹·F_c/v_s has eigenvalues up to ≈ 11·(friction scale)/v_s [1/s] on this arm (7.8 along the
+default reference), and fixed-step
 RK3 is stable only for h·λ ≤ 2.51. A scenario's `simulation.max_step` is therefore
 min(params' max_step, 1.25/λ_max) — half the stability limit — with λ_max from the true plant
 along the scenario's reference; the default v_s = 0.01 rad/s needs no reduction at 1 ms.
