@@ -68,15 +68,13 @@ def cluster_start_s(workers: int) -> float:
 
 def task_overhead_s(workers: int, tasks: int = 200) -> float:
     """Dask's own cost per task: submit, schedule, run a no-op, return (seconds per task)."""
-    from distributed import wait
-
     from stsmc.pipeline.sweep import _connect
 
     client, cluster = _connect(None, workers, 10.0)
     try:
-        wait(client.map(abs, range(-20, 0), pure=False))  # warm the workers up
+        client.gather(client.map(abs, range(-20, 0), pure=False))  # warm the workers up
         start = time.perf_counter()
-        wait(client.map(abs, range(tasks), pure=False))
+        client.gather(client.map(abs, range(tasks), pure=False))
         return (time.perf_counter() - start) / tasks
     finally:
         client.close()
