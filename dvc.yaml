@@ -5,6 +5,8 @@
 #   records them all, so the stage declares exactly simulation, reference, conditions and
 #   controllers — not `run` (which runs a bare `stsmc run` starts) nor `report`.
 # report: metrics from the logs alone, tables, figures and report.md (committed to git).
+# replay: per condition, a self-contained 3-D Meshcat replay (HTML) of the three controllers
+#   side by side; ≈ 4 MB each, so DVC outputs (git-ignored), like the logs.
 stages:
   simulate:
     matrix:
@@ -51,3 +53,21 @@ stages:
     plots:
       - results/figures:
           cache: false
+
+  replay:
+    matrix:
+      condition: [certain, uncertain]
+    cmd: >-
+      stsmc replay results/logs/tsmc-${item.condition}.mcap
+      results/logs/esmc-${item.condition}.mcap results/logs/hostsmc-${item.condition}.mcap
+      --out results/replays/${item.condition}.html --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+      - results/logs/tsmc-${item.condition}.mcap
+      - results/logs/esmc-${item.condition}.mcap
+      - results/logs/hostsmc-${item.condition}.mcap
+    outs:
+      - results/replays/${item.condition}.html
