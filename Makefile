@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: reproduce test check bench lint clean constraints results
+.PHONY: reproduce test check bench lint clean constraints results screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -37,6 +37,10 @@ check: $(BIN)/.stsmc-installed
 bench: $(BIN)/.stsmc-installed
 	$(BIN)/python benchmarks/bench_run.py
 	$(BIN)/python benchmarks/bench_logs.py
+
+# docs/replay.png from the logs (make reproduce first) with headless Chromium (Debian: chromium)
+screenshot: $(BIN)/.stsmc-installed
+	STSMC=$(BIN)/stsmc bash scripts/screenshot_replay.sh docs/replay.png
 
 lint: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks

@@ -51,7 +51,7 @@ ARM_SPACING_M = 1.3  # [m] between bases: the wrist stays within y ∈ [−0.4, 
 # lifting every base by it stands the arms on Meshcat's floor grid.
 PEDESTAL_HEIGHT_M = 0.672
 MODEL_NAME = "puma560"  # the URDF's robot name, last part of every model-instance name
-GHOST_RGBA = (0.15, 0.75, 0.3, 0.3)  # translucent green: reads as "where it should be"
+GHOST_RGBA = (0.1, 0.85, 0.25, 0.45)  # translucent green: reads as "where it should be"
 DESIRED_PATH_RGBA = (0.1, 0.6, 0.2, 1.0)
 # One colour per log (disc, actual path, legend); no green, which is the ghost's.
 LOG_COLOURS = (
@@ -331,8 +331,8 @@ def replay_html(paths: Sequence[Path], logs: Sequence[RunLog], *, fps: int = DEF
     # for the whole row, so the row reads left to right in the order the logs were given.
     width = ARM_SPACING_M * (len(logs) - 1)
     meshcat.SetCameraPose(
-        camera_in_world=np.array([1.6 + 0.7 * width, -1.0 - 0.3 * width, 1.5 + 0.25 * width]),
-        target_in_world=np.array([0.35, 0.0, PEDESTAL_HEIGHT_M + 0.25]),
+        camera_in_world=np.array([1.2 + 0.5 * width, -0.8 - 0.2 * width, 1.6 + 0.2 * width]),
+        target_in_world=np.array([0.3, 0.0, PEDESTAL_HEIGHT_M]),
     )
     text = meshcat.StaticHtml()
     del meshcat  # stops its server thread now rather than at interpreter exit

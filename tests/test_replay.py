@@ -280,6 +280,32 @@ def test_condition_replays_are_written_side_by_side(short_logs, tmp_path):
             assert f"/drake/paths/{controller}-{condition}/actual" in paths
 
 
+def test_reproduce_writes_both_condition_replays(run_stsmc, write_params, tmp_path):
+    params = write_params({"simulation.duration": 0.2})
+    out = tmp_path / "results"
+    result = run_stsmc("reproduce", "-p", params, "--out", out, "-j", "2")
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in (out / "replays").iterdir()) == ["certain.html",
+                                                                    "uncertain.html"]
+    for condition in ("certain", "uncertain"):
+        assert f"replay: {out / 'replays' / condition}.html (3 runs" in result.stdout
+
+
+def test_reproduce_skips_the_replay_of_a_condition_with_a_failed_run(short_logs, tmp_path,
+                                                                      capsys):
+    from stsmc.cli.reproduce import write_replays
+    from stsmc.pipeline.runner import RunSummary
+
+    summaries = [
+        RunSummary(controller, condition, "diverged" if (controller, condition) == (
+            "esmc", "certain") else "ok", "", "", 0.5, 1.0, 0.0, 0.0, 0.0, 0.0)
+        for controller in CONTROLLERS for condition in ("certain", "uncertain")
+    ]
+    write_replays(summaries, short_logs, tmp_path)
+    assert sorted(p.name for p in (tmp_path / "replays").iterdir()) == ["uncertain.html"]
+    assert "replay of certain skipped" in capsys.readouterr().err
+
+
 # ------------------------------------------------------------------ 5. refusals
 
 
