@@ -3,7 +3,7 @@
 # early in the reaching phase, while the arms are still visibly off their ghosts, rendered by
 # headless Chromium (Debian's `chromium`: apt-get install -y chromium).
 # Needs the logs (make reproduce, or stsmc run). Usage: scripts/screenshot_replay.sh [OUT.png]
-# Environment: CONDITION (uncertain), STSMC (.venv/bin/stsmc).
+# Environment: CONDITION (uncertain), STSMC (.venv/bin/stsmc), BUDGET_MS (600).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-docs/replay.png}
@@ -16,13 +16,13 @@ fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 # 20× slow motion: Chromium takes the picture when its virtual clock has run the page for
-# --virtual-time-budget ms, i.e. at log time ≈ budget × speed ≈ 0.1 s (minus page load).
+# --virtual-time-budget ms, i.e. at log time ≈ budget × speed ≈ 0.03 s (minus page load).
 "$stsmc" replay "results/logs/tsmc-$condition.mcap" "results/logs/esmc-$condition.mcap" \
   "results/logs/hostsmc-$condition.mcap" --out "$work/replay.html" --speed 0.05 --fps 10 --quiet
 # Only WebGL in software renders here (SPEC §8): new headless mode + SwiftShader; the old
 # mode or --disable-gpu gives a blank page. No host resolves: the file must need no network.
 chromium --headless=new --use-angle=swiftshader --enable-unsafe-swiftshader --no-sandbox \
-  --window-size=1200,800 --virtual-time-budget=${BUDGET_MS:-2000} --host-resolver-rules="MAP * ~NOTFOUND" \
+  --window-size=1200,800 --virtual-time-budget=${BUDGET_MS:-600} --host-resolver-rules="MAP * ~NOTFOUND" \
   --user-data-dir="$work/profile" --screenshot="$work/replay.png" "file://$work/replay.html" \
   2>"$work/chromium.log" || { tail -5 "$work/chromium.log" >&2; exit 1; }
 mkdir -p "$(dirname "$out")"
