@@ -1,5 +1,6 @@
 """The DVC pipeline: in a fresh clone, offline and with no remote, `dvc repro` rebuilds every
-log and reproduces the committed results byte for byte; metrics show and experiments work."""
+log and replay and reproduces the committed results byte for byte (and dvc.lock: the replays
+are deterministic); metrics show and experiments work."""
 
 from __future__ import annotations
 
@@ -51,16 +52,19 @@ def test_fresh_clone_repro_reproduces_committed_results(clone: Path) -> None:
     status = json.loads(run(DVC, "status", "--json", cwd=clone).stdout or "{}")
     for stage, changes in status.items():
         for change in changes:
-            # a fresh clone lacks only the logs (git-ignored, no remote); code and
-            # parameters must match dvc.lock, or the committed results are stale
+            # a fresh clone lacks only the logs and the replays (git-ignored, no remote); code
+            # and parameters must match dvc.lock, or the committed results are stale
             assert set(change) <= {"changed outs", "changed deps"}, (stage, change)
             for path, why in {**change.get("changed outs", {}), **change.get("changed deps", {})}.items():
-                assert path.startswith("results/logs/") and why in ("not in cache", "deleted"), (stage, path, why)
+                assert path.startswith(("results/logs/", "results/replays/")) and why in (
+                    "not in cache", "deleted"), (stage, path, why)
     repro = run(DVC, "repro", cwd=clone)
     assert repro.returncode == 0, repro.stdout + repro.stderr
     for name in ("tsmc", "esmc", "hostsmc"):
         for condition in ("certain", "uncertain"):
             assert (clone / "results" / "logs" / f"{name}-{condition}.mcap").is_file()
+    for condition in ("certain", "uncertain"):
+        assert (clone / "results" / "replays" / f"{condition}.html").is_file()
     diff = run("git", "status", "--porcelain", cwd=clone)
     assert diff.stdout.strip() == "", f"dvc repro changed committed files:\n{diff.stdout}"
 
