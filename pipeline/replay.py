@@ -43,14 +43,15 @@ from stsmc.pipeline.config import ParamsError
 from stsmc.pipeline.interfaces import RunLog
 from stsmc.pipeline.logs import LogError, log_file_name, read_run_log
 
-DEFAULT_FPS = 30  # [frames/s] smooth enough for a 1/6 Hz reference; ≈ 40 % of the file's size at 64
+# [frames/s] smooth for a 1/6 Hz reference. Three 10 s logs: 3.8 MB at 30, 5.6 MB at Meshcat's
+# default 64 (2.3 MB of either is meshcat.js; the animation is ≈ 1.7 kB per frame and log).
+DEFAULT_FPS = 30
 DEFAULT_SPEED = 1.0  # [-] playback time per log time
-MAX_FRAMES = 20_000  # beyond this the file grows past ≈ 50 MB per log: a typo, not a wish
+MAX_FRAMES = 20_000  # ≈ 34 MB per log (1.7 kB a frame): more is a typo, not a wish
 ARM_SPACING_M = 1.3  # [m] between bases: the wrist stays within y ∈ [−0.4, 0.3] m of its base
 # The URDF's pedestal visual reaches down to z = −0.672 m (the toolbox's d1 with pedestal):
 # lifting every base by it stands the arms on Meshcat's floor grid.
 PEDESTAL_HEIGHT_M = 0.672
-MODEL_NAME = "puma560"  # the URDF's robot name, last part of every model-instance name
 GHOST_RGBA = (0.1, 0.85, 0.25, 0.45)  # translucent green: reads as "where it should be"
 DESIRED_PATH_RGBA = (0.1, 0.6, 0.2, 1.0)
 # One colour per log (disc, actual path, legend); no green, which is the ghost's.
@@ -238,7 +239,8 @@ def _legend_html(names: Sequence[str], logs: Sequence[RunLog], paths: Sequence[P
         '\n<div id="stsmc-legend" style="position:fixed;left:10px;bottom:10px;z-index:10;'
         "background:rgba(255,255,255,0.85);padding:6px 10px;border-radius:4px;"
         'font:13px sans-serif;color:#111;pointer-events:none">'
-        f"<div><b>stsmc replay</b>, left to right — {timeline.speed:g}× real time, "
+        f"<div><b>stsmc replay</b>{', left to right' if len(logs) > 1 else ''} — "
+        f"{timeline.speed:g}× real time, "
         f"{timeline.fps} frames/s, {timeline.frames} frames</div>"
         + "".join(rows)
         + f'<div style="color:#333">solid arm: logged q; translucent '
@@ -335,7 +337,6 @@ def replay_html(paths: Sequence[Path], logs: Sequence[RunLog], *, fps: int = DEF
         target_in_world=np.array([0.3, 0.0, PEDESTAL_HEIGHT_M]),
     )
     text = meshcat.StaticHtml()
-    del meshcat  # stops its server thread now rather than at interpreter exit
 
     title = "stsmc replay: " + ", ".join(names)
     text = text.replace("<title>Drake MeshCat</title>", f"<title>{html.escape(title)}</title>", 1)
@@ -402,7 +403,6 @@ def write_condition_replays(logs_dir: Path, out_dir: Path, controllers: Sequence
 __all__ = [
     "DEFAULT_FPS",
     "DEFAULT_SPEED",
-    "MODEL_NAME",
     "ReplayResult",
     "Timeline",
     "arm_urdf_text",

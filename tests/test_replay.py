@@ -328,13 +328,18 @@ def foreign_mcap(path: Path) -> None:
         writer.finish()
 
 
-def shortened_log(source: Path, target: Path, *, every: int = 1, samples: int | None = None):
-    """A real stsmc log written by the project's writer, with fewer samples or a longer Ts."""
+def edited_log(source: Path, target: Path, *, every: int = 1, samples: int | None = None,
+               nan_q_from: int | None = None):
+    """A real stsmc log written by the project's writer, with fewer samples, a longer Ts, or
+    non-finite q from some sample on (what a diverged run can leave)."""
     log = read_run_log(source)
     keep = slice(0, samples, every)
     arrays = {name: getattr(log, name)[keep] for name in (
         "t", "q", "q_d", "qdot", "qdot_d", "tau", "sliding", "velocity_estimate",
         "lambda_true", "p", "p_d", "z1", "z2", "z3") if getattr(log, name) is not None}
+    if nan_q_from is not None:
+        arrays["q"] = arrays["q"].copy()
+        arrays["q"][nan_q_from:] = np.nan
     write_run_log(target, replace(log, **arrays))
 
 
@@ -377,23 +382,44 @@ def test_bad_log_is_refused_naming_it(cli, short_logs, tmp_path, previous_out, h
     assert_untouched(previous_out)
 
 
-@pytest.mark.parametrize("how,mentions", [
-    ("shorter", "same duration and Ts"),
-    ("coarser", "every 2 ms"),
+@pytest.mark.parametrize("how,edit,mentions", [
+    ("shorter", {"samples": 300}, "same duration and Ts"),
+    ("coarser", {"every": 2}, "every 2 ms"),
 ])
 def test_logs_that_cannot_share_a_timeline_are_refused(cli, short_logs, tmp_path, previous_out,
-                                                       how, mentions):
+                                                       how, edit, mentions):
     first, second = log_paths(short_logs)[:2]
     other = tmp_path / f"{how}.mcap"
-    if how == "shorter":
-        shortened_log(second, other, samples=300)
-    else:
-        shortened_log(second, other, every=2)
+    edited_log(second, other, **edit)
     result = cli.invoke(app, ["replay", str(first), str(other), "--out", str(previous_out)])
     assert result.exit_code == 1, result.output
     line = one_error_line(result)
     assert str(other) in line and str(first) in line and mentions in line, line
     assert_untouched(previous_out)
+
+
+@pytest.mark.parametrize("how,edit,mentions", [
+    ("diverged", {"nan_q_from": 123}, "non-finite q at t = 0.123 s"),
+    ("one-sample", {"samples": 1}, "a replay needs at least 2"),
+])
+def test_logs_with_nothing_to_show_are_refused(cli, short_logs, tmp_path, previous_out, how,
+                                               edit, mentions):
+    victim = tmp_path / f"{how}.mcap"
+    edited_log(log_paths(short_logs)[0], victim, **edit)
+    result = cli.invoke(app, ["replay", str(victim), "--out", str(previous_out)])
+    assert result.exit_code == 1, result.output
+    line = one_error_line(result)
+    assert str(victim) in line and mentions in line, line
+    assert_untouched(previous_out)
+
+
+def test_the_same_log_twice_stands_twice(cli, short_logs, tmp_path):
+    log = str(log_paths(short_logs)[0])
+    out = tmp_path / "twice.html"
+    result = cli.invoke(app, ["replay", log, log, "--out", str(out), "--fps", "5", "-q"])
+    assert result.exit_code == 0, result.output
+    paths = {c.get("path") for c in meshcat_commands(out.read_text(encoding="utf-8"))}
+    assert {"/drake/paths/tsmc-uncertain/actual", "/drake/paths/tsmc-uncertain-2/actual"} <= paths
 
 
 @pytest.mark.parametrize("args,mentions", [
