@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 
-.PHONY: reproduce test check bench lint clean constraints results sweep
+.PHONY: reproduce test check bench lint clean constraints results sweep screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -42,6 +42,10 @@ bench: $(BIN)/.stsmc-installed
 	$(BIN)/python benchmarks/bench_run.py
 	$(BIN)/python benchmarks/bench_logs.py
 	$(BIN)/python benchmarks/bench_sweep.py
+
+# docs/replay.png from the logs (make reproduce first) with headless Chromium (Debian: chromium)
+screenshot: $(BIN)/.stsmc-installed
+	STSMC=$(BIN)/stsmc bash scripts/screenshot_replay.sh docs/replay.png
 
 lint: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks

@@ -9,6 +9,8 @@
 #   runs.parquet is committed to git (cache: false), so a fresh clone has the table its claims
 #   were computed from. Each row depends on the simulation sections, `report` (the metrics'
 #   settings) and `sweep`.
+# replay: per condition, a self-contained 3-D Meshcat replay (HTML) of the three controllers
+#   side by side; ≈ 4 MB each, so DVC outputs (git-ignored), like the logs.
 stages:
   simulate:
     matrix:
@@ -73,3 +75,21 @@ stages:
     plots:
       - results/figures:
           cache: false
+
+  replay:
+    matrix:
+      condition: [certain, uncertain]
+    cmd: >-
+      stsmc replay results/logs/tsmc-${item.condition}.mcap
+      results/logs/esmc-${item.condition}.mcap results/logs/hostsmc-${item.condition}.mcap
+      --out results/replays/${item.condition}.html --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+      - results/logs/tsmc-${item.condition}.mcap
+      - results/logs/esmc-${item.condition}.mcap
+      - results/logs/hostsmc-${item.condition}.mcap
+    outs:
+      - results/replays/${item.condition}.html

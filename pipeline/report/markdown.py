@@ -206,6 +206,13 @@ def report_markdown(
         for caption, file_name in items:
             lines += [f"**{caption}**", "", f"![{caption}, {condition}](figures/{file_name})", ""]
 
+    lines += ["## 3-D replays", "",
+              "Open in a browser, no server needed (made by `stsmc reproduce` / `dvc repro` with "
+              "`stsmc replay`; not in git):", ""]
+    for condition in figures:
+        lines.append(f"- [{condition.capitalize()}: TSMC, ESMC, HOSTSMC side by side]"
+                     f"(replays/{condition}.html)")
+    lines.append("")
     lines += _parameters_section(logs)
     lines += [ERRATA, METRIC_DEFINITIONS]
     return "\n".join(lines).rstrip() + "\n"
