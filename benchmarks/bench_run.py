@@ -38,7 +38,7 @@ class Timer:
         return timed
 
 
-def instrumented_run(params, controller_name, condition_name, gains):
+def instrumented_run(params, controller_name, condition_name, gains, *, true_uncertainty=True):
     """One run with timers around the model, the observer, the controller and λ."""
     import stsmc.pipeline.controllers as controllers
     import stsmc.pipeline.simulate as simulate
@@ -60,7 +60,7 @@ def instrumented_run(params, controller_name, condition_name, gains):
     try:
         outcome = simulate.simulate_run(
             params=params, controller_name=controller_name, condition_name=condition_name,
-            gains=gains, metadata={},
+            gains=gains, metadata={}, true_uncertainty=true_uncertainty,
         )
     finally:
         controllers.make_controller = original_make

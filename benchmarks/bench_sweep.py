@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -20,19 +21,23 @@ from stsmc.pipeline.config import load_params
 from stsmc.pipeline.sweep import run_sweep, with_overrides
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_run import instrumented_run  # noqa: E402  (the same instrumented run as bench_run)
 
 
 def breakdown(params, scenarios: int) -> dict[str, list[float]]:
-    """Seconds per step of each scenario's task, run here serially (no Dask)."""
+    """Seconds per step of each scenario's task, run here serially (no Dask); a run's
+    simulation split as bench_run.py does (timers add ≈ 0.5 µs per call)."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
     from stsmc.pipeline.scenarios import scenario, unit_points
-    from stsmc.pipeline.simulate import simulate_run
 
     points = unit_points(params, scenarios)
     report = params.report
-    times: dict[str, list[float]] = {"scenario + step rule": [], "gains (bounds along q_d)": [],
-                                     "simulate (per run)": [], "metrics (per run)": []}
+    times: dict[str, list[float]] = {
+        "scenario + step rule": [], "gains (bounds along q_d)": [], "simulate (per run)": [],
+        "  nominal model (Drake)": [], "  observer": [], "  controller rest": [],
+        "  Drake + adapter": [], "metrics (per run)": []}
     for i in range(scenarios):
         start = time.perf_counter()
         s = scenario(params, i, points[i])
@@ -43,10 +48,14 @@ def breakdown(params, scenarios: int) -> dict[str, list[float]]:
         for controller in params.sweep.controllers:
             for condition in params.sweep.conditions:
                 start = time.perf_counter()
-                outcome = simulate_run(params=s.params, controller_name=controller,
-                                       condition_name=condition, gains=gains,
-                                       true_uncertainty=False)
+                outcome, parts = instrumented_run(s.params, controller, condition, gains,
+                                                  true_uncertainty=False)
                 times["simulate (per run)"].append(time.perf_counter() - start)
+                times["  nominal model (Drake)"].append(parts["model"])
+                times["  observer"].append(parts["observer"])
+                times["  controller rest"].append(parts["controller"] - parts["model"]
+                                                  - parts["observer"])
+                times["  Drake + adapter"].append(outcome.wall_time - parts["controller"])
                 start = time.perf_counter()
                 run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
                             reaching_band=report.reaching_band,
@@ -101,7 +110,7 @@ def main() -> None:
           "median [min–max] s):")
     for step, values in times.items():
         print(f"  {step:<26} {statistics.median(values):6.3f}  [{min(values):.3f}–{max(values):.3f}]")
-    per_scenario = sum(sum(v) for v in times.values()) / args.breakdown_scenarios
+    per_scenario = sum(sum(v) for k, v in times.items() if not k.startswith(" ")) / args.breakdown_scenarios
     print(f"  {'one scenario, all steps':<26} {per_scenario:6.3f}  "
           f"({per_scenario / runs_per_scenario:.3f} s per run)\n")
 
