@@ -14,13 +14,23 @@ LogsOption = Annotated[Path, typer.Option("--logs", "-l", help="Folder of MCAP r
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Folder for metrics, tables, figures, report.")]
 
 
-def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False) -> dict:
-    """Read every log in `logs_dir`, write the report into `out_dir` (atomically)."""
+SweepOption = Annotated[Path | None, typer.Option(
+    "--sweep", "-s", show_default=False,
+    help="A sweep's runs.parquet: add the \"Over the scenario space\" section (its claims.json, "
+    "tables and figures, from `stsmc claims`, are linked as OUT/sweep/).")]
+
+
+def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False,
+                 sweep_runs: Path | None = None) -> dict:
+    """Read every log in `logs_dir`, write the report into `out_dir` (atomically); with
+    `sweep_runs`, the report includes that sweep's claims."""
+    from stsmc.cli.claims import load_sweep_analysis
     from stsmc.pipeline.logs import LogError, read_run_logs, run_log_paths
     from stsmc.pipeline.metrics import validate_run_log
     from stsmc.pipeline.report.install import write_report
 
     settings = load_params(params_path).report
+    sweep = None if sweep_runs is None else load_sweep_analysis(params_path, sweep_runs)
     logs = read_run_logs(logs_dir)
     # A log can be readable yet unusable for metrics (e.g. a run that diverged at its first
     # step has one sample): refuse it here, naming the file, before anything is written.
@@ -37,6 +47,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
         chattering_cutoff_hz=settings.chattering_cutoff_hz,
         reaching_band=settings.reaching_band,
         steady_state_from_s=settings.steady_state_from_s,
+        sweep=sweep,
     )
     if not quiet:
         typer.echo(f"report: {len(logs)} runs from {logs_dir} → {out_dir}/report.md, "
@@ -73,8 +84,9 @@ def register(app: typer.Typer) -> None:
         logs: LogsOption = Path("results/logs"),
         out: OutOption = Path("results"),
         params: ParamsOption = Path("params.yaml"),
+        sweep: SweepOption = None,
     ) -> None:
         """Compute metrics from the logs; write tables, figures and report.md."""
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
-        build_report(params, logs, out)
+        build_report(params, logs, out, sweep_runs=sweep)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
+from itertools import pairwise
 from typing import Any, Literal
 
 from stsmc.pipeline import paper
@@ -45,16 +46,38 @@ METRIC_LABELS |= {STEADY_METRIC_OF[metric]: label for metric, label in METRIC_LA
 
 @dataclass(frozen=True)
 class Claim:
-    """One of the paper's claims as a test on metrics: "ranking" (HOSTSMC < ESMC < TSMC in
-    every metric, both conditions) or "insensitivity" (HOSTSMC's change certain → uncertain
-    within ± a threshold in every metric)."""
+    """One of the paper's claims as a test on metrics: "ranking" (`order`, smallest first, in
+    every metric and condition: by default HOSTSMC < ESMC < TSMC, both conditions) or
+    "insensitivity" (HOSTSMC's change certain → uncertain within ± a threshold in every
+    metric). A sweep narrows a claim to one condition or one pair of controllers with
+    `in_condition` and `between`, so its part-claims keep this one decision rule."""
 
     test: Literal["ranking", "insensitivity"]
     metrics: tuple[str, ...]
+    order: tuple[str, ...] = RANKING_ORDER  # ranking: controllers, smallest value first
+    conditions: tuple[str, ...] = CONDITION_NAMES  # ranking: the conditions it is tested in
 
     def over_steady_state(self) -> Claim:
         """The same test on the metrics over t ≥ T₀."""
         return replace(self, metrics=tuple(STEADY_METRIC_OF[m] for m in self.metrics))
+
+    def on_metric(self, metric: str) -> Claim:
+        """The same test on one of its metrics only."""
+        return replace(self, metrics=(metric,))
+
+    def in_condition(self, condition: str) -> Claim:
+        """The ranking in one condition only."""
+        return replace(self, conditions=(condition,))
+
+    def between(self, *controllers: str) -> Claim:
+        """The ranking of these controllers only (e.g. one pair), smallest first."""
+        return replace(self, order=tuple(controllers))
+
+    def runs(self) -> tuple[RunKey, ...]:
+        """The (controller, condition) runs the claim's decision needs."""
+        if self.test == "insensitivity":
+            return (("hostsmc", "certain"), ("hostsmc", "uncertain"))
+        return tuple((c, k) for c in self.order for k in self.conditions)
 
 
 ERROR_RANKING = Claim("ranking", tuple(ERROR_METRICS))  # claim (a)
@@ -65,7 +88,7 @@ CHATTERING_RANKING = Claim("ranking", tuple(CHATTERING_METRICS))  # claim (c)
 @dataclass(frozen=True)
 class Check:
     """One comparison a claim rests on. Ranking: one metric in one condition, `values` those of
-    RANKING_ORDER. Insensitivity: one metric across the conditions (`condition` None),
+    `controllers` (the claim's order). Insensitivity: one metric across the conditions (`condition` None),
     `values` HOSTSMC's certain, uncertain and change [%]."""
 
     metric: str
@@ -73,6 +96,7 @@ class Check:
     holds: bool | None  # None: not evaluated, `missing` says why
     values: tuple[float | None, ...]
     missing: tuple[str, ...]
+    controllers: tuple[str, ...] = RANKING_ORDER  # ranking: whose `values` they are
 
 
 def unavailable_runs(logs: Sequence[RunLog]) -> dict[RunKey, str]:
@@ -114,15 +138,16 @@ def _ranking_checks(
 ) -> list[Check]:
     checks = []
     for metric in claim.metrics:
-        for condition in CONDITION_NAMES:
+        for condition in claim.conditions:
             found = [
                 _usable_value(metrics, unavailable, controller, condition, metric)
-                for controller in RANKING_ORDER
+                for controller in claim.order
             ]
             missing = tuple(reason for _, reason in found if reason)
             values = tuple(value for value, _ in found)
-            holds = None if missing else values[0] < values[1] < values[2]
-            checks.append(Check(metric, condition, holds, values, missing))
+            # strict: a tie is not "smaller", so equal values refute the ranking
+            holds = None if missing else all(a < b for a, b in pairwise(values))
+            checks.append(Check(metric, condition, holds, values, missing, claim.order))
     return checks
 
 
@@ -215,7 +240,7 @@ def _check_text(
     if check.condition is not None:
         numbers = ", ".join(
             f"{CONTROLLER_LABELS[c]} {format_number(v)}"
-            for c, v in zip(RANKING_ORDER, check.values, strict=True)
+            for c, v in zip(check.controllers, check.values, strict=True)
         )
         return f"{label}: {numbers} — {outcome}"
     certain, uncertain, change = check.values

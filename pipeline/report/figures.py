@@ -35,7 +35,7 @@ def runs_by_condition(logs: Sequence[RunLog]) -> dict[str, dict[str, RunLog]]:
     return {c: grouped[c] for c in ordered_conditions}
 
 
-def _save(figure: Figure, path: Path) -> None:
+def save_figure(figure: Figure, path: Path) -> None:
     # No "Software" tag, so the PNG bytes depend only on the plotted data.
     figure.savefig(path, dpi=FIGURE_DPI, metadata={"Software": None})
 
@@ -103,19 +103,19 @@ def _plot_joint_signal(
 def _figure_joint_positions(runs, condition, path: Path) -> None:
     figure, axes = _joint_grid(f"Joint positions vs reference — {condition} condition")
     _plot_joint_signal(axes, runs, "q", "q_d", "q [rad]", range(len(axes)))
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _figure_joint1_position(runs, condition, path: Path) -> None:
     figure, axis = _single_axes(f"Joint 1 position vs reference — {condition} condition")
     _plot_joint_signal([axis], runs, "q", "q_d", "q [rad]", [0])
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _figure_torques(runs, condition, path: Path) -> None:
     figure, axes = _joint_grid(f"Joint torques — {condition} condition")
     _plot_joint_signal(axes, runs, "tau", None, "τ [N·m]", range(len(axes)))
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _full_and_zoom(title: str) -> tuple[Figure, Any, Any]:
@@ -146,7 +146,7 @@ def _figure_joint1_torque(runs, condition, path: Path) -> None:
     figure, full, zoom = _full_and_zoom(f"Joint 1 torque — {condition} condition")
     _plot_joint_signal([full], runs, "tau", None, "τ [N·m]", [0])
     _plot_zoom(zoom, runs, "tau", "joint 1: τ [N·m]")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _figure_position_error(runs, condition, path: Path) -> None:
@@ -163,7 +163,7 @@ def _figure_position_error(runs, condition, path: Path) -> None:
     axis.set_ylabel("e_p [m]")
     axis.grid(True, alpha=0.3)
     axis.legend(loc="best", fontsize="small")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _figure_position_error_log(runs, condition, path: Path, steady_state_from_s: float) -> None:
@@ -185,7 +185,7 @@ def _figure_position_error_log(runs, condition, path: Path, steady_state_from_s:
     axis.set_ylabel("e_p [m] (log)")
     axis.grid(True, alpha=0.3)
     axis.legend(loc="best", fontsize="small")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _log_binned_peaks(
@@ -239,7 +239,7 @@ def _figure_torque_spectrum(runs, condition, path: Path, cutoff_hz: float) -> No
     for axis in axes[-2:]:
         axis.set_xlabel("frequency [Hz]")
     axes[0].legend(loc="best", fontsize="small")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _figure_sliding_joint1(runs, condition, path: Path, band: float) -> None:
@@ -259,7 +259,7 @@ def _figure_sliding_joint1(runs, condition, path: Path, band: float) -> None:
     axis.grid(True, alpha=0.3)
     axis.legend(loc="best", fontsize="small")
     _plot_zoom(zoom, runs, "sliding", "S₁ [rad/s]")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def write_figures(

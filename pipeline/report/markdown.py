@@ -160,9 +160,12 @@ def report_markdown(
     figures: Mapping[str, list[tuple[str, str]]],
     verdicts: Sequence[Verdict],
     unavailable: Mapping[RunKey, str],
+    *,
+    sweep_section: Sequence[str] | None = None,
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
-    name)]}), runs in `unavailable` flagged at the top."""
+    name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
+    `sweep_markdown.sweep_section_markdown`) right after the single-run verdicts."""
     provenance = metrics["provenance"]
     lines = [
         "# stsmc: reproduction of HOSTSMC vs ESMC vs TSMC (PUMA 560)",
@@ -191,6 +194,8 @@ def report_markdown(
         cells = [verdict.claim, f"**{verdict.outcome}**", verdict.details]
         lines.append("| " + " | ".join(escape_cell(cell) for cell in cells) + " |")
     lines.append("")
+    if sweep_section:
+        lines += [*sweep_section, ""]
     lines += findings_markdown(metrics, unavailable)
 
     for table in tables:
