@@ -11,6 +11,7 @@ import typer
 
 from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
 from stsmc.cli.run import DurationOption, JobsOption, default_jobs, execute, prepare
+from stsmc.pipeline.config import load_params
 
 
 def _read_json(path: Path, what: str) -> dict:
@@ -88,6 +89,76 @@ def fresh_metrics(params_path: Path, baseline: dict, duration: float | None, job
         )
 
 
+TINY_SWEEP_SCENARIOS = 3  # a new sweep baseline without --scenarios: enough for every claim
+TINY_SWEEP_DURATION_S = 1.0  # … and without --duration: reaching phase and the first t ≥ T₀
+
+
+def _read_claims(path: Path, what: str) -> dict:
+    if not path.is_file():
+        raise fail(f"{path}: {what} not found")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise fail(f"{path}: {what} is not valid JSON ({exc.__class__.__name__})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("claims"), dict) or not isinstance(
+            data.get("provenance"), dict):
+        raise fail(f"{path}: {what} is not a claims.json (no claims / provenance objects)")
+    return data
+
+
+def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: int) -> dict:
+    """Run a sweep of `scenarios` × `duration` s in a temporary folder; its claims.json content
+    (as written: through JSON, so NaN is null like in the baseline)."""
+    from stsmc.cli.claims import load_sweep_analysis
+    from stsmc.pipeline.metrics import metrics_json_text
+    from stsmc.pipeline.report.sweep_tables import claims_document
+    from stsmc.pipeline.sweep import SweepError, run_sweep, with_overrides
+
+    params = with_overrides(load_params(params_path), scenarios=scenarios, duration=duration)
+    with tempfile.TemporaryDirectory(prefix="stsmc-check-sweep-") as tmp:
+        try:
+            result = run_sweep(params=params, out_dir=Path(tmp), workers=workers)
+        except SweepError as exc:
+            raise fail(str(exc), EXIT_FAILED) from None
+        analysis = load_sweep_analysis(params_path, result.path)
+        return json.loads(metrics_json_text(claims_document(analysis)))
+
+
+def check_sweep(params: Path, baseline: Path, tolerances: Path, claims: Path | None,
+                scenarios: int | None, duration: float | None, workers: int,
+                write_baseline: bool) -> None:
+    """`stsmc check --sweep-baseline`: a sweep's claims.json against a committed one."""
+    from stsmc.pipeline.check import claims_as_metrics, compare_metrics
+    from stsmc.pipeline.metrics import write_metrics_json
+
+    if write_baseline:
+        if claims is not None:
+            raise fail("--write-baseline sweeps afresh; do not give --claims")
+        fresh = fresh_claims(params, scenarios or TINY_SWEEP_SCENARIOS,
+                             duration or TINY_SWEEP_DURATION_S, workers)
+        write_metrics_json(fresh, baseline)
+        typer.echo(f"wrote sweep baseline {baseline}")
+        return
+    reference = _read_claims(baseline, "sweep baseline")
+    limits = _load_tolerances(tolerances)
+    if claims is not None:
+        fresh = _read_claims(claims, "claims")
+    else:
+        size = reference["provenance"]
+        fresh = fresh_claims(params, scenarios or int(size["scenarios"]),
+                             duration or float(size["duration_s"]), workers)
+    expected = claims_as_metrics(reference)
+    deviations = compare_metrics(claims_as_metrics(fresh), expected, limits)
+    checked = sum(len(v) for by in expected.values() for v in by.values())
+    if deviations:
+        for deviation in deviations:
+            typer.echo(f"moved: {deviation}", err=True)
+        typer.echo(f"check failed: {len(deviations)} of {checked} sweep values beyond tolerance "
+                   f"(baseline {baseline})", err=True)
+        raise typer.Exit(EXIT_FAILED)
+    typer.echo(f"check passed: {checked} sweep values within tolerance of {baseline}")
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     @handles_errors
@@ -109,10 +180,35 @@ def register(app: typer.Typer) -> None:
         write_baseline: Annotated[
             bool, typer.Option("--write-baseline", help="Write the fresh metrics as the new baseline.")
         ] = False,
+        sweep_baseline: Annotated[
+            Path | None,
+            typer.Option("--sweep-baseline", show_default=False,
+                         help="Check a sweep's claims.json against this one instead (fresh: a "
+                         "sweep of the baseline's N and duration; --duration is sweep.duration)."),
+        ] = None,
+        claims: Annotated[
+            Path | None,
+            typer.Option("--claims", show_default=False,
+                         help="With --sweep-baseline: the claims.json to check; default: sweep afresh."),
+        ] = None,
+        scenarios: Annotated[
+            int | None,
+            typer.Option("--scenarios", "-n", min=1, show_default=False,
+                         help="With --sweep-baseline: scenarios of the fresh sweep."),
+        ] = None,
     ) -> None:
         """Compare metrics with a baseline; non-zero exit naming every metric that moved."""
         from stsmc.pipeline.check import compare_metrics
         from stsmc.pipeline.metrics import write_metrics_json
+
+        if sweep_baseline is not None:
+            if metrics is not None:
+                raise fail("--metrics is for run metrics; with --sweep-baseline use --claims")
+            check_sweep(params, sweep_baseline, tolerances, claims, scenarios, duration, jobs,
+                        write_baseline)
+            return
+        if claims is not None or scenarios is not None:
+            raise fail("--claims and --scenarios need --sweep-baseline")
 
         if write_baseline:
             if metrics is not None:

@@ -197,3 +197,30 @@ def compare_metrics(
                     )
                 )
     return deviations
+
+
+def claims_as_metrics(document: Mapping[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
+    """A sweep's claims.json (`stsmc claims`) in the layout `compare_metrics` takes, so the
+    same tolerances apply: {"claims": {claim: {k, n, share, ci95_low, ci95_high,
+    not_usable_<reason>}}, "ratios": {ratio: {n, median, ci95_low, ci95_high}}, "nearest":
+    {"rank1"…: {scenario, distance, worst_cell_factor}, "summary": {…}}}. Tolerance patterns
+    name them "claims/<claim>/k", "ratios/<ratio>/median", … (the "/" form)."""
+
+    def interval(value: Any) -> dict[str, Any]:
+        low, high = value if value else (None, None)
+        return {"ci95_low": low, "ci95_high": high}
+
+    claims = {
+        name: {"k": c["k"], "n": c["n"], "share": c["share"], **interval(c["ci95"]),
+               **{f"not_usable_{reason}": count for reason, count in c["not_usable"].items()}}
+        for name, c in document.get("claims", {}).items()
+    }
+    ratios = {name: {"n": r["n"], "median": r["median"], **interval(r["ci95"])}
+              for name, r in document.get("ratios", {}).items()}
+    paper = document.get("nearest_to_paper", {})
+    nearest: dict[str, dict[str, Any]] = {
+        f"rank{i + 1}": {key: item[key] for key in ("scenario", "distance", "worst_cell_factor")}
+        for i, item in enumerate(paper.get("nearest", []))
+    }
+    nearest["summary"] = {key: value for key, value in paper.items() if key != "nearest"}
+    return {"claims": claims, "ratios": ratios, "nearest": nearest}

@@ -23,3 +23,17 @@ metrics:
   "error_mean_square_share_before_steady": {atol: 1.0e-3}  # share in [0, 1]
   "lambda_over_gamma_max*": {rtol: 2.0e-2}             # max of single samples: switching-sensitive
   "lambda_error_over_delta_max*": {rtol: 2.0e-2}       # idem
+# A sweep's claims.json (`stsmc check --sweep-baseline`, flattened by pipeline/check.py's
+# claims_as_metrics into "claims/<claim>/k", "ratios/<ratio>/median", "nearest/rank1/distance").
+# Counts must not move: a claim that flips in one scenario is a changed result. Shares and
+# intervals are functions of k and n (last-bit only). Ratios and distances are of errors, whose
+# cross-CPU tolerance is 1e-3 above: a ratio of two such errors moves by up to 2e-3.
+  "claims/*/k": {atol: 0.0}
+  "claims/*/n": {atol: 0.0}
+  "claims/*/not_usable_*": {atol: 0.0}
+  "claims/*": {atol: 1.0e-12}
+  "ratios/*/n": {atol: 0.0}
+  "ratios/*": {rtol: 2.0e-3}
+  "nearest/*/scenario": {atol: 0.0}
+  "nearest/summary/*": {atol: 0.0}
+  "nearest/*": {rtol: 2.0e-3}
