@@ -4,6 +4,9 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+# CI's sweep regression: the claims of 3 scenarios × 1.5 s (past T₀ = 1 s, so the t ≥ T₀
+# claims are decided too)
+SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
 .PHONY: reproduce test check bench lint clean constraints results
 
@@ -30,9 +33,11 @@ test: $(BIN)/.stsmc-installed
 results: $(BIN)/.stsmc-installed
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json --write-baseline
+	$(BIN)/stsmc check --sweep-baseline $(SWEEP_BASELINE) --scenarios 3 --duration 1.5 --write-baseline
 
 check: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json
+	$(BIN)/stsmc check --sweep-baseline $(SWEEP_BASELINE)
 
 bench: $(BIN)/.stsmc-installed
 	$(BIN)/python benchmarks/bench_run.py

@@ -4,7 +4,10 @@
 #   controllers are designed jointly from shared bounds (pipeline/design.py), and each log
 #   records them all, so the stage declares exactly simulation, reference, conditions and
 #   controllers — not `run` (which runs a bare `stsmc run` starts) nor `report`.
-# report: metrics from the logs alone, tables, figures and report.md (committed to git).
+# report: metrics from the logs alone, tables, figures and report.md (committed to git), with
+#   the sweep's claims ("Over the scenario space") from runs.parquet.
+# claims: the paper's claims over the sweep (claims.json, tables, figures), from runs.parquet
+#   alone; T₀ (report.steady_state_from_s) labels the t ≥ T₀ claims.
 stages:
   simulate:
     matrix:
@@ -27,11 +30,14 @@ stages:
       - results/logs/${item.controller}-${item.condition}.mcap
 
   report:
-    cmd: stsmc report --params params.yaml --logs results/logs --out results
+    cmd: >-
+      stsmc report --params params.yaml --logs results/logs --out results
+      --sweep results/sweep/runs.parquet
     deps:
       - cli
       - pipeline
       - constraints.txt
+      - results/sweep/runs.parquet
       - results/logs/tsmc-certain.mcap
       - results/logs/tsmc-uncertain.mcap
       - results/logs/esmc-certain.mcap
@@ -50,4 +56,25 @@ stages:
           cache: false
     plots:
       - results/figures:
+          cache: false
+
+  claims:
+    cmd: >-
+      stsmc claims --params params.yaml --runs results/sweep/runs.parquet
+      --out results/sweep --quiet
+    deps:
+      - cli
+      - pipeline
+      - constraints.txt
+      - results/sweep/runs.parquet
+    params:
+      - report.steady_state_from_s
+    metrics:
+      - results/sweep/claims.json:
+          cache: false
+    outs:
+      - results/sweep/tables:
+          cache: false
+    plots:
+      - results/sweep/figures:
           cache: false

@@ -124,9 +124,11 @@ class SweepTable:
 
 
 def required_columns(factors: Sequence[str]) -> list[str]:
+    """Columns the claims need. The t ≥ T₀ metrics are not among them: runs no longer than T₀
+    have none, and their claims are then decided nowhere (every scenario "no finite value")."""
     return [
         "scenario", "controller", "condition", "status", "message", "sweep_seed", *factors,
-        *CLAIM_METRICS, "package_version", "git_revision", "sweep_hash",
+        *ERROR_METRICS, *CHATTERING_METRICS, "package_version", "git_revision", "sweep_hash",
     ]  # fmt: skip
 
 
@@ -185,6 +187,7 @@ class ScenarioRuns:
 def scenario_runs(table: SweepTable) -> dict[int, ScenarioRuns]:
     """Every scenario's rows, keyed by scenario index."""
     result: dict[int, ScenarioRuns] = {}
+    present = [m for m in CLAIM_METRICS if m in table.frame.columns]
     for index, rows in table.frame.groupby("scenario", sort=True):
         metrics: dict[str, dict[str, dict[str, float]]] = {}
         unavailable: dict[RunKey, str] = {}
@@ -195,7 +198,7 @@ def scenario_runs(table: SweepTable) -> dict[int, ScenarioRuns]:
             if row["status"] != "ok":
                 message = row["message"] if isinstance(row["message"], str) else ""
                 unavailable[key] = f"status {row['status']!r}" + (f": {message}" if message else "")
-            values = {m: float(row[m]) for m in CLAIM_METRICS if _is_real(row[m])}
+            values = {m: float(row[m]) for m in present if _is_real(row[m])}
             metrics.setdefault(key[0], {})[key[1]] = values
         result[int(index)] = ScenarioRuns(metrics, unavailable, status)
     return result
