@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from stsmc.cli.main import app
 from stsmc.pipeline.logs import read_run_log
 
-COMMANDS = ("reproduce", "run", "report", "check", "gains", "model", "inspect")
+COMMANDS = ("reproduce", "run", "claims", "report", "check", "gains", "model", "inspect")
 
 
 @pytest.fixture(scope="module")

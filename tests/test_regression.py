@@ -57,3 +57,49 @@ def test_check_fails_when_a_committed_rms_error_is_worsened_by_half(
     assert result.exit_code == 1
     assert "esmc/uncertain/rms_error_m" in result.output
     assert "1 of" in result.output  # exactly that metric, nothing else
+
+
+# --------------------------------------------------------------------------------- the sweep
+
+SWEEP_BASELINE = REPO / "results" / "baselines" / "sweep-tiny" / "claims.json"
+COMMITTED_SWEEP = REPO / "results" / "sweep"
+
+
+def test_tiny_sweep_claims_match_the_committed_baseline() -> None:
+    # a fresh sweep of the baseline's size (3 scenarios × 1.5 s): any change to a controller,
+    # the model, a metric or a claim moves a count, ratio or distance
+    result = check("--sweep-baseline", SWEEP_BASELINE, "--tolerances", TOLERANCES)
+    assert result.exit_code == 0, result.output
+    assert "check passed" in result.output
+
+
+def test_sweep_check_names_a_claim_whose_count_moved(tmp_path: Path) -> None:
+    baseline = json.loads(SWEEP_BASELINE.read_text())
+    name = "pairwise/hostsmc<tsmc/rms_error_m/certain"
+    claim = baseline["claims"][name]
+    claim["k"] = claim["k"] - 1 if claim["k"] else 1  # one scenario's verdict flipped
+    moved = tmp_path / "claims.json"
+    moved.write_text(json.dumps(baseline))
+    result = check("--sweep-baseline", moved, "--claims", SWEEP_BASELINE, "--tolerances",
+                   TOLERANCES)
+    assert result.exit_code == 1
+    assert f"claims/{name}/k" in result.output
+    assert "1 of" in result.output  # exactly that value, nothing else
+
+
+@pytest.mark.skipif(not (COMMITTED_SWEEP / "runs.parquet").is_file(),
+                    reason="results/sweep/runs.parquet not present (a DVC output: `make results` "
+                    "or `dvc pull`/`dvc repro` makes it)")
+def test_committed_claims_match_the_committed_sweep_table() -> None:
+    from stsmc.pipeline.config import load_params
+    from stsmc.pipeline.metrics import metrics_json_text
+    from stsmc.pipeline.report.sweep_claims import read_sweep_table
+    from stsmc.pipeline.report.sweep_factors import analyse_sweep
+    from stsmc.pipeline.report.sweep_tables import claims_document
+
+    t0 = load_params(REPO / "params.yaml").report.steady_state_from_s
+    analysis = analyse_sweep(read_sweep_table(COMMITTED_SWEEP / "runs.parquet"),
+                             steady_state_from_s=t0)
+    committed = (COMMITTED_SWEEP / "claims.json").read_text(encoding="utf-8")
+    assert metrics_json_text(claims_document(analysis)) == committed, (
+        "results/sweep/claims.json is stale: run `make results`")

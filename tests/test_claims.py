@@ -1,0 +1,283 @@
+"""The paper's claims over a sweep (pipeline/report/sweep_*.py) on hand-made tables: intervals
+and bootstrap against known values, claim logic (ties, a diverged run, a missing controller,
+an error run, a non-finite value), what decides a claim, and the distance to the paper."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from stsmc.pipeline import paper
+from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.metrics import metrics_json_text
+from stsmc.pipeline.report.sweep_claims import (
+    CLAIM_METRICS,
+    PAIRS,
+    SweepTableError,
+    clopper_pearson,
+    median_interval,
+    share_of,
+    sweep_table,
+)
+from stsmc.pipeline.report.sweep_factors import analyse_sweep, slice_count
+from stsmc.pipeline.report.sweep_figures import write_sweep_figures
+from stsmc.pipeline.report.sweep_markdown import sweep_section_markdown, sweep_verdict
+from stsmc.pipeline.report.sweep_tables import claims_document
+
+SEED = 7
+# Errors and chattering per controller where every claim holds: HOSTSMC < ESMC < TSMC, and
+# HOSTSMC +1 % when uncertain (within the 5 % of "nearly insensitive"), the others +20 %.
+GOOD = {"hostsmc": 1.0, "esmc": 2.0, "tsmc": 3.0}
+UNCERTAIN = {"hostsmc": 1.01, "esmc": 1.2, "tsmc": 1.2}
+FACTOR_SPECS = {
+    "initial_error": {"distribution": "log_uniform", "low": 0.01, "high": 1.0},
+    "control_period": {"distribution": "choice", "values": [0.0005, 0.001, 0.002]},
+    "noise_std": 0.0,  # fixed: not a factor of the analysis
+}
+
+
+def scenario_rows(index, *, values=None, status=None, drop=(), factors=None):
+    """The six runs of scenario `index`: GOOD values unless `values[(c, k)]` overrides some,
+    `status[(c, k)]` marks a run, `drop` leaves runs out of the table."""
+    factors = {"initial_error": 0.1, "control_period": 0.001, "noise_std": 0.0, **(factors or {})}
+    rows = []
+    for controller in CONTROLLER_NAMES:
+        for condition in CONDITION_NAMES:
+            key = (controller, condition)
+            if key in drop:
+                continue
+            scale = GOOD[controller] * (UNCERTAIN[controller] if condition == "uncertain" else 1)
+            metrics = dict.fromkeys(CLAIM_METRICS, scale)
+            metrics.update((values or {}).get(key, {}))
+            rows.append({
+                "scenario": index, "controller": controller, "condition": condition,
+                "status": (status or {}).get(key, "ok"), "message": "", "sweep_seed": SEED,
+                **factors, **metrics, "package_version": "0.1.0", "git_revision": "abc",
+                "sweep_hash": "hash",
+            })  # fmt: skip
+    return rows
+
+
+def make_table(*scenarios: list[dict]):
+    frame = pd.DataFrame([row for rows in scenarios for row in rows])
+    metadata = {"factors": list(FACTOR_SPECS), "sweep": {"factors": FACTOR_SPECS, "duration": 2.0}}
+    return sweep_table(frame, metadata, Path("hand-made.parquet"))
+
+
+def analysis_of(*scenarios):
+    return analyse_sweep(make_table(*scenarios), steady_state_from_s=1.0)
+
+
+def shares(analysis) -> dict[str, tuple[int, int]]:
+    return {r.claim.name: (r.share.k, r.share.n) for r in analysis.results}
+
+
+# --------------------------------------------------------------------------------- intervals
+
+
+def test_clopper_pearson_against_closed_forms_and_published_values():
+    # k = 0 and k = n have closed forms: upper = 1 − (α/2)^(1/n), lower = (α/2)^(1/n).
+    # scipy computes them from beta quantiles in double precision: 1e-12 is ~1000 ulp.
+    assert clopper_pearson(0, 10) == (0.0, pytest.approx(1 - 0.025 ** (1 / 10), abs=1e-12))
+    assert clopper_pearson(10, 10) == (pytest.approx(0.025 ** (1 / 10), abs=1e-12), 1.0)
+    # k = n/2: R's binom.test(5, 10) prints [0.1870860, 0.8129140] (7 digits: tolerance half
+    # a unit of the last printed digit), symmetric about ½ to double precision.
+    low, high = clopper_pearson(5, 10)
+    assert low == pytest.approx(0.1870860, abs=5e-8)
+    assert high == pytest.approx(0.8129140, abs=5e-8)
+    assert low + high == pytest.approx(1.0, abs=1e-12)
+    # SPEC §7: at N = 100 the exact interval around ½ is ≈ ±10 % (R: [0.3983, 0.6017]).
+    low, high = clopper_pearson(50, 100)
+    assert (low, high) == (pytest.approx(0.3983, abs=5e-5), pytest.approx(0.6017, abs=5e-5))
+
+
+def test_share_without_usable_scenarios_has_no_interval():
+    share = share_of({0: None, 1: None}, {"diverged": 2})
+    assert (share.k, share.n, share.share, share.ci95) == (0, 0, None, None)
+    assert share.scenarios == 2
+
+
+def test_bootstrap_median_is_deterministic_and_known():
+    data = list(np.random.default_rng(1).normal(size=40))
+    first, second = median_interval(data, SEED), median_interval(data, SEED)
+    assert first == second  # same data and seed: bit-identical (no global RNG)
+    assert first[0] == float(np.median(data))
+    # 1, 2, …, 101: median 51. The percentile interval of a median of n = 101 is close to the
+    # order statistics n/2 ± 1.96·√n/2 ≈ 51 ± 10; ±3 covers bootstrap noise and discreteness.
+    median, (low, high) = median_interval(list(range(1, 102)), SEED)
+    assert median == 51.0
+    assert low == pytest.approx(41, abs=3) and high == pytest.approx(61, abs=3)
+    # identical values: every resample's median is that value, exactly
+    assert median_interval([0.5] * 9, SEED) == (0.5, (0.5, 0.5))
+    assert median_interval([0.5], SEED) == (0.5, None)
+
+
+# --------------------------------------------------------------------------------- claim logic
+
+
+def test_every_claim_holds_where_the_table_was_built_to_satisfy_them():
+    found = shares(analysis_of(scenario_rows(0), scenario_rows(1)))
+    assert len(found) == 74  # 37 claims, whole run and t ≥ T₀
+    assert set(found.values()) == {(2, 2)}
+
+
+def test_a_tie_refutes_the_ranking_and_only_the_tied_pair():
+    tie = {("hostsmc", "certain"): {"rms_error_m": GOOD["esmc"]}}  # HOSTSMC = ESMC
+    found = shares(analysis_of(scenario_rows(0, values=tie)))
+    assert found["ranking/rms_error_m/certain"] == (0, 1)
+    assert found["pairwise/hostsmc<esmc/rms_error_m/certain"] == (0, 1)
+    assert found["pairwise/hostsmc<tsmc/rms_error_m/certain"] == (1, 1)
+    assert found["pairwise/esmc<tsmc/rms_error_m/certain"] == (1, 1)
+    assert found["ranking/rms_error_m/uncertain"] == (1, 1)
+    assert found["paper/error_ranking"] == (0, 1)
+    assert found["paper/error_ranking/steady"] == (1, 1)  # the tie is in the whole-run value
+
+
+def test_a_diverged_run_is_counted_apart_and_its_metrics_never_used():
+    # the diverged run's (truncated) metrics would refute every claim it enters
+    broken = {("hostsmc", "uncertain"): dict.fromkeys(CLAIM_METRICS, 100.0)}
+    diverged = {("hostsmc", "uncertain"): "diverged"}
+    analysis = analysis_of(scenario_rows(0), scenario_rows(1, values=broken, status=diverged))
+    found = shares(analysis)
+    assert found["ranking/rms_error_m/certain"] == (2, 2)  # does not need the diverged run
+    assert found["pairwise/esmc<tsmc/rms_error_m/uncertain"] == (2, 2)
+    assert found["ranking/rms_error_m/uncertain"] == (1, 1)
+    assert found["insensitivity/hostsmc/rms_error_m"] == (1, 1)
+    excluded = analysis.result("ranking/rms_error_m/uncertain").share.excluded
+    assert excluded == {"error": 0, "diverged": 1, "missing_run": 0, "no_finite_value": 0}
+    assert analysis.statuses["hostsmc/uncertain"] == {"ok": 1, "diverged": 1, "error": 0}
+    ratio = next(r for r in analysis.ratios if r.name == "hostsmc/uncertain/certain/rms_error_m")
+    assert sorted(ratio.values) == [0]  # the diverged scenario has no ratio either
+
+
+def test_a_missing_controller_an_error_run_and_a_nan_each_have_their_reason():
+    no_esmc = scenario_rows(0, drop=(("esmc", "certain"), ("esmc", "uncertain")))
+    errors = {(c, k): "error" for c in CONTROLLER_NAMES for k in CONDITION_NAMES}
+    nan = {("tsmc", "certain"): {"rms_error_m": math.nan}}
+    analysis = analysis_of(no_esmc, scenario_rows(1, status=errors), scenario_rows(2, values=nan))
+    ranking = analysis.result("ranking/rms_error_m/certain").share
+    assert (ranking.k, ranking.n) == (0, 0)
+    assert ranking.excluded == {"error": 1, "diverged": 0, "missing_run": 1, "no_finite_value": 1}
+    pair = analysis.result("pairwise/hostsmc<tsmc/rms_error_m/certain").share
+    assert (pair.k, pair.n) == (1, 1)  # scenario 0 has both, scenario 2's TSMC value is NaN
+    insensitive = analysis.result("insensitivity/hostsmc/rms_error_m").share
+    assert (insensitive.k, insensitive.n) == (2, 2)  # needs HOSTSMC only
+
+
+def test_the_ranking_holds_exactly_where_all_three_pairs_hold():
+    rng = np.random.default_rng(3)
+    scenarios = []
+    for index in range(40):  # random errors: every order of the three controllers occurs
+        values = {(c, k): {"rms_error_m": float(rng.uniform(1, 4))}
+                  for c in CONTROLLER_NAMES for k in CONDITION_NAMES}
+        scenarios.append(scenario_rows(index, values=values))
+    analysis = analysis_of(*scenarios)
+    for condition in CONDITION_NAMES:
+        ranking = analysis.result(f"ranking/rms_error_m/{condition}").decisions
+        pairs = [analysis.result(f"pairwise/{a}<{b}/rms_error_m/{condition}").decisions
+                 for a, b in PAIRS]
+        assert ranking == {i: all(p[i] for p in pairs) for i in ranking}
+        assert 0 < sum(ranking.values()) < len(ranking)  # both outcomes occur
+
+
+def test_a_table_without_a_needed_column_or_with_duplicate_rows_is_refused():
+    frame = pd.DataFrame(scenario_rows(0)).drop(columns=["rms_error_m"])
+    metadata = {"factors": list(FACTOR_SPECS), "sweep": {"factors": FACTOR_SPECS}}
+    with pytest.raises(SweepTableError, match="no column rms_error_m"):
+        sweep_table(frame, metadata, Path("t.parquet"))
+    doubled = pd.DataFrame(scenario_rows(0) + scenario_rows(0))
+    with pytest.raises(SweepTableError, match="two rows of scenario 0"):
+        sweep_table(doubled, metadata, Path("t.parquet"))
+
+
+# --------------------------------------------------------------------------------- what decides
+
+
+def test_the_deciding_factor_is_found_from_the_bins():
+    # 32 scenarios, initial error log-spaced over 0.01–1 rad; HOSTSMC beats ESMC (certain, RMS)
+    # only below 0.1 rad, the first 16; Ts cycles through its values regardless of the outcome.
+    scenarios = []
+    for index in range(32):
+        error = 10 ** (-2 + 2 * (index + 0.5) / 32)
+        worse = {} if index < 16 else {("hostsmc", "certain"): {"rms_error_m": 5.0}}
+        factors = {"initial_error": error, "control_period": [0.0005, 0.001, 0.002][index % 3]}
+        scenarios.append(scenario_rows(index, values=worse, factors=factors))
+    analysis = analysis_of(*scenarios)
+    decided = analysis.factors["pairwise/hostsmc<esmc/rms_error_m/certain"]
+    effects = {e.factor: e for e in decided.effects}
+    assert set(effects) == {"initial_error", "control_period"}  # the fixed factor is left out
+    assert slice_count(32) == 2
+    # two pure slices of a 50 % claim: each slice's KS distance is |1 − ½| = |0 − ½| = ½, exact
+    # in binary floating point
+    assert effects["initial_error"].pawn_median == 0.5
+    assert [(b.k, b.n) for b in effects["initial_error"].bins] == [(16, 16), (0, 16)]
+    assert [b.n for b in effects["control_period"].bins] == [11, 11, 10]
+    assert effects["control_period"].pawn_median < 0.1  # ≈ |6/11 − ½|: Ts does not decide it
+    assert decided.sentence.startswith("depends most on initial_error")
+    assert "100 % (16/16) with initial_error in [0.0107" in decided.sentence
+    assert "0 % (0/16) with initial_error in [0.1" in decided.sentence
+    assert "overlap" not in decided.sentence  # [79, 100] % vs [0, 21] %: resolved
+    always = analysis.factors["pairwise/esmc<tsmc/rms_error_m/certain"]
+    assert always.sentence == ("holds in every usable scenario (32/32): no factor changes it "
+                               "here")
+
+
+# --------------------------------------------------------------------------------- the paper
+
+
+def paper_values(scale: float) -> dict:
+    """Run values that are the paper's Tables 1–2 × `scale` in every cell."""
+    return {(c, k): {m: scale * paper.PAPER_TABLES[m][c][k] for m in paper.PAPER_TABLES}
+            for c in CONTROLLER_NAMES for k in CONDITION_NAMES}
+
+
+def test_a_scenario_with_the_papers_numbers_is_at_distance_zero():
+    diverged = {("tsmc", "certain"): "diverged"}
+    analysis = analysis_of(
+        scenario_rows(0, values=paper_values(3.0)),
+        scenario_rows(1, values=paper_values(1.0)),
+        scenario_rows(2, values=paper_values(1.0), status=diverged),  # not ranked
+    )
+    nearest, second = analysis.distances
+    assert (nearest.scenario, second.scenario) == (1, 0)
+    assert nearest.distance == 0.0 and nearest.worst_factor == 1.0  # ln(x/x) = 0 exactly
+    # ×3 in every cell: ln 3 each; 1e-12 relative covers the log and the division's rounding
+    assert second.distance == pytest.approx(math.log(3.0), rel=1e-12)
+    assert second.worst_factor == pytest.approx(3.0, rel=1e-12)
+    document = claims_document(analysis)
+    assert document["nearest_to_paper"]["within_factor_2"] == 1
+    assert document["nearest_to_paper"]["scenarios_with_all_cells"] == 2
+    first = document["nearest_to_paper"]["nearest"][0]
+    assert first["cells"]["rms_error_m/tsmc/certain"] == paper.PAPER_RMS_ERROR_M["tsmc"]["certain"]
+    assert first["verdicts"]["paper/error_ranking"] is True  # the paper's numbers rank as it says
+
+
+# --------------------------------------------------------------------------------- outputs
+
+
+def test_document_figures_and_section_are_deterministic(tmp_path):
+    scenarios = [scenario_rows(i, factors={"initial_error": 0.01 * (i + 1)}) for i in range(4)]
+    tie = {("hostsmc", "certain"): {"rms_error_m": GOOD["esmc"]}}
+    scenarios.append(scenario_rows(4, values=tie))
+    first, second = analysis_of(*scenarios), analysis_of(*scenarios)
+    assert metrics_json_text(claims_document(first)) == metrics_json_text(claims_document(second))
+    names = write_sweep_figures(first, tmp_path / "a")
+    write_sweep_figures(second, tmp_path / "b")
+    assert len(names) == 28  # 13 claims × 2 windows, and 2 sensitivity maps
+    for name in names.values():
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    section = "\n".join(sweep_section_markdown(first))
+    assert section.startswith("## Over the scenario space")
+    assert "4/5 = 80.0 % [28.4, 99.5] %" in section  # the paper's ranking: scenario 4 ties
+
+
+def test_a_verdict_survives_only_when_the_interval_is_on_its_side_of_a_half():
+    assert sweep_verdict(share_of(dict.fromkeys(range(10), True), {})) is True  # [69, 100] %
+    assert sweep_verdict(share_of(dict.fromkeys(range(10), False), {})) is False  # [0, 31] %
+    half = {i: i < 5 for i in range(10)}
+    assert sweep_verdict(share_of(half, {})) is None  # [19, 81] % contains ½
+    assert sweep_verdict(share_of({}, {})) is None
