@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -14,7 +16,7 @@ from stsmc.cli.run import DurationOption, JobsOption, default_jobs, execute, pre
 from stsmc.pipeline.config import load_params
 
 
-def _read_json(path: Path, what: str) -> dict:
+def _read_json_object(path: Path, what: str) -> dict:
     if not path.is_file():
         raise fail(f"{path}: {what} not found")
     try:
@@ -23,6 +25,11 @@ def _read_json(path: Path, what: str) -> dict:
         raise fail(f"{path}: {what} is not valid JSON ({exc.__class__.__name__})") from None
     if not isinstance(data, dict):
         raise fail(f"{path}: {what} must be a JSON object")
+    return data
+
+
+def _read_json(path: Path, what: str) -> dict:
+    data = _read_json_object(path, what)
     _check_metrics_layout(data, path, what)
     return data
 
@@ -90,18 +97,12 @@ def fresh_metrics(params_path: Path, baseline: dict, duration: float | None, job
 
 
 TINY_SWEEP_SCENARIOS = 3  # a new sweep baseline without --scenarios: enough for every claim
-TINY_SWEEP_DURATION_S = 1.0  # … and without --duration: reaching phase and the first t ≥ T₀
+TINY_SWEEP_DURATION_S = 1.5  # … and without --duration: past T₀ = 1 s, so t ≥ T₀ is decided
 
 
 def _read_claims(path: Path, what: str) -> dict:
-    if not path.is_file():
-        raise fail(f"{path}: {what} not found")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise fail(f"{path}: {what} is not valid JSON ({exc.__class__.__name__})") from None
-    if not isinstance(data, dict) or not isinstance(data.get("claims"), dict) or not isinstance(
-            data.get("provenance"), dict):
+    data = _read_json_object(path, what)
+    if not isinstance(data.get("claims"), dict) or not isinstance(data.get("provenance"), dict):
         raise fail(f"{path}: {what} is not a claims.json (no claims / provenance objects)")
     return data
 
@@ -124,39 +125,67 @@ def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: in
         return json.loads(metrics_json_text(claims_document(analysis)))
 
 
-def check_sweep(params: Path, baseline: Path, tolerances: Path, claims: Path | None,
-                scenarios: int | None, duration: float | None, workers: int,
-                write_baseline: bool) -> None:
-    """`stsmc check --sweep-baseline`: a sweep's claims.json against a committed one."""
-    from stsmc.pipeline.check import claims_as_metrics, compare_metrics
-    from stsmc.pipeline.metrics import write_metrics_json
+@dataclass(frozen=True)
+class CheckKind:
+    """One kind of regression check: how its files are read, how fresh values are made, and
+    how both are laid out for `compare_metrics` ({group: {name: {value name: number}}})."""
+
+    noun: str  # what is counted in the messages, e.g. "metrics"
+    given_option: str  # the option naming a file to check instead of computing afresh
+    read: Callable[[Path, str], dict]  # (path, what it is) → content, or one-line exit
+    fresh: Callable[[dict | None], dict]  # the baseline (None: none yet) → fresh content
+    as_metrics: Callable[[dict], dict]
+
+
+def run_check(kind: CheckKind, baseline: Path, tolerances: Path, given: Path | None,
+              write_baseline: bool) -> None:
+    """Compare `given` (or fresh values) with `baseline`, or write a fresh baseline."""
+    from stsmc.pipeline.check import compare_metrics
+    from stsmc.pipeline.metrics import NON_RUN_KEYS, write_metrics_json
 
     if write_baseline:
-        if claims is not None:
-            raise fail("--write-baseline sweeps afresh; do not give --claims")
-        fresh = fresh_claims(params, scenarios or TINY_SWEEP_SCENARIOS,
-                             duration or TINY_SWEEP_DURATION_S, workers)
-        write_metrics_json(fresh, baseline)
-        typer.echo(f"wrote sweep baseline {baseline}")
+        if given is not None:
+            raise fail(f"--write-baseline computes afresh; do not give {kind.given_option}")
+        template = kind.read(baseline, "baseline") if baseline.exists() else None
+        write_metrics_json(kind.fresh(template), baseline)
+        typer.echo(f"wrote baseline {baseline}")
         return
-    reference = _read_claims(baseline, "sweep baseline")
+    reference = kind.read(baseline, "baseline")
     limits = _load_tolerances(tolerances)
-    if claims is not None:
-        fresh = _read_claims(claims, "claims")
-    else:
-        size = reference["provenance"]
-        fresh = fresh_claims(params, scenarios or int(size["scenarios"]),
-                             duration or float(size["duration_s"]), workers)
-    expected = claims_as_metrics(reference)
-    deviations = compare_metrics(claims_as_metrics(fresh), expected, limits)
-    checked = sum(len(v) for by in expected.values() for v in by.values())
+    fresh = kind.fresh(reference) if given is None else kind.read(given, kind.given_option[2:])
+    expected = kind.as_metrics(reference)
+    deviations = compare_metrics(kind.as_metrics(fresh), expected, limits)
+    checked = sum(len(values) for group, by_name in expected.items() if group not in NON_RUN_KEYS
+                  for values in by_name.values())
     if deviations:
         for deviation in deviations:
             typer.echo(f"moved: {deviation}", err=True)
-        typer.echo(f"check failed: {len(deviations)} of {checked} sweep values beyond tolerance "
+        typer.echo(f"check failed: {len(deviations)} of {checked} {kind.noun} beyond tolerance "
                    f"(baseline {baseline})", err=True)
         raise typer.Exit(EXIT_FAILED)
-    typer.echo(f"check passed: {checked} sweep values within tolerance of {baseline}")
+    typer.echo(f"check passed: {checked} {kind.noun} within tolerance of {baseline}")
+
+
+def metrics_check(params: Path, duration: float | None, jobs: int) -> CheckKind:
+    """Run metrics (metrics.json) of the single runs."""
+    return CheckKind("metrics", "--metrics", _read_json,
+                     lambda reference: fresh_metrics(params, reference or {}, duration, jobs),
+                     lambda metrics: metrics)
+
+
+def sweep_check(params: Path, scenarios: int | None, duration: float | None,
+                workers: int) -> CheckKind:
+    """A sweep's claims.json; the fresh sweep has the baseline's N and duration unless given
+    (a first baseline: TINY_SWEEP_*)."""
+    from stsmc.pipeline.check import claims_as_metrics
+
+    def fresh(reference: dict | None) -> dict:
+        size = (reference or {}).get("provenance", {})
+        return fresh_claims(params, scenarios or int(size.get("scenarios", TINY_SWEEP_SCENARIOS)),
+                            duration or float(size.get("duration_s", TINY_SWEEP_DURATION_S)),
+                            workers)
+
+    return CheckKind("sweep values", "--claims", _read_claims, fresh, claims_as_metrics)
 
 
 def register(app: typer.Typer) -> None:
@@ -198,38 +227,13 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Compare metrics with a baseline; non-zero exit naming every metric that moved."""
-        from stsmc.pipeline.check import compare_metrics
-        from stsmc.pipeline.metrics import write_metrics_json
-
         if sweep_baseline is not None:
             if metrics is not None:
                 raise fail("--metrics is for run metrics; with --sweep-baseline use --claims")
-            check_sweep(params, sweep_baseline, tolerances, claims, scenarios, duration, jobs,
-                        write_baseline)
+            run_check(sweep_check(params, scenarios, duration, jobs), sweep_baseline, tolerances,
+                      claims, write_baseline)
             return
         if claims is not None or scenarios is not None:
             raise fail("--claims and --scenarios need --sweep-baseline")
-
-        if write_baseline:
-            if metrics is not None:
-                raise fail("--write-baseline simulates afresh; do not give --metrics")
-            template = _read_json(baseline, "baseline") if baseline.exists() else {}
-            fresh = fresh_metrics(params, template, duration, jobs)
-            write_metrics_json(fresh, baseline)
-            typer.echo(f"wrote baseline {baseline}")
-            return
-        reference = _read_json(baseline, "baseline")
-        limits = _load_tolerances(tolerances)
-        if metrics is not None:
-            fresh = _read_json(metrics, "metrics")
-        else:
-            fresh = fresh_metrics(params, reference, duration, jobs)
-        deviations = compare_metrics(fresh, reference, limits)
-        checked = sum(len(v) for c, by in reference.items() if c != "provenance" for v in by.values())
-        if deviations:
-            for deviation in deviations:
-                typer.echo(f"moved: {deviation}", err=True)
-            typer.echo(f"check failed: {len(deviations)} of {checked} metrics beyond tolerance "
-                       f"(baseline {baseline})", err=True)
-            raise typer.Exit(EXIT_FAILED)
-        typer.echo(f"check passed: {checked} metrics within tolerance of {baseline}")
+        run_check(metrics_check(params, duration, jobs), baseline, tolerances, metrics,
+                  write_baseline)
