@@ -218,7 +218,8 @@ def register(app: typer.Typer) -> None:
         claims: Annotated[
             Path | None,
             typer.Option("--claims", show_default=False,
-                         help="With --sweep-baseline: the claims.json to check; default: sweep afresh."),
+                         help="With --sweep-baseline: the claims.json to check; default: "
+                         "sweep afresh."),
         ] = None,
         scenarios: Annotated[
             int | None,

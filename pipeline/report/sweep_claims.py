@@ -156,13 +156,15 @@ def sweep_table(frame: Any, metadata: Mapping[str, Any], path: Path) -> SweepTab
     """Check a sweep table held in memory (what `read_sweep_table` does after reading)."""
     missing = [c for c in required_columns(metadata.get("factors", [])) if c not in frame.columns]
     if missing:
-        shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
+        more = len(missing) - 5
+        shown = ", ".join(missing[:5]) + (f" and {more} more" if more > 0 else "")
         raise SweepTableError(f"{path}: not a sweep table of this version: no column {shown}")
     if frame.empty:
         raise SweepTableError(f"{path}: the sweep table has no rows")
     unknown = sorted(set(frame["status"]) - set(RUN_STATUSES))
     if unknown:
-        raise SweepTableError(f"{path}: unknown run status {unknown[0]!r} (allowed: ok, diverged, error)")
+        raise SweepTableError(
+            f"{path}: unknown run status {unknown[0]!r} (allowed: {', '.join(RUN_STATUSES)})")
     duplicated = frame.duplicated(["scenario", "controller", "condition"])
     if duplicated.any():
         row = frame[duplicated].iloc[0]

@@ -116,7 +116,9 @@ def _numeric_effect(name: str, x: np.ndarray, y: np.ndarray) -> FactorEffect:
     return FactorEffect(name, bins, float(result["median"][0]), float(result["maximum"][0]))
 
 
-def _categorical_effect(name: str, x: np.ndarray, y: np.ndarray, values: Sequence[Any]) -> FactorEffect:
+def _categorical_effect(
+    name: str, x: np.ndarray, y: np.ndarray, values: Sequence[Any]
+) -> FactorEffect:
     from scipy.stats import ks_2samp
 
     bins, distances = [], []

@@ -23,7 +23,8 @@ FIGURE_FAMILIES = ("paper", "ranking", "insensitivity")
 
 
 def figure_name(claim_name: str) -> str:
-    """A file name for a claim, e.g. "ranking/rms_error_m/certain" → "claim_ranking_rms_error_m_certain.png"."""
+    """A file name for a claim: "ranking/rms_error_m/certain" →
+    "claim_ranking_rms_error_m_certain.png"."""
     return "claim_" + claim_name.replace("<", "_lt_").replace("/", "_") + ".png"
 
 
@@ -75,8 +76,8 @@ def _sensitivity_map(results: Sequence[ClaimResult], analysis: SweepAnalysis, ti
     width, height = 3.5 + 0.5 * len(factors), 2.3 + 0.18 * len(names)  # inches
     figure = Figure(figsize=(width, height))
     axis = figure.subplots()
-    image = axis.imshow(values, cmap="viridis", vmin=0.0, vmax=max(0.5, np.nanmax(values, initial=0)),
-                        aspect="auto")
+    top = max(0.5, float(np.nanmax(values, initial=0.0)))  # one colour scale up to ≥ ½
+    image = axis.imshow(values, cmap="viridis", vmin=0.0, vmax=top, aspect="auto")
     axis.set_xticks(range(len(factors)), factors, rotation=60, ha="right", fontsize=7)
     axis.set_yticks(range(len(names)), names, fontsize=6)
     figure.colorbar(image, ax=axis, label="PAWN median (KS distance)")

@@ -9,7 +9,13 @@ from typing import Any
 
 from stsmc.pipeline.report.claims import OUTCOMES, decide_claim
 from stsmc.pipeline.report.common import RunKey, escape_cell, format_number, steady_state_start
-from stsmc.pipeline.report.sweep_claims import PAPER_CLAIMS, WITHIN_FACTOR, ClaimResult, Share
+from stsmc.pipeline.report.sweep_claims import (
+    PAPER_CLAIMS,
+    RUN_STATUSES,
+    WITHIN_FACTOR,
+    ClaimResult,
+    Share,
+)
 from stsmc.pipeline.report.sweep_factors import SweepAnalysis
 from stsmc.pipeline.report.sweep_figures import figure_name
 from stsmc.pipeline.report.sweep_tables import (
@@ -96,7 +102,8 @@ def sweep_section_markdown(
     unavailable = unavailable or {}
     provenance = analysis.table.provenance()
     runs = sum(sum(c.values()) for c in analysis.statuses.values())
-    by_status = {s: sum(c[s] for c in analysis.statuses.values()) for s in ("ok", "diverged", "error")}
+    by_status = {s: sum(counts[s] for counts in analysis.statuses.values())
+                 for s in RUN_STATUSES}
     t0 = format_number(analysis.steady_state_from_s)
     lines = [
         "## Over the scenario space",

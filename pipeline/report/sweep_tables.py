@@ -205,9 +205,11 @@ def nearest_table(analysis: SweepAnalysis) -> Table:
     nearest = [_nearest_json(analysis, d) for d in analysis.distances[:NEAREST_COUNT]]
     header = ["", "paper", *(f"scenario {n['scenario']}" for n in nearest)]
     rows: list[list[str]] = [
-        ["distance (RMS of ln ours/paper)", "0", *(format_number(n["distance"], 3) for n in nearest)],
-        ["worst cell: max of ours/paper, paper/ours", "1", *(format_number(n["worst_cell_factor"], 3) for n in nearest)],
-    ]  # fmt: skip
+        ["distance (RMS of ln ours/paper)", "0",
+         *(format_number(n["distance"], 3) for n in nearest)],
+        ["worst cell: max of ours/paper, paper/ours", "1",
+         *(format_number(n["worst_cell_factor"], 3) for n in nearest)],
+    ]
     csv_rows = [["distance", "0.0", *(_csv(n["distance"]) for n in nearest)],
                 ["worst_cell_factor", "1.0", *(_csv(n["worst_cell_factor"]) for n in nearest)]]
     for cell in PAPER_CELLS:
