@@ -55,8 +55,14 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Run N scenarios × controllers × conditions on Dask; write DIR/runs.parquet."""
         from rich.console import Console
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                   TimeElapsedColumn, TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         from stsmc.pipeline.sweep import SweepError, run_sweep, with_overrides
 
