@@ -4,7 +4,10 @@
 #   controllers are designed jointly from shared bounds (pipeline/design.py), and each log
 #   records them all, so the stage declares exactly simulation, reference, conditions and
 #   controllers — not `run` (which runs a bare `stsmc run` starts) nor `report`.
-# report: metrics from the logs alone, tables, figures and report.md (committed to git).
+# report: metrics from the logs alone, tables, figures and report.md (committed to git), with
+#   the sweep's claims ("Over the scenario space") from runs.parquet.
+# claims: the paper's claims over the sweep (claims.json, tables, figures), from runs.parquet
+#   alone; T₀ (report.steady_state_from_s) labels the t ≥ T₀ claims.
 # sweep: the scenario space of params.yaml's `sweep` section on a local Dask cluster; its
 #   runs.parquet is committed to git (cache: false), so a fresh clone has the table its claims
 #   were computed from. Each row depends on the simulation sections, `report` (the metrics'
@@ -51,11 +54,14 @@ stages:
           cache: false
 
   report:
-    cmd: stsmc report --params params.yaml --logs results/logs --out results
+    cmd: >-
+      stsmc report --params params.yaml --logs results/logs --out results
+      --sweep results/sweep/runs.parquet
     deps:
       - cli
       - pipeline
       - constraints.txt
+      - results/sweep/runs.parquet
       - results/logs/tsmc-certain.mcap
       - results/logs/tsmc-uncertain.mcap
       - results/logs/esmc-certain.mcap
@@ -93,3 +99,24 @@ stages:
       - results/logs/hostsmc-${item.condition}.mcap
     outs:
       - results/replays/${item.condition}.html
+
+  claims:
+    cmd: >-
+      stsmc claims --params params.yaml --runs results/sweep/runs.parquet
+      --out results/sweep --quiet
+    deps:
+      - cli
+      - pipeline
+      - constraints.txt
+      - results/sweep/runs.parquet
+    params:
+      - report.steady_state_from_s
+    metrics:
+      - results/sweep/claims.json:
+          cache: false
+    outs:
+      - results/sweep/tables:
+          cache: false
+    plots:
+      - results/sweep/figures:
+          cache: false

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
@@ -11,9 +13,10 @@ import typer
 
 from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
 from stsmc.cli.run import DurationOption, JobsOption, default_jobs, execute, prepare
+from stsmc.pipeline.config import load_params
 
 
-def _read_json(path: Path, what: str) -> dict:
+def _read_json_object(path: Path, what: str) -> dict:
     if not path.is_file():
         raise fail(f"{path}: {what} not found")
     try:
@@ -22,6 +25,11 @@ def _read_json(path: Path, what: str) -> dict:
         raise fail(f"{path}: {what} is not valid JSON ({exc.__class__.__name__})") from None
     if not isinstance(data, dict):
         raise fail(f"{path}: {what} must be a JSON object")
+    return data
+
+
+def _read_json(path: Path, what: str) -> dict:
+    data = _read_json_object(path, what)
     _check_metrics_layout(data, path, what)
     return data
 
@@ -88,6 +96,98 @@ def fresh_metrics(params_path: Path, baseline: dict, duration: float | None, job
         )
 
 
+TINY_SWEEP_SCENARIOS = 3  # a new sweep baseline without --scenarios: enough for every claim
+TINY_SWEEP_DURATION_S = 1.5  # … and without --duration: past T₀ = 1 s, so t ≥ T₀ is decided
+
+
+def _read_claims(path: Path, what: str) -> dict:
+    data = _read_json_object(path, what)
+    if not isinstance(data.get("claims"), dict) or not isinstance(data.get("provenance"), dict):
+        raise fail(f"{path}: {what} is not a claims.json (no claims / provenance objects)")
+    return data
+
+
+def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: int) -> dict:
+    """Run a sweep of `scenarios` × `duration` s in a temporary folder; its claims.json content
+    (as written: through JSON, so NaN is null like in the baseline)."""
+    from stsmc.cli.claims import load_sweep_analysis
+    from stsmc.pipeline.metrics import metrics_json_text
+    from stsmc.pipeline.report.sweep_tables import claims_document
+    from stsmc.pipeline.sweep import SweepError, run_sweep, with_overrides
+
+    params = with_overrides(load_params(params_path), scenarios=scenarios, duration=duration)
+    with tempfile.TemporaryDirectory(prefix="stsmc-check-sweep-") as tmp:
+        try:
+            result = run_sweep(params=params, out_dir=Path(tmp), workers=workers)
+        except SweepError as exc:
+            raise fail(str(exc), EXIT_FAILED) from None
+        analysis = load_sweep_analysis(params_path, result.path)
+        return json.loads(metrics_json_text(claims_document(analysis)))
+
+
+@dataclass(frozen=True)
+class CheckKind:
+    """One kind of regression check: how its files are read, how fresh values are made, and
+    how both are laid out for `compare_metrics` ({group: {name: {value name: number}}})."""
+
+    noun: str  # what is counted in the messages, e.g. "metrics"
+    given_option: str  # the option naming a file to check instead of computing afresh
+    read: Callable[[Path, str], dict]  # (path, what it is) → content, or one-line exit
+    fresh: Callable[[dict | None], dict]  # the baseline (None: none yet) → fresh content
+    as_metrics: Callable[[dict], dict]
+
+
+def run_check(kind: CheckKind, baseline: Path, tolerances: Path, given: Path | None,
+              write_baseline: bool) -> None:
+    """Compare `given` (or fresh values) with `baseline`, or write a fresh baseline."""
+    from stsmc.pipeline.check import compare_metrics
+    from stsmc.pipeline.metrics import NON_RUN_KEYS, write_metrics_json
+
+    if write_baseline:
+        if given is not None:
+            raise fail(f"--write-baseline computes afresh; do not give {kind.given_option}")
+        template = kind.read(baseline, "baseline") if baseline.exists() else None
+        write_metrics_json(kind.fresh(template), baseline)
+        typer.echo(f"wrote baseline {baseline}")
+        return
+    reference = kind.read(baseline, "baseline")
+    limits = _load_tolerances(tolerances)
+    fresh = kind.fresh(reference) if given is None else kind.read(given, kind.given_option[2:])
+    expected = kind.as_metrics(reference)
+    deviations = compare_metrics(kind.as_metrics(fresh), expected, limits)
+    checked = sum(len(values) for group, by_name in expected.items() if group not in NON_RUN_KEYS
+                  for values in by_name.values())
+    if deviations:
+        for deviation in deviations:
+            typer.echo(f"moved: {deviation}", err=True)
+        typer.echo(f"check failed: {len(deviations)} of {checked} {kind.noun} beyond tolerance "
+                   f"(baseline {baseline})", err=True)
+        raise typer.Exit(EXIT_FAILED)
+    typer.echo(f"check passed: {checked} {kind.noun} within tolerance of {baseline}")
+
+
+def metrics_check(params: Path, duration: float | None, jobs: int) -> CheckKind:
+    """Run metrics (metrics.json) of the single runs."""
+    return CheckKind("metrics", "--metrics", _read_json,
+                     lambda reference: fresh_metrics(params, reference or {}, duration, jobs),
+                     lambda metrics: metrics)
+
+
+def sweep_check(params: Path, scenarios: int | None, duration: float | None,
+                workers: int) -> CheckKind:
+    """A sweep's claims.json; the fresh sweep has the baseline's N and duration unless given
+    (a first baseline: TINY_SWEEP_*)."""
+    from stsmc.pipeline.check import claims_as_metrics
+
+    def fresh(reference: dict | None) -> dict:
+        size = (reference or {}).get("provenance", {})
+        return fresh_claims(params, scenarios or int(size.get("scenarios", TINY_SWEEP_SCENARIOS)),
+                            duration or float(size.get("duration_s", TINY_SWEEP_DURATION_S)),
+                            workers)
+
+    return CheckKind("sweep values", "--claims", _read_claims, fresh, claims_as_metrics)
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     @handles_errors
@@ -109,31 +209,32 @@ def register(app: typer.Typer) -> None:
         write_baseline: Annotated[
             bool, typer.Option("--write-baseline", help="Write the fresh metrics as the new baseline.")
         ] = False,
+        sweep_baseline: Annotated[
+            Path | None,
+            typer.Option("--sweep-baseline", show_default=False,
+                         help="Check a sweep's claims.json against this one instead (fresh: a "
+                         "sweep of the baseline's N and duration; --duration is sweep.duration)."),
+        ] = None,
+        claims: Annotated[
+            Path | None,
+            typer.Option("--claims", show_default=False,
+                         help="With --sweep-baseline: the claims.json to check; default: "
+                         "sweep afresh."),
+        ] = None,
+        scenarios: Annotated[
+            int | None,
+            typer.Option("--scenarios", "-n", min=1, show_default=False,
+                         help="With --sweep-baseline: scenarios of the fresh sweep."),
+        ] = None,
     ) -> None:
         """Compare metrics with a baseline; non-zero exit naming every metric that moved."""
-        from stsmc.pipeline.check import compare_metrics
-        from stsmc.pipeline.metrics import write_metrics_json
-
-        if write_baseline:
+        if sweep_baseline is not None:
             if metrics is not None:
-                raise fail("--write-baseline simulates afresh; do not give --metrics")
-            template = _read_json(baseline, "baseline") if baseline.exists() else {}
-            fresh = fresh_metrics(params, template, duration, jobs)
-            write_metrics_json(fresh, baseline)
-            typer.echo(f"wrote baseline {baseline}")
+                raise fail("--metrics is for run metrics; with --sweep-baseline use --claims")
+            run_check(sweep_check(params, scenarios, duration, jobs), sweep_baseline, tolerances,
+                      claims, write_baseline)
             return
-        reference = _read_json(baseline, "baseline")
-        limits = _load_tolerances(tolerances)
-        if metrics is not None:
-            fresh = _read_json(metrics, "metrics")
-        else:
-            fresh = fresh_metrics(params, reference, duration, jobs)
-        deviations = compare_metrics(fresh, reference, limits)
-        checked = sum(len(v) for c, by in reference.items() if c != "provenance" for v in by.values())
-        if deviations:
-            for deviation in deviations:
-                typer.echo(f"moved: {deviation}", err=True)
-            typer.echo(f"check failed: {len(deviations)} of {checked} metrics beyond tolerance "
-                       f"(baseline {baseline})", err=True)
-            raise typer.Exit(EXIT_FAILED)
-        typer.echo(f"check passed: {checked} metrics within tolerance of {baseline}")
+        if claims is not None or scenarios is not None:
+            raise fail("--claims and --scenarios need --sweep-baseline")
+        run_check(metrics_check(params, duration, jobs), baseline, tolerances, metrics,
+                  write_baseline)

@@ -29,6 +29,28 @@ def write_replays(summaries, logs_dir: Path, out_dir: Path) -> None:
                    f"{result.bytes / 1e6:.1f} MB)")
 
 
+def committed_sweep(params_path: Path, out_dir: Path) -> Path | None:
+    """OUT/sweep/runs.parquet when it is a sweep of these parameters (the committed default
+    sweep, `make sweep`), so report.md keeps its "Over the scenario space" section; a table of
+    other parameters is left out with a note, not an error (the sweep is not re-run here)."""
+    from stsmc.pipeline.config import load_params
+    from stsmc.pipeline.report.sweep_claims import (
+        SweepTableError,
+        check_made_with,
+        read_sweep_table,
+    )
+
+    runs = out_dir / "sweep" / "runs.parquet"
+    if not runs.is_file():
+        return None
+    try:
+        check_made_with(read_sweep_table(runs), load_params(params_path))
+    except SweepTableError as exc:
+        typer.echo(f"note: report without the sweep's section: {exc}", err=True)
+        return None
+    return runs
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     @handles_errors
@@ -39,11 +61,12 @@ def register(app: typer.Typer) -> None:
         ),
         jobs: JobsOption = default_jobs(),
     ) -> None:
-        """Run every controller × condition of the parameters, then write the report and the
-        3-D replays (OUT/replays/{condition}.html)."""
+        """Run every controller × condition of the parameters, then write the report (with the
+        claims of OUT/sweep/runs.parquet, when it is a sweep of these parameters) and the 3-D
+        replays (OUT/replays/{condition}.html)."""
         params_, runs = prepare(params, None, None, None)
         summaries = execute(params_, runs, out / "logs", jobs)
         print_summary(summaries)
-        build_report(params, out / "logs", out)
+        build_report(params, out / "logs", out, sweep_runs=committed_sweep(params, out))
         write_replays(summaries, out / "logs", out)
         report_failures(summaries)

@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 from stsmc.cli.main import app
 from stsmc.pipeline.logs import read_run_log
 
-COMMANDS = ("reproduce", "run", "sweep", "report", "replay", "check", "gains", "model", "inspect")
+COMMANDS = ("reproduce", "run", "sweep", "claims", "report", "replay", "check", "gains", "model",
+            "inspect")
 
 
 @pytest.fixture(scope="module")
