@@ -327,13 +327,13 @@ def _local_cluster(workers: int):
     from distributed import LocalCluster
 
     # Worker processes with one thread each: a simulation holds the GIL, so threads would not
-    # run two at once. No dashboard (it needs bokeh and a port); ephemeral scheduler port, so
-    # parallel sweeps (and tests) never collide. SIGINT is ignored while the workers start:
+    # run two at once. Ephemeral ports for the scheduler and its HTTP server (the dashboard
+    # itself needs bokeh, not installed), so parallel sweeps (and tests) never collide. SIGINT is ignored while the workers start:
     # they inherit that through exec, until IgnoreInterrupts takes over.
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            scheduler_port=0, dashboard_address=None,
+                            scheduler_port=0, dashboard_address=":0",
                             silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, previous)

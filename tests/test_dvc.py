@@ -58,8 +58,11 @@ def test_fresh_clone_repro_reproduces_committed_results(clone: Path) -> None:
             for path, why in {**change.get("changed outs", {}), **change.get("changed deps", {})}.items():
                 assert path.startswith(("results/logs/", "results/replays/")) and why in (
                     "not in cache", "deleted"), (stage, path, why)
-    repro = run(DVC, "repro", cwd=clone)
+    # the sweep's runs.parquet is committed and up to date: only the logs' stages (and the
+    # replays) run, ≈ 1 min; the sweep's own determinism is test_sweep.py's
+    repro = run(DVC, "repro", cwd=clone, timeout=900)
     assert repro.returncode == 0, repro.stdout + repro.stderr
+    assert "Running stage 'sweep'" not in repro.stdout
     for name in ("tsmc", "esmc", "hostsmc"):
         for condition in ("certain", "uncertain"):
             assert (clone / "results" / "logs" / f"{name}-{condition}.mcap").is_file()
@@ -73,10 +76,15 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
     shown = run(DVC, "metrics", "show", "--json", cwd=clone)
     assert shown.returncode == 0, shown.stderr
     assert "rms_error_m" in shown.stdout
-    # an experiment on a report parameter re-runs only the report stage
-    experiment = run(DVC, "exp", "run", "-S", "report.chattering_cutoff_hz=20", cwd=clone)
+    assert "ranking/rms_error_m/certain" in shown.stdout  # the sweep's claims.json
+    # an experiment on the sweep's size re-runs the sweep, its claims and the report, never
+    # the single runs (every `report` key is read by the sweep's metrics too, so a report-only
+    # experiment does not exist; 2 scenarios of 1.5 s keep it short)
+    experiment = run(DVC, "exp", "run", "-S", "sweep.scenarios=2", "-S", "sweep.duration=1.5",
+                     cwd=clone, timeout=900)
     assert experiment.returncode == 0, experiment.stdout + experiment.stderr
-    assert "Running stage 'simulate@" not in experiment.stdout  # only the report ran
-    assert "Running stage 'report'" in experiment.stdout
-    metrics = json.loads((clone / "results" / "metrics.json").read_text())
-    assert metrics["provenance"]["chattering_cutoff_hz"] == 20.0
+    assert "Running stage 'simulate@" not in experiment.stdout
+    for stage in ("sweep", "claims", "report"):
+        assert f"Running stage '{stage}'" in experiment.stdout, stage
+    claims = json.loads((clone / "results" / "sweep" / "claims.json").read_text())
+    assert claims["provenance"]["scenarios"] == 2
