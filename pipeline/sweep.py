@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
@@ -411,6 +410,8 @@ def run_sweep(
     """Run scenarios 0 … N−1 of `params.sweep` (N = sweep.scenarios) and write runs.parquet.
 
     `progress(done, total)` after each finished scenario (kept ones count as done)."""
+    import pandas as pd
+
     start = time.perf_counter()
     total = params.sweep.scenarios
     provenance = sweep_provenance(params)
@@ -421,8 +422,6 @@ def run_sweep(
     if progress:
         progress(len(frames), total)
     if todo:
-        import pandas as pd
-
         client, cluster = _connect(scheduler, workers, connect_timeout_s)
         try:
             data, source = params.to_dict(), params.source or "<params>"
@@ -443,8 +442,6 @@ def run_sweep(
             if cluster is not None:
                 cluster.close()
     path = store.finish([frames[i] for i in range(total)])
-    import pandas as pd
-
     status = pd.read_parquet(path, columns=["status"])["status"]
     return SweepResult(path=path, scenarios=total, computed=len(todo), rows=len(status),
                        diverged=int((status == "diverged").sum()),
@@ -471,16 +468,3 @@ def with_overrides(params: Params, *, scenarios: int | None = None,
     source = f"{params.source or '<params>'} with {' '.join(options)}"
     return dataclasses.replace(params_from_dict(data, source=source), source=params.source)
 
-
-def frames_equal(a, b) -> bool:
-    """Two sweep tables hold the same rows with bit-identical values (NaN equals NaN)."""
-    if list(a.columns) != list(b.columns) or len(a) != len(b):
-        return False
-    for column in a.columns:
-        x, y = a[column].to_numpy(), b[column].to_numpy()
-        if x.dtype.kind == "f" and y.dtype.kind == "f":
-            if not np.array_equal(x.view(np.uint64), y.view(np.uint64)):
-                return False
-        elif not all((u == v) or (u != u and v != v) for u, v in zip(x, y, strict=True)):
-            return False
-    return True

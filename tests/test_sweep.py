@@ -33,7 +33,7 @@ from stsmc.pipeline.scenarios import (
     unit_points,
 )
 from stsmc.pipeline.simulate import Measurement
-from stsmc.pipeline.sweep import RUNS_FILE, frames_equal, read_sweep_metadata
+from stsmc.pipeline.sweep import RUNS_FILE, read_sweep_metadata
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -378,7 +378,6 @@ def test_worker_killed_mid_sweep_is_replaced_and_every_row_comes_once(
     assert f"{SCENARIOS} scenarios, {SCENARIOS * len(RUNS)} runs" in stdout
     table = pd.read_parquet(out / RUNS_FILE)
     assert not table.duplicated(["scenario", "controller", "condition"]).any()
-    assert frames_equal(table, pd.read_parquet(reference_table))
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
 
 
