@@ -78,14 +78,25 @@ def register(app: typer.Typer) -> None:
                    TimeRemainingColumn())
         with Progress(*columns, console=console) as bar:
             task = bar.add_task("sweep", total=params_.sweep.scenarios)
+            started: list[bool] = []
+
+            def progress(done: int, total: int) -> None:
+                if not started:  # the kept scenarios are not progress: restart the clock at them
+                    started.append(True)
+                    bar.reset(task, total=total, completed=done)
+                else:
+                    bar.update(task, completed=done)
+
             try:
                 result = run_sweep(
                     params=params_, out_dir=out, workers=workers, scheduler=scheduler,
                     resume=resume, logs_dir=logs, connect_timeout_s=connect_timeout,
-                    progress=lambda done, total: bar.update(task, completed=done),
+                    progress=progress,
                 )
             except SweepError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
+        for note in result.notes:
+            typer.echo(f"note: {note}", err=True)
         computed_runs = result.computed * result.rows // result.scenarios
         typer.echo(
             f"{result.path}: {result.scenarios} scenarios, {result.rows} runs "

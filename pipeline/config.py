@@ -196,8 +196,8 @@ class FactorSpec:
     """One factor of the scenario space (SPEC §7): a fixed value (a plain YAML value), or
     `{distribution: uniform | log_uniform, low: a, high: b}` or `{distribution: choice,
     values: [...]}`. What a value may be comes from the field's metadata: `choices` (allowed
-    strings) or number bounds (`min`, `max`, `min_exclusive`); `numbers: true` allows numbers
-    in a choice."""
+    strings; `open_choices`: any string, checked against names defined elsewhere in the file
+    by `validate_sweep`) or number bounds (`min`, `max`, `min_exclusive`)."""
 
     distribution: str  # one of FACTOR_DISTRIBUTIONS
     low: float | None = None  # uniform / log_uniform

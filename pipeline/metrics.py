@@ -33,9 +33,10 @@ import json
 import math
 import os
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -493,18 +494,32 @@ def metrics_json_text(metrics: Mapping[str, Any]) -> str:
     return json.dumps(json_ready(metrics), sort_keys=True, indent=2, allow_nan=False) + "\n"
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write `text` to a temp file beside `path`, then os.replace it into place."""
+@contextmanager
+def atomic_file(path: Path, mode: str = "wb") -> Iterator[IO]:
+    """A stream on a temporary file beside `path` that becomes `path` only if the block ends
+    without an exception: flushed, fsynced, made 0644 (mkstemp's 0600 is for the temporary
+    name only), then renamed. On any exception (Ctrl-C included) the temporary file is removed,
+    so `path` holds the whole new content, or its old one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    text = {} if "b" in mode else {"encoding": "utf-8", "newline": "\n"}
     try:
-        with os.fdopen(handle, "w", encoding="utf-8", newline="\n") as stream:
-            stream.write(text)
+        with os.fdopen(handle, mode, **text) as stream:
+            yield stream
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.chmod(temp_name, 0o644)
         os.replace(temp_name, path)
     except BaseException:
         Path(temp_name).unlink(missing_ok=True)
         raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write `text` to `path` atomically (`atomic_file`)."""
+    with atomic_file(path, "w") as stream:
+        stream.write(text)
 
 
 def write_metrics_json(metrics: Mapping[str, Any], path: Path) -> None:

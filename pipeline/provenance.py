@@ -8,6 +8,7 @@ results commit. Uncommitted source changes are flagged with "+dirty".
 
 from __future__ import annotations
 
+import hashlib
 import subprocess
 from functools import lru_cache
 from importlib import metadata
@@ -46,6 +47,20 @@ def source_revision() -> str:
         return "unknown"
     dirty = _git("status", "--porcelain", "--untracked-files=no", "--", *SOURCE_PATHS)
     return revision + ("+dirty" if dirty else "")
+
+
+@lru_cache(maxsize=1)
+def source_hash() -> str:
+    """sha256 (16 hex digits) of the code and model files themselves (cli/, pipeline/,
+    models/: *.py, *.urdf), git or not, committed or not: what decides whether two results
+    were computed by the same code (a '+dirty' revision or 'unknown' cannot say)."""
+    digest = hashlib.sha256()
+    for folder in ("cli", "pipeline", "models"):
+        for path in sorted((REPO_ROOT / folder).rglob("*")):
+            if path.suffix in (".py", ".urdf") and "__pycache__" not in path.parts:
+                digest.update(str(path.relative_to(REPO_ROOT)).encode() + b"\0")
+                digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
 
 
 def provenance(params_hash: str) -> dict[str, str]:

@@ -27,8 +27,6 @@ from __future__ import annotations
 import html
 import logging
 import math
-import os
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Sequence
@@ -42,6 +40,7 @@ from stsmc.models.puma560 import MODEL_PATH, WRIST_CENTER_BODY
 from stsmc.pipeline.config import ParamsError
 from stsmc.pipeline.interfaces import RunLog
 from stsmc.pipeline.logs import LogError, log_file_name, read_run_log
+from stsmc.pipeline.metrics import atomic_write_text
 
 # [frames/s] smooth for a 1/6 Hz reference. Three 10 s logs: 3.8 MB at 30, 5.6 MB at Meshcat's
 # default 64 (2.3 MB of either is meshcat.js; the animation is ≈ 1.7 kB per frame and log).
@@ -63,7 +62,6 @@ LOG_COLOURS = (
     (0.55, 0.34, 0.29),
     (0.89, 0.47, 0.76),
 )
-TEMP_MARKER = ".tmp-"  # the project's temp-file marker (.gitignore: .*.tmp-*)
 
 
 @dataclass(frozen=True)
@@ -347,22 +345,6 @@ def replay_html(paths: Sequence[Path], logs: Sequence[RunLog], *, fps: int = DEF
     return head + legend + "</body>" + tail, timeline
 
 
-def write_text_atomically(path: Path, text: str) -> None:
-    """Write `text` to a temp file beside `path`, fsync, rename: a whole file or none."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}{TEMP_MARKER}")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.chmod(temp_name, 0o644)  # mkstemp makes it 0600; the HTML is for anyone to open
-        os.replace(temp_name, path)
-    except BaseException:
-        Path(temp_name).unlink(missing_ok=True)
-        raise
-
-
 def write_replay(paths: Sequence[Path], out: Path, *, fps: int = DEFAULT_FPS,
                  speed: float = DEFAULT_SPEED) -> ReplayResult:
     """Read and check the logs, build the replay, write it to `out` atomically."""
@@ -373,7 +355,7 @@ def write_replay(paths: Sequence[Path], out: Path, *, fps: int = DEFAULT_FPS,
     replay_timeline(logs[0].t, fps=fps, speed=speed)  # refuse bad parameters before the build
     text, timeline = replay_html(paths, logs, fps=fps, speed=speed)
     try:
-        write_text_atomically(out, text)
+        atomic_write_text(out, text)
     except OSError as exc:  # name the output, not the temp file
         raise OSError(exc.errno, exc.strerror, str(out)) from None
     return ReplayResult(out, len(logs), timeline.frames, out.stat().st_size,

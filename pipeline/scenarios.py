@@ -68,14 +68,21 @@ def varying_factors(factors: FactorsConfig) -> list[str]:
     return [name for name in factor_names(factors) if getattr(factors, name).varies]
 
 
-def unit_points(params: Params, count: int) -> np.ndarray:
-    """The first `count` points of the sweep's scrambled Sobol sequence, shape (count, d)."""
+def _sobol(params: Params, dims: int):
     from scipy.stats import qmc
 
+    return qmc.Sobol(d=dims, scramble=True, rng=np.random.default_rng(params.sweep.seed))
+
+
+def unit_points(params: Params, count: int, start: int = 0) -> np.ndarray:
+    """Points start … start+count−1 of the sweep's scrambled Sobol sequence, shape (count, d);
+    the sequence is skipped to `start` (fast_forward), not generated up to it."""
     dims = len(varying_factors(params.sweep.factors))
     if dims == 0:
         return np.zeros((count, 0))
-    sobol = qmc.Sobol(d=dims, scramble=True, rng=np.random.default_rng(params.sweep.seed))
+    sobol = _sobol(params, dims)
+    if start:
+        sobol.fast_forward(start)
     with warnings.catch_warnings():  # N need not be a power of 2: balance is not claimed
         warnings.simplefilter("ignore", UserWarning)
         return sobol.random(count)
@@ -194,7 +201,7 @@ def scenario(params: Params, index: int, point: np.ndarray | None = None) -> Sce
     """Scenario `index` of the sweep (`point`: its Sobol point, if already computed)."""
     sweep = params.sweep
     if point is None:
-        point = unit_points(params, index + 1)[index]
+        point = unit_points(params, 1, start=index)[0]
     values = factor_values(params, point)
     seeds = np.random.SeedSequence(sweep.seed, spawn_key=(index,)).spawn(2)
     signs = np.where(np.random.default_rng(seeds[0]).random(6) < 0.5, -1.0, 1.0)

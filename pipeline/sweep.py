@@ -27,8 +27,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import os
-import tempfile
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -74,6 +72,17 @@ def sweep_provenance(params: Params) -> dict[str, str]:
 
     return {"package_version": package_version(), "git_revision": source_revision(),
             "sweep_hash": sweep_hash(params)}
+
+
+def store_identity(params: Params, *, true_lambda: bool) -> dict[str, Any]:
+    """What decides whether finished scenarios can be kept by --resume: the sweep (all its
+    parameters but N), the code that computed them (the files' hash, not the git revision,
+    which reads '+dirty' for any uncommitted edit), and whether the true λ was computed
+    (--logs: it adds the λ metrics of uncertain runs)."""
+    from stsmc.pipeline.provenance import source_hash
+
+    return {"sweep_hash": sweep_hash(params), "source_hash": source_hash(),
+            "true_lambda": true_lambda}
 
 
 # --------------------------------------------------------------------------------- one task
@@ -191,7 +200,7 @@ def rows_frame(rows: list[dict[str, Any]], factors: list[str]):
 
 
 def _write_parquet(frame, path: Path, metadata: Mapping[str, Any]) -> None:
-    """Write `frame` to `path` atomically (temp file in the same folder, then rename)."""
+    """Write `frame` to `path` atomically and durably (`metrics.atomic_file`: fsync, rename)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -200,16 +209,10 @@ def _write_parquet(frame, path: Path, metadata: Mapping[str, Any]) -> None:
         **(table.schema.metadata or {}),
         PARQUET_METADATA_KEY: json.dumps(metadata, sort_keys=True).encode(),
     })
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(handle)
-    try:
-        os.chmod(temp_name, 0o644)  # mkstemp's 0600 is for the temporary name only
-        pq.write_table(table, temp_name, compression="zstd")
-        os.replace(temp_name, path)
-    except BaseException:
-        Path(temp_name).unlink(missing_ok=True)
-        raise
+    from stsmc.pipeline.metrics import atomic_file
+
+    with atomic_file(path, "wb") as stream:
+        pq.write_table(table, stream, compression="zstd")
 
 
 def read_sweep_metadata(path: Path) -> dict[str, Any]:
@@ -227,18 +230,19 @@ def read_sweep_metadata(path: Path) -> dict[str, Any]:
 
 class SweepStore:
     """The finished scenarios of one sweep in `out_dir`: parts as they complete, runs.parquet
-    at the end. `identity` (sweep hash, source revision) decides which files belong to it."""
+    at the end. `identity` (`store_identity`) decides which files belong to this sweep."""
 
-    def __init__(self, out_dir: Path, params: Params, provenance: Mapping[str, str]):
+    def __init__(self, out_dir: Path, params: Params, provenance: Mapping[str, str],
+                 identity: Mapping[str, Any]):
         from stsmc.pipeline.scenarios import factor_names
 
         self.out_dir = Path(out_dir)
         self.parts_dir = self.out_dir / PARTS_DIR
         self.factors = factor_names(params.sweep.factors)
-        self.identity = {"sweep_hash": provenance["sweep_hash"],
-                         "git_revision": provenance["git_revision"]}
-        self.metadata = {**self.identity, "package_version": provenance["package_version"],
-                         "sweep": params.to_dict()["sweep"], "factors": self.factors}
+        self.identity = dict(identity)
+        self.metadata = {**self.identity, **provenance, "sweep": params.to_dict()["sweep"],
+                         "factors": self.factors}
+        self.notes: list[str] = []  # what the user should know (e.g. a runs.parquet not kept)
 
     def part_path(self, index: int) -> Path:
         return self.parts_dir / f"scenario-{index:06d}.parquet"
@@ -246,21 +250,29 @@ class SweepStore:
     def _own_parts(self) -> list[Path]:
         return sorted(self.parts_dir.glob("scenario-*.parquet")) if self.parts_dir.is_dir() else []
 
-    def start(self, *, resume: bool) -> dict[int, Any]:
-        """Finished scenarios (index → its rows as a DataFrame) to keep; without `resume`, none
-        (and the parts of an earlier sweep are removed). Refuses another sweep's files."""
+    def _identity_of(self, path: Path) -> dict[str, Any]:
+        stored = read_sweep_metadata(path)
+        return {key: stored.get(key) for key in self.identity}
+
+    def finished(self, *, resume: bool) -> dict[int, Any]:
+        """Finished scenarios to keep (index → its rows as a DataFrame); reads, never deletes.
+        Without `resume`, none. With it: every part of this sweep (parts of another sweep are
+        refused — they hold work the user may want), and runs.parquet if it is this sweep's (a
+        table of another sweep, e.g. the committed one made by older code, is recomputed and
+        replaced at the end, with a note)."""
         import pandas as pd
 
         if not resume:
-            for path in self._own_parts():
-                path.unlink()
             return {}
         kept: dict[int, Any] = {}
         runs = self.out_dir / RUNS_FILE
         for path in ([runs] if runs.is_file() else []) + self._own_parts():
-            stored = read_sweep_metadata(path)
-            theirs = {key: stored.get(key) for key in self.identity}
+            theirs = self._identity_of(path)
             if theirs != self.identity:
+                if path == runs:
+                    self.notes.append(f"{path}: another sweep's table ({_describe(theirs)}; this "
+                                      f"one is {_describe(self.identity)}): not kept, replaced")
+                    continue
                 raise SweepError(
                     f"{path}: --resume: holds another sweep's runs ({_describe(theirs)}; this one "
                     f"is {_describe(self.identity)}); run without --resume to start over"
@@ -269,6 +281,18 @@ class SweepStore:
             for index, rows in frame.groupby("scenario", sort=True):
                 kept[int(index)] = rows
         return kept
+
+    def clear(self, *, keep_parts: bool) -> None:
+        """Remove what a killed sweep left half-written in parts/ (temporary files) and, unless
+        `keep_parts`, the parts of an earlier sweep (called once the engine is up, so a sweep
+        that cannot start destroys nothing)."""
+        if not self.parts_dir.is_dir():
+            return
+        for leftover in self.parts_dir.glob(".scenario-*.tmp"):
+            leftover.unlink(missing_ok=True)
+        if not keep_parts:
+            for path in self._own_parts():
+                path.unlink()
 
     def add(self, index: int, rows: list[dict[str, Any]]) -> None:
         _write_parquet(rows_frame(rows, self.factors), self.part_path(index), self.metadata)
@@ -280,15 +304,15 @@ class SweepStore:
         rows = pd.concat(frames, ignore_index=True).to_dict("records")
         path = self.out_dir / RUNS_FILE
         _write_parquet(rows_frame(rows, self.factors), path, self.metadata)
-        for part in self._own_parts():
-            part.unlink()
+        self.clear(keep_parts=False)
         if self.parts_dir.is_dir() and not any(self.parts_dir.iterdir()):
             self.parts_dir.rmdir()
         return path
 
 
 def _describe(identity: Mapping[str, Any]) -> str:
-    return f"sweep hash {identity.get('sweep_hash')}, source {identity.get('git_revision')}"
+    return (f"sweep hash {identity.get('sweep_hash')}, source hash {identity.get('source_hash')}, "
+            f"true λ {'yes' if identity.get('true_lambda') else 'no'}")
 
 
 # --------------------------------------------------------------------------------- the engine
@@ -303,6 +327,7 @@ class SweepResult:
     diverged: int  # rows with status "diverged"
     errors: int  # rows with status "error"
     wall_s: float
+    notes: tuple[str, ...] = ()  # what the user should know (e.g. a runs.parquet not kept)
 
 
 class IgnoreInterrupts(WorkerPlugin):
@@ -326,14 +351,15 @@ def _local_cluster(workers: int):
     from distributed import LocalCluster
 
     # Worker processes with one thread each: a simulation holds the GIL, so threads would not
-    # run two at once. Ephemeral ports for the scheduler and its HTTP server (the dashboard
-    # itself needs bokeh, not installed), so parallel sweeps (and tests) never collide. SIGINT is ignored while the workers start:
-    # they inherit that through exec, until IgnoreInterrupts takes over.
+    # run two at once. Loopback only, ephemeral ports for the scheduler and its HTTP server
+    # (the dashboard itself needs bokeh, not installed), so parallel sweeps (and tests) never
+    # collide. SIGINT is ignored while the workers start — they inherit that through exec,
+    # until IgnoreInterrupts takes over; a Ctrl-C in those 1–2 s is lost (press it again).
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            scheduler_port=0, dashboard_address=":0",
-                            silence_logs=logging.ERROR)
+                            host="127.0.0.1", scheduler_port=0,
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, previous)
 
@@ -345,8 +371,12 @@ def _connect(scheduler: str | None, workers: int, timeout_s: float):
 
     if scheduler is None:
         cluster = _local_cluster(workers)
-        client = Client(cluster, set_as_default=False)
-        client.register_plugin(IgnoreInterrupts())
+        try:
+            client = Client(cluster, set_as_default=False)
+            client.register_plugin(IgnoreInterrupts())
+        except BaseException:  # Ctrl-C / SIGTERM here too: never leave the workers running
+            cluster.close()
+            raise
         return client, cluster
     try:
         client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
@@ -415,8 +445,9 @@ def run_sweep(
     start = time.perf_counter()
     total = params.sweep.scenarios
     provenance = sweep_provenance(params)
-    store = SweepStore(out_dir, params, provenance)
-    kept = {i: rows for i, rows in store.start(resume=resume).items() if i < total}
+    identity = store_identity(params, true_lambda=logs_dir is not None)
+    store = SweepStore(out_dir, params, provenance, identity)
+    kept = {i: rows for i, rows in store.finished(resume=resume).items() if i < total}
     todo = [i for i in range(total) if i not in kept]
     frames = dict(kept)
     if progress:
@@ -424,6 +455,7 @@ def run_sweep(
     if todo:
         client, cluster = _connect(scheduler, workers, connect_timeout_s)
         try:
+            store.clear(keep_parts=resume)
             data, source = params.to_dict(), params.source or "<params>"
             logs = None if logs_dir is None else str(Path(logs_dir).resolve())
             futures = {
@@ -446,7 +478,7 @@ def run_sweep(
     return SweepResult(path=path, scenarios=total, computed=len(todo), rows=len(status),
                        diverged=int((status == "diverged").sum()),
                        errors=int((status == "error").sum()),
-                       wall_s=time.perf_counter() - start)
+                       wall_s=time.perf_counter() - start, notes=tuple(store.notes))
 
 
 def with_overrides(params: Params, *, scenarios: int | None = None,

@@ -82,7 +82,8 @@ def reference_table(tmp_path_factory) -> Path:
 
 
 def test_scenario_i_depends_on_seed_and_i_only(params) -> None:
-    # scenario 2 computed alone, as the 3rd of 4 and as the 3rd of 64 points: identical
+    # scenario 2 computed alone (the sequence skipped to it), as the 3rd of 4 and of 64 points
+    assert np.array_equal(unit_points(params, 1, start=2)[0], unit_points(params, 64)[2])
     alone = scenario(params, 2)
     for count in (4, 64):
         again = scenario(params, 2, unit_points(params, count)[2])
@@ -304,17 +305,62 @@ def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
     assert not (out / "parts").exists()
 
 
-def test_resume_refuses_another_sweeps_table(reference_table, tmp_path, write_params) -> None:
+def store_with_a_part(out: Path, params, *, true_lambda: bool = False):
+    """A SweepStore of the repo's sweep holding one real part: scenario 0's rows of the
+    reference table (written by the store's own code)."""
+    from stsmc.pipeline.sweep import SweepStore, store_identity, sweep_provenance
+
+    store = SweepStore(out, params, sweep_provenance(params),
+                       store_identity(params, true_lambda=true_lambda))
+    return store
+
+
+def test_resume_refuses_parts_of_another_sweep(reference_table, params, tmp_path) -> None:
+    from stsmc.pipeline.sweep import SweepError
+
+    rows = pd.read_parquet(reference_table).query("scenario == 0").to_dict("records")
+    with_lambda = store_with_a_part(tmp_path / "out", params, true_lambda=True)
+    with_lambda.add(0, rows)  # a part made with --logs (true λ) ...
+    without = store_with_a_part(tmp_path / "out", params, true_lambda=False)
+    with pytest.raises(SweepError, match="another sweep"):  # ... is not one made without
+        without.finished(resume=True)
+    assert len(with_lambda.finished(resume=True)) == 1
+    # and from the command line: a part of another seed's sweep is one line, exit 1, untouched
+    part = tmp_path / "out" / "parts" / "scenario-000000.parquet"
+    before = part.read_bytes()
+    done = run_sweep_cli(tmp_path / "out", "--resume", timeout=60)
+    assert done.returncode == 1 and "another sweep" in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+    assert part.read_bytes() == before
+
+
+def test_resume_replaces_another_sweeps_table_with_a_note(reference_table, tmp_path,
+                                                          write_params) -> None:
     out = tmp_path / "other"
     out.mkdir()
     (out / RUNS_FILE).write_bytes(reference_table.read_bytes())
     changed = write_params({"sweep.seed": 7})
-    done = subprocess.run([str(STSMC), "sweep", "-p", str(changed), "--scenarios", "2", "--out",
-                           str(out), "--resume", "-q"], capture_output=True, text=True,
-                          timeout=60, cwd="/", check=False)
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(changed), "--scenarios", "1",
+                           "--duration", "0.3", "--out", str(out), "--resume", "-q"],
+                          capture_output=True, text=True, timeout=120, cwd="/", check=False)
+    assert done.returncode == 0, done.stderr
+    assert "another sweep's table" in done.stderr and "(1 scenarios computed now, 0 kept)" in done.stdout
+    table = pd.read_parquet(out / RUNS_FILE)
+    assert set(table["sweep_seed"]) == {7} and len(table) == len(RUNS)
+
+
+def test_a_sweep_that_cannot_start_keeps_the_parts_it_found(reference_table, params,
+                                                            tmp_path) -> None:
+    rows = pd.read_parquet(reference_table).query("scenario == 0").to_dict("records")
+    store_with_a_part(tmp_path / "out", params).add(0, rows)
+    part = tmp_path / "out" / "parts" / "scenario-000000.parquet"
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    done = run_sweep_cli(tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}",
+                         "--connect-timeout", "1", timeout=60)  # no --resume: would start over
     assert done.returncode == 1, done.stderr
-    assert "another sweep" in done.stderr and len(done.stderr.strip().splitlines()) == 1
-    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()  # untouched
+    assert part.is_file()  # the interrupted sweep can still be resumed
 
 
 @pytest.fixture
