@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 import signal
 import sys
 from collections.abc import Callable
@@ -57,6 +58,12 @@ def handles_errors(command: Callable[..., Any]) -> Callable[..., Any]:
             signal.signal(signal.SIGTERM, previous)
 
     return wrapper
+
+
+def check_duration_option(duration: float | None) -> None:
+    """--duration, when given, is a positive finite number of seconds (ParamsError otherwise)."""
+    if duration is not None and not (duration > 0 and math.isfinite(duration)):
+        raise ParamsError(f"--duration must be a positive number of seconds, got {duration:g}")
 
 
 def stderr_is_terminal() -> bool:

@@ -8,8 +8,14 @@ from typing import Annotated
 
 import typer
 
-from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
-from stsmc.pipeline.config import Params, ParamsError, check_names, load_params, with_duration
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ParamsOption,
+    check_duration_option,
+    fail,
+    handles_errors,
+)
+from stsmc.pipeline.config import Params, check_names, load_params, with_duration
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
 
 ControllerOption = Annotated[
@@ -48,9 +54,8 @@ def prepare(
 ) -> tuple[Params, list[tuple[str, str]]]:
     """Load and check everything before any simulation starts."""
     params = load_params(params_path)
+    check_duration_option(duration)
     if duration is not None:
-        if not duration > 0 or duration != duration or duration == float("inf"):
-            raise ParamsError(f"--duration must be a positive number of seconds, got {duration:g}")
         params = with_duration(params, duration)
     controllers = check_names("controller", controllers or params.run.controllers, CONTROLLER_NAMES, "--controller")
     conditions = check_names("condition", conditions or params.run.conditions, CONDITION_NAMES, "--condition")

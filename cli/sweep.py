@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ParamsOption,
+    check_duration_option,
+    fail,
+    handles_errors,
+)
 from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params
 
@@ -16,8 +21,7 @@ from stsmc.pipeline.config import ParamsError, load_params
 def _check_options(scenarios: int | None, duration: float | None, workers: int) -> None:
     if scenarios is not None and scenarios < 1:
         raise ParamsError(f"--scenarios must be a positive number of scenarios, got {scenarios}")
-    if duration is not None and not (duration > 0 and math.isfinite(duration)):
-        raise ParamsError(f"--duration must be a positive number of seconds, got {duration:g}")
+    check_duration_option(duration)
     if workers < 1:
         raise ParamsError(f"--workers must be at least 1, got {workers}")
 

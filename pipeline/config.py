@@ -467,12 +467,23 @@ def params_from_dict(data: Any, *, source: str = "<params>") -> Params:
     return params
 
 
+def with_values(params: Params, values: dict[str, Any], options: str) -> Params:
+    """`params` with dotted keys replaced (`{"simulation.duration": 2.0}`), checked like the
+    file; a problem names the file and `options`, the command-line options that asked."""
+    data = params.to_dict()
+    for dotted, value in values.items():
+        *parents, last = dotted.split(".")
+        node = data
+        for part in parents:
+            node = node[part]
+        node[last] = value
+    source = f"{params.source or '<params>'} with {options}"
+    return dataclasses.replace(params_from_dict(data, source=source), source=params.source)
+
+
 def with_duration(params: Params, duration: float) -> Params:
     """`params` with simulation.duration replaced (e.g. by --duration), checked like the file."""
-    data = params.to_dict()
-    data["simulation"]["duration"] = duration
-    source = f"{params.source or '<params>'} with --duration {duration:g}"
-    return dataclasses.replace(params_from_dict(data, source=source), source=params.source)
+    return with_values(params, {"simulation.duration": duration}, f"--duration {duration:g}")
 
 
 def load_params(path: str | Path) -> Params:

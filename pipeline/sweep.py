@@ -24,7 +24,6 @@ true λ of uncertain runs (≈ 0.16 s each), so their λ-based metrics (`lambda_
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import time
@@ -485,18 +484,13 @@ def with_overrides(params: Params, *, scenarios: int | None = None,
                    duration: float | None = None) -> Params:
     """`params` with sweep.scenarios / sweep.duration replaced (command-line options), checked
     like the file."""
-    from stsmc.pipeline.config import params_from_dict
+    from stsmc.pipeline.config import with_values
 
-    if scenarios is None and duration is None:
-        return params
-    data = params.to_dict()
-    options = []
+    values, options = {}, []
     if scenarios is not None:
-        data["sweep"]["scenarios"] = scenarios
+        values["sweep.scenarios"] = scenarios
         options.append(f"--scenarios {scenarios}")
     if duration is not None:
-        data["sweep"]["duration"] = duration
+        values["sweep.duration"] = duration
         options.append(f"--duration {duration:g}")
-    source = f"{params.source or '<params>'} with {' '.join(options)}"
-    return dataclasses.replace(params_from_dict(data, source=source), source=params.source)
-
+    return with_values(params, values, " ".join(options)) if values else params
