@@ -59,6 +59,20 @@ class ControlStep:
     z3: np.ndarray | None = None  # lumped-uncertainty estimate λ̂ [rad/s²]
 
 
+@dataclass
+class RunBuffers:
+    """What a run preallocates for its N control instants and hands to a compiled controller
+    (`compiled_step`), which writes step k into row k."""
+
+    times: np.ndarray  # (N,) t_k [s]
+    record: np.ndarray  # (N, 8, n): q, q̇ (true), τ, S, x̂₂, ẑ₁, ẑ₂, ẑ₃ (channels of controllers.compiled)
+    reference: np.ndarray  # (3, N, n): q_d, q̇_d, q̈_d at t_k
+    noise: np.ndarray  # (N, n) measurement noise on q [rad], or (0, n) for none
+    resolution: np.ndarray  # (n,) encoder resolution [rad], zeros for none
+    max_joint_error: float  # |q − q_d| beyond this is a diverged run [rad]
+    max_torque: float  # |τ| beyond this is a diverged run [N·m]
+
+
 class Controller(Protocol):
     """A discrete-time controller, stepped once per control period Ts."""
 
@@ -72,6 +86,14 @@ class Controller(Protocol):
         """Torque for [t, t + Ts) from the measured q(t) and the reference at t; then advance
         internal states (observer, super-twisting integral, last position) by one Ts."""
         ...
+
+
+class CompiledController(Controller, Protocol):
+    """A controller that can also run a whole step compiled (the built-in three on the
+    compiled PUMA model): `compiled_step(run)` returns `step(k, t, x) -> bool` that measures,
+    steps, records row k of `run` and returns False on divergence, or None when it cannot."""
+
+    def compiled_step(self, run: RunBuffers) -> Any: ...
 
 
 @dataclass

@@ -16,24 +16,31 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.symbolic import Variable, sin, tanh
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import SymbolicVectorSystem
 
-from stsmc.models.puma560 import (
-    GEAR_RATIO,
-    DrakeDynamics,
-    PlantVariation,
-    build_plant,
-    output_position,
-)
+from stsmc.models.puma560 import GEAR_RATIO, PlantVariation, build_plant, output_position
+from stsmc.models.rigid_body import CompiledDynamics
 from stsmc.pipeline.config import MeasurementConfig, Params, UncertaintyConfig
+from stsmc.pipeline.controllers.compiled import (
+    POSITION,
+    RECORD_CHANNELS,
+    RECORD_Z1,
+    RECORD_Z2,
+    RECORD_Z3,
+    SLIDING,
+    TORQUE,
+    VELOCITY,
+    VELOCITY_ESTIMATE,
+)
 from stsmc.pipeline.interfaces import (
     Controller,
     ControlStep,
-    DynamicsTerms,
     ReferenceSample,
+    RunBuffers,
     RunLog,
 )
 from stsmc.pipeline.reference import Reference
@@ -96,93 +103,29 @@ class TrueUncertainty:
     """The true lumped uncertainty λ = q̈_true − M₀⁻¹(q)(τ − C₀(q, q̇)q̇ − g₀(q)) (eq. 3), at the
     true state and the applied torque (λ depends on τ when M ≠ M₀, e.g. with a payload).
 
-    Computed after the simulation from the recorded samples, with the model terms from Drake
-    per sample and all the 6×6 solves in one batched numpy call. M₀(q) and g₀(q) depend on q
-    only, so when `nominal_terms` (the controller's own model calls) holds them at exactly the
-    recorded q they are reused, not recomputed; C₀(q, q̇)q̇ needs the true q̇, which the
-    controller never sees, so it is always computed here."""
+    Computed after the simulation from the recorded samples: the terms of both models at every
+    sample by the compiled kernels (`CompiledDynamics.terms_batch`), all the 6×6 solves in one
+    batched numpy call."""
 
-    def __init__(self, nominal: DrakeDynamics, true: DrakeDynamics, forces: JointForces):
+    def __init__(self, nominal: CompiledDynamics, true: CompiledDynamics, forces: JointForces):
         self.nominal, self.true, self.forces = nominal, true, forces
-        self.nominal_terms: NominalTermsRecorder | None = None
 
     def __call__(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         applied = -self.forces.friction(v) - self.forces.disturbance(t[:, None])
-        state = np.hstack([q, v])
-        true_mass, true_gravity_force, true_bias = _plant_terms(self.true, state)
-        nominal_mass, nominal_gravity_force = self._nominal_position_terms(q)
-        if nominal_mass is None:
-            nominal_mass, nominal_gravity_force, nominal_bias = _plant_terms(self.nominal, state)
-        else:
-            nominal_bias = _bias_terms(self.nominal, state)
+        true_mass, true_coriolis, true_gravity = self.true.terms_batch(q, v)
+        nominal_mass, nominal_coriolis, nominal_gravity = self.nominal.terms_batch(q, v)
         mass = np.stack([true_mass, nominal_mass])
-        rhs = np.stack([true_gravity_force - true_bias, nominal_gravity_force - nominal_bias])  # −C q̇ − g
+        rhs = np.stack([-(true_coriolis + true_gravity), -(nominal_coriolis + nominal_gravity)])
         rhs += tau
         rhs[0] += applied
         accel = np.linalg.solve(mass, rhs[..., None])[..., 0]
         return accel[0] - accel[1]
 
-    def _nominal_position_terms(self, q: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """(M₀(q), g₀ force = −g₀(q)) from the controller's calls, or (None, None) unless its
-        first len(q) calls were at exactly the recorded q (then they are the very numbers a
-        fresh call would give)."""
-        recorder = self.nominal_terms
-        if recorder is None or len(recorder.positions) < len(q):
-            return None, None
-        n = len(q)
-        if not np.array_equal(np.array(recorder.positions[:n]), q):
-            return None, None
-        return np.array(recorder.mass_matrices[:n]), -np.array(recorder.gravities[:n])
 
-
-def _plant_terms(model: DrakeDynamics, state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(M, g force, C q̇) at every row of `state` = (q, q̇), on the plant directly (not
-    model.terms: this loop is ~10⁴ samples per run)."""
-    plant, context = model.plant, model.context
-    set_state, mass_matrix = plant.SetPositionsAndVelocities, plant.CalcMassMatrix
-    bias, gravity = plant.CalcBiasTerm, plant.CalcGravityGeneralizedForces
-    masses, gravities, biases = [], [], []
-    for x in state:
-        set_state(context, x)
-        masses.append(mass_matrix(context))
-        gravities.append(gravity(context))
-        biases.append(bias(context))
-    return np.array(masses), np.array(gravities), np.array(biases)
-
-
-def _bias_terms(model: DrakeDynamics, state: np.ndarray) -> np.ndarray:
-    """C(q, q̇)q̇ at every row of `state` = (q, q̇)."""
-    plant, context = model.plant, model.context
-    set_state, bias = plant.SetPositionsAndVelocities, plant.CalcBiasTerm
-    biases = []
-    for x in state:
-        set_state(context, x)
-        biases.append(bias(context))
-    return np.array(biases)
-
-
-class NominalTermsRecorder:
-    """The controller's nominal `DynamicsModel`, keeping what each `terms` call returned for
-    M₀(q) and g₀(q) (and the q it was called at), for `TrueUncertainty` to reuse: ≈ 4 µs of
-    Drake calls saved per sample for ≈ 0.3 µs here. q is kept by reference (no copy); a
-    caller that reused its buffer would only make the reuse check fail, never give wrong λ."""
-
-    def __init__(self, model: DrakeDynamics):
-        self.model = model
-        self.num_joints = model.num_joints
-        self.positions: list[np.ndarray] = []
-        self.mass_matrices: list[np.ndarray] = []
-        self.gravities: list[np.ndarray] = []
-
-    def terms(self, q: np.ndarray, v: np.ndarray) -> DynamicsTerms:
-        terms = self.model.terms(q, v)
-        self.positions.append(q)
-        self.mass_matrices.append(terms.mass_matrix)
-        self.gravities.append(terms.gravity)
-        return terms
-
-    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return self.model.forward_dynamics(q, v, tau)
+def compiled_model(variation: PlantVariation | None = None) -> CompiledDynamics:
+    """The PUMA 560 (nominal, or a true plant) as compiled rigid-body dynamics, read off its
+    Drake plant."""
+    return CompiledDynamics.from_plant(build_plant(variation=variation))
 
 
 class Measurement:
@@ -219,37 +162,39 @@ class RunOutcome:
     wall_time: float  # s, simulation + recording + λ (not the log write)
     status: str  # "ok" or "diverged"
     message: str
+    simulation_time: float = float("nan")  # s, Simulator.Initialize + AdvanceTo only
+    lambda_time: float = 0.0  # s, the true λ after the run
 
 
-class _Recorder:
-    """Every control step as it happened: (t, plant state, ControlStep), appended per step
-    (cheaper in the 1 kHz loop than writing rows into arrays) and stacked into arrays at the end.
-    Nothing recorded is mutated later: the state comes from a fresh `Eval` and controllers
-    return new arrays each step."""
+def python_step(controller: Controller, run: RunBuffers, measurement: Measurement | None):
+    """The per-step function for a controller with no compiled step (a plugin, or a built-in
+    on a Python-only model): the same contract as `compiled_step`, in Python."""
+    n = run.record.shape[2]
+    reference, record, times = run.reference, run.record, run.times
+    measure = None if measurement is None or measurement.is_exact else measurement
 
-    def __init__(self, steps: int):
-        self.capacity = steps
-        self.times: list[float] = []
-        self.states: list[np.ndarray] = []
-        self.steps: list[ControlStep] = []
+    def step(k: int, t: float, x: np.ndarray) -> bool:
+        q = x[:n]
+        ref = ReferenceSample(reference[0, k], reference[1, k], reference[2, k])
+        out: ControlStep = controller.step(t, q if measure is None else measure(k, q), ref)
+        times[k] = t
+        row = record[k]
+        row[POSITION], row[VELOCITY], row[TORQUE] = q, x[n:], out.tau
+        row[SLIDING], row[VELOCITY_ESTIMATE] = out.sliding, out.velocity_estimate
+        if out.z1 is not None:
+            row[RECORD_Z1], row[RECORD_Z2], row[RECORD_Z3] = out.z1, out.z2, out.z3
+        # NaN fails both comparisons, so a non-finite state or torque is caught here too
+        return bool(np.abs(q - ref.q).max() <= run.max_joint_error
+                    and np.abs(out.tau).max() <= run.max_torque)
 
-    @property
-    def count(self) -> int:
-        return len(self.times)
-
-    def stack(self, name: str) -> np.ndarray:
-        if not self.steps:
-            return np.zeros((0, NUM_JOINTS))
-        return np.array([getattr(step, name) for step in self.steps], dtype=float)
-
-    @property
-    def has_observer(self) -> bool:
-        return bool(self.steps) and self.steps[0].z1 is not None
+    return step
 
 
 class ControllerAdapter(LeafSystem):
     """Calls the controller from a periodic discrete update only, never from an output:
-    Drake may evaluate outputs any number of times, but updates once per Ts."""
+    Drake may evaluate outputs any number of times, but updates once per Ts. Each update is
+    one call of the controller's step function (compiled for the built-in controllers), which
+    writes the step into the run's buffers; the adapter holds τ_k (zero-order hold)."""
 
     def __init__(
         self,
@@ -263,14 +208,31 @@ class ControllerAdapter(LeafSystem):
         measurement: Measurement | None = None,
     ):
         super().__init__()
-        self._controller = controller
-        self._measure = None if measurement is None or measurement.is_exact else measurement
         self._control_period = control_period
         self._max_joint_error = max_joint_error
         self._max_torque = max_torque
         # q_d, q̇_d, q̈_d of every control instant, computed once (not per step)
-        self._reference = reference(np.arange(steps) * control_period)
-        self.recorder = _Recorder(steps)
+        samples = reference(np.arange(steps) * control_period)
+        exact = measurement is None or measurement.is_exact
+        self.run = RunBuffers(
+            times=np.zeros(steps),
+            record=np.full((steps, RECORD_CHANNELS, NUM_JOINTS), np.nan),
+            reference=np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a])),
+            noise=(measurement.noise if not exact and measurement.noise is not None
+                   else np.zeros((0, NUM_JOINTS))),
+            resolution=(measurement.resolution if not exact and measurement.resolution is not None
+                        else np.zeros(NUM_JOINTS)),
+            max_joint_error=float(max_joint_error),
+            max_torque=float(max_torque),
+        )
+        compiled = getattr(controller, "compiled_step", None)
+        self._step = compiled(self.run) if compiled is not None else None
+        self.compiled = self._step is not None
+        if self._step is None:
+            self._step = python_step(controller, self.run, measurement)
+        self.has_observer = bool(getattr(controller, "has_observer", False))
+        self.count = 0  # control steps taken
+        self._steps = steps
         self.failure: str | None = None
         self._state_port = self.DeclareVectorInputPort("plant_state", 2 * NUM_JOINTS)
         self._tau_index = self.DeclareDiscreteState(NUM_JOINTS)
@@ -278,41 +240,28 @@ class ControllerAdapter(LeafSystem):
         self.DeclareStateOutputPort("tau", self._tau_index)
 
     def _update(self, context, discrete_state) -> EventStatus:
-        t = context.get_time()
-        rec = self.recorder
-        k = len(rec.times)
-        if k >= rec.capacity:  # past the requested duration: hold the last torque
+        k = self.count
+        if k >= self._steps:  # past the requested duration: hold the last torque
             return _DID_NOTHING
-        x = self._state_port.Eval(context)
-        q = x[:NUM_JOINTS]
-        reference = self._reference
-        ref = ReferenceSample(reference.q[k], reference.v[k], reference.a[k])
-        measured = q if self._measure is None else self._measure(k, q)
-        step: ControlStep = self._controller.step(t, measured, ref)
-        tau = step.tau
-        rec.times.append(t)
-        rec.states.append(x)
-        rec.steps.append(step)
-        # NaN fails both comparisons, so a non-finite state or torque is caught here too
-        if not (
-            np.abs(q - ref.q).max() <= self._max_joint_error and np.abs(tau).max() <= self._max_torque
-        ):
-            self.failure = self._describe_failure(t, q, ref.q, tau)
+        ok = self._step(k, context.get_time(), self._state_port.Eval(context))
+        self.count = k + 1
+        if not ok:
+            self.failure = self._describe_failure(k)
             return EventStatus.ReachedTermination(self, self.failure)
-        discrete_state.set_value(tau)  # the only discrete group (one call, not two)
+        discrete_state.set_value(self.run.record[k, TORQUE])  # the only discrete group
         return _SUCCEEDED
 
     def release(self) -> None:
         """Drop what the run recorded and holds. The adapter itself is never freed: its bound
         update callback, held by Drake's C++ event, makes a cycle the garbage collector cannot
         see (measured: ≈ 10 MB kept per 10 s run, which a sweep's worker would accumulate)."""
-        self.recorder = _Recorder(0)
-        self._controller = self._measure = self._reference = None
+        self.run = None
+        self._step = None
 
-    def reference_rows(self, count: int) -> ReferenceSample:
-        return ReferenceSample(*(array[:count] for array in self._reference))
-
-    def _describe_failure(self, t: float, q: np.ndarray, q_d: np.ndarray, tau: np.ndarray) -> str:
+    def _describe_failure(self, k: int) -> str:
+        t = self.run.times[k]
+        row = self.run.record[k]
+        q, tau, q_d = row[POSITION], row[TORQUE], self.run.reference[0, k]
         if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q))):
             return f"non-finite state or torque at t = {t:.3f} s"
         error = np.abs(q - q_d)
@@ -328,6 +277,62 @@ class ControllerAdapter(LeafSystem):
             f"torque |τ| of j{j + 1} = {peak[j]:.6g} N·m exceeds {self._max_torque:g} N·m "
             f"at t = {t:.3f} s"
         )
+
+
+def _simulator(diagram, sim) -> Simulator:
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(
+        SimulatorConfig(
+            integration_scheme=sim.integrator,
+            max_step_size=sim.max_step,
+            accuracy=sim.accuracy,
+            use_error_control=sim.error_control,
+            target_realtime_rate=0.0,
+            publish_every_time_step=False,
+        ),
+        simulator,
+    )
+    return simulator
+
+
+def build_closed_loop(builder: DiagramBuilder, *, variation: PlantVariation, forces: JointForces,
+                      torque_source) -> MultibodyPlant:
+    """The true plant driven by `torque_source` (a system whose output 0 is τ and whose
+    input 0, if any, takes the plant state), with the condition's friction and disturbance:
+    the one diagram of a run, and of its floor (`simulate_floor`)."""
+    # No SceneGraph: the model has visual geometry only (no contact), and nothing here
+    # draws it, so a SceneGraph would only add per-step bookkeeping (≈ 1 µs per step).
+    plant = builder.AddSystem(build_plant(variation=variation))
+    source = builder.AddSystem(torque_source)
+    if source.num_input_ports() > 0:
+        builder.Connect(plant.get_state_output_port(), source.get_input_port(0))
+    builder.Connect(source.get_output_port(0), plant.get_actuation_input_port())
+    if forces.any:
+        force_system = builder.AddSystem(forces.symbolic_system())
+        builder.Connect(plant.get_state_output_port(), force_system.get_input_port(0))
+        builder.Connect(force_system.get_output_port(0), plant.get_applied_generalized_force_input_port())
+    return plant
+
+
+def simulate_floor(*, params: Params, condition_name: str) -> float:
+    """Wall time [s] of a run's diagram with the controller replaced by a constant torque
+    (g(q(0)) of the nominal model): the same plant, forces, integrator and duration. What a
+    run costs above it is the controller's (benchmarks/bench_run.py)."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    sim = params.simulation
+    condition = params.conditions.get(condition_name)
+    q0 = Reference(params.reference).initial_position()
+    hold = compiled_model().inverse_dynamics(q0, np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS))
+    builder = DiagramBuilder()
+    plant = build_closed_loop(builder, variation=plant_variation(condition),
+                              forces=JointForces(condition), torque_source=ConstantVectorSource(hold))
+    simulator = _simulator(builder.Build(), sim)
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), q0)
+    start = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(math.floor(sim.duration / sim.control_period + 1e-9) * sim.control_period)
+    return time.perf_counter() - start
 
 
 def simulate_run(
@@ -349,6 +354,7 @@ def simulate_run(
     `lambda_true` is then NaN, and every metric built on it is NaN."""
     from stsmc.pipeline.controllers import make_controller
 
+    start = time.perf_counter()
     sim = params.simulation
     duration = sim.duration
     Ts = sim.control_period
@@ -356,67 +362,39 @@ def simulate_run(
     condition = params.conditions.get(condition_name)
     reference = Reference(params.reference)
 
-    nominal = DrakeDynamics()  # the controller's own model, never the true plant
+    nominal = compiled_model()  # the controller's own model, never the true plant
     forces = JointForces(condition)
     variation = plant_variation(condition)
     lambda_unknown = not condition.is_nominal and not true_uncertainty
-    true_uncertainty = None
-    if not condition.is_nominal and not lambda_unknown:
-        # λ's nominal side on the controller's own model object: it is only used after the run
-        true_uncertainty = TrueUncertainty(nominal, DrakeDynamics(variation=variation), forces)
-        # the same model, keeping M₀(q) and g₀(q) of each step for λ
-        nominal = true_uncertainty.nominal_terms = NominalTermsRecorder(nominal)
     controller = make_controller(
         controller_name,
         nominal,
         gains,
         torque_limit=params.controllers.torque_limit,
     )
-
-    builder = DiagramBuilder()
-    # No SceneGraph: the model has visual geometry only (no contact), and nothing here
-    # draws it, so a SceneGraph would only add per-step bookkeeping (≈ 1 µs per step).
-    plant = builder.AddSystem(build_plant(variation=variation))
-    adapter = builder.AddSystem(
-        ControllerAdapter(
-            controller=controller,
-            reference=reference,
-            control_period=Ts,
-            steps=steps,
-            max_joint_error=sim.divergence.max_joint_error,
-            max_torque=sim.divergence.max_torque,
-            measurement=Measurement(sim.measurement, steps=steps, seed=sim.seed),
-        )
-    )
-    builder.Connect(plant.get_state_output_port(), adapter.get_input_port(0))
-    builder.Connect(adapter.get_output_port(0), plant.get_actuation_input_port())
-    if forces.any:
-        force_system = builder.AddSystem(forces.symbolic_system())
-        builder.Connect(plant.get_state_output_port(), force_system.get_input_port(0))
-        builder.Connect(force_system.get_output_port(0), plant.get_applied_generalized_force_input_port())
-    diagram = builder.Build()
-
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(
-        SimulatorConfig(
-            integration_scheme=sim.integrator,
-            max_step_size=sim.max_step,
-            accuracy=sim.accuracy,
-            use_error_control=sim.error_control,
-            target_realtime_rate=0.0,
-            publish_every_time_step=False,
-        ),
-        simulator,
-    )
-    context = simulator.get_mutable_context()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
     q0 = reference.initial_position()
-    plant.SetPositions(plant_context, q0)
-    plant.SetVelocities(plant_context, np.zeros(NUM_JOINTS))
     controller.reset(q0)
 
+    builder = DiagramBuilder()
+    adapter = ControllerAdapter(
+        controller=controller,
+        reference=reference,
+        control_period=Ts,
+        steps=steps,
+        max_joint_error=sim.divergence.max_joint_error,
+        max_torque=sim.divergence.max_torque,
+        measurement=Measurement(sim.measurement, steps=steps, seed=sim.seed),
+    )
+    plant = build_closed_loop(builder, variation=variation, forces=forces, torque_source=adapter)
+    diagram = builder.Build()
+    simulator = _simulator(diagram, sim)
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(plant_context, q0)
+    plant.SetVelocities(plant_context, np.zeros(NUM_JOINTS))
+
     status, message = "ok", ""
-    start = time.perf_counter()
+    simulation_start = time.perf_counter()
     simulator.Initialize()
     # Advance in chunks that end on control instants, only to report progress; the
     # integrator stops at every Ts event anyway, so chunking does not change the result.
@@ -430,39 +408,41 @@ def simulate_run(
                 progress(k / steps)
     except RuntimeError as exc:  # Drake's integrator gives up when the state blows up
         status, message = "diverged", f"integration failed at t = {context.get_time():.3f} s: {exc}"
+    simulation_time = time.perf_counter() - simulation_start
     if adapter.failure is not None:
         status, message = "diverged", adapter.failure
 
-    rec = adapter.recorder
-    n = rec.count
-    ref = adapter.reference_rows(n)
-    t = np.array(rec.times, dtype=float)
-    state = np.array(rec.states, dtype=float).reshape(n, 2 * NUM_JOINTS)
-    q, qdot = state[:, :NUM_JOINTS].copy(), state[:, NUM_JOINTS:].copy()
-    tau = rec.stack("tau")
+    n = adapter.count
+    run = adapter.run
+    record = run.record[:n]
+    t = run.times[:n].copy()
+    q, qdot = record[:, POSITION].copy(), record[:, VELOCITY].copy()
+    tau = record[:, TORQUE].copy()
+    ref_q, ref_v = run.reference[0, :n].copy(), run.reference[1, :n].copy()
+    lambda_start = time.perf_counter()
     if lambda_unknown:
         lambda_true = np.full_like(q, np.nan)
-    elif true_uncertainty is None:  # the certain plant is the nominal model: λ ≡ 0
+    elif condition.is_nominal:  # the certain plant is the nominal model: λ ≡ 0
         lambda_true = np.zeros_like(q)
     else:
-        lambda_true = true_uncertainty(t, q, qdot, tau)
-    adapter.release()
-    wall = time.perf_counter() - start
+        lambda_true = TrueUncertainty(nominal, compiled_model(variation), forces)(t, q, qdot, tau)
+    lambda_time = time.perf_counter() - lambda_start
+    observer = adapter.has_observer
     log = RunLog(
         t=t,
         q=q,
-        q_d=ref.q.copy(),
+        q_d=ref_q,
         qdot=qdot,
-        qdot_d=ref.v.copy(),
+        qdot_d=ref_v,
         tau=tau,
-        sliding=rec.stack("sliding"),
-        velocity_estimate=rec.stack("velocity_estimate"),
+        sliding=record[:, SLIDING].copy(),
+        velocity_estimate=record[:, VELOCITY_ESTIMATE].copy(),
         lambda_true=lambda_true,
         p=output_position(q),
-        p_d=output_position(ref.q),
-        z1=rec.stack("z1") if rec.has_observer else None,
-        z2=rec.stack("z2") if rec.has_observer else None,
-        z3=rec.stack("z3") if rec.has_observer else None,
+        p_d=output_position(ref_q),
+        z1=record[:, RECORD_Z1].copy() if observer else None,
+        z2=record[:, RECORD_Z2].copy() if observer else None,
+        z3=record[:, RECORD_Z3].copy() if observer else None,
         metadata={
             **(metadata or {}),
             "controller": controller_name,
@@ -472,4 +452,7 @@ def simulate_run(
             "message": message,
         },
     )
-    return RunOutcome(log=log, wall_time=wall, status=status, message=message)
+    adapter.release()
+    wall = time.perf_counter() - start
+    return RunOutcome(log=log, wall_time=wall, status=status, message=message,
+                      simulation_time=simulation_time, lambda_time=lambda_time)

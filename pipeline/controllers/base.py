@@ -15,6 +15,11 @@ and the torque is τ = M₀(q) a_cmd + C₀(q, x̂₂)x̂₂ + g₀(q), which is
 terms, with one matrix-vector product. This also gives, exactly, the observer's model input
 M₀⁻¹(τ − C₀(q, ẑ₂)ẑ₂ − g₀) = a_cmd (x̂₂ = ẑ₂) with no 6×6 solve, as long as τ is not clipped
 by a torque limit; when it is, the observer's input is recomputed with `np.linalg.solve`.
+
+The laws themselves are `laws.py` (compiled, once each); a controller object validates its
+parameters into the `gains` rows, keeps its `state` rows, and runs the laws either from Python
+(`step`, on any `DynamicsModel`) or, in a simulation on the compiled PUMA model, through the
+compiled per-step kernel (`compiled_step`, one call into compiled code per step).
 """
 
 from __future__ import annotations
@@ -23,7 +28,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from stsmc.pipeline.interfaces import DynamicsModel, DynamicsTerms
+from stsmc.pipeline.controllers import laws
+from stsmc.pipeline.controllers.laws import advance_state, control_law
+from stsmc.pipeline.interfaces import ControlStep, DynamicsModel, DynamicsTerms, ReferenceSample
 
 
 def joint_vector(
@@ -57,6 +64,8 @@ class SlidingModeController:
     Per-step inputs are trusted to be float arrays of shape (n,) (no per-step checks: speed)."""
 
     name = "base"
+    kind = -1  # laws.TSMC / ESMC / HOSTSMC
+    has_observer = False
 
     def __init__(
         self,
@@ -77,6 +86,61 @@ class SlidingModeController:
             if torque_limit is None
             else joint_vector(torque_limit, self.num_joints, "torque_limit", positive=True)
         )
+        self.gains = np.zeros((laws.GAIN_ROWS, self.num_joints))  # rows: laws.ALPHA, …
+        self.gains[laws.ALPHA] = self.alpha
+        self.gains[laws.CONTROL_PERIOD] = self.control_period
+        self.gains[laws.INVERSE_PERIOD] = 1.0 / self.control_period
+        self.gains[laws.TORQUE_LIMIT] = np.inf if self.torque_limit is None else self.torque_limit
+        self.state = np.zeros((laws.STATE_ROWS, self.num_joints))  # rows: laws.Z1, …
+        self.state[laws.PREVIOUS_POSITION] = np.nan
+        self._ready = not self.has_observer  # an observer needs reset(q0) first
+
+    def reset(self, q0: np.ndarray) -> None:
+        """Start from rest at measured position q0: ẑ₁ = q0, ẑ₂ = ẑ₃ = 0, Λ = 0, no last q."""
+        self.state[:] = 0.0
+        self.state[laws.PREVIOUS_POSITION] = np.nan
+        self.state[laws.Z1] = np.asarray(q0, dtype=float)
+        self._ready = True
+
+    def _check_ready(self) -> None:
+        if not self._ready:
+            raise RuntimeError("call reset(q0) before step()")
+
+    def step(self, t: float, q: np.ndarray, ref: ReferenceSample) -> ControlStep:
+        """One control step from Python: the compiled laws with τ from `model.terms`."""
+        self._check_ready()
+        q = np.ascontiguousarray(q, dtype=float)
+        state, gains = self.state, self.gains
+        z1 = z2 = z3 = None
+        if self.has_observer:  # estimates at t_k (before the update)
+            z1, z2, z3 = state[laws.Z1].copy(), state[laws.Z2].copy(), state[laws.Z3].copy()
+        sliding, velocity_estimate, acceleration = control_law(
+            self.kind, q, *(np.ascontiguousarray(x, dtype=float) for x in ref), gains, state)
+        tau, nominal_acceleration = self._torque(self.model.terms(q, velocity_estimate), acceleration)
+        advance_state(self.kind, q, nominal_acceleration, sliding, gains, state)
+        return ControlStep(tau=tau, sliding=sliding, velocity_estimate=velocity_estimate,
+                           z1=z1, z2=z2, z3=z3)
+
+    def compiled_step(self, run):
+        """The per-step function of a run (`stsmc.pipeline.simulate`), or None when the nominal
+        model is not compiled: `step(k, t, x) -> bool` runs `compiled.control_step` on the
+        run's buffers (`run`: times, record, reference, noise, resolution, limits)."""
+        packed_tree = getattr(self.model, "packed_tree", None)
+        if packed_tree is None:
+            return None
+        self._check_ready()
+        from stsmc.pipeline.controllers.compiled import control_step
+
+        kind, gains, state = self.kind, self.gains, self.state
+        times, record, reference = run.times, run.record, run.reference
+        noise, resolution = run.noise, run.resolution
+        max_joint_error, max_torque = run.max_joint_error, run.max_torque
+
+        def step(k: int, t: float, x: np.ndarray) -> bool:
+            return control_step(kind, k, x, times, t, record, reference, noise, resolution,
+                                gains, state, packed_tree, max_joint_error, max_torque)
+
+        return step
 
     def _torque(
         self, terms: DynamicsTerms, commanded_acceleration: np.ndarray
@@ -85,8 +149,6 @@ class SlidingModeController:
         torque limit. Returns (τ, M₀⁻¹(τ − C₀x̂₂ − g₀)): the second is a_cmd itself unless the
         limit clipped τ, in which case it is solved for (the observer needs the applied τ)."""
         bias = terms.coriolis + terms.gravity
-        # ndarray.dot: the same BLAS matrix-vector product as `@`, with less call overhead
-        # (≈ 0.35 vs 0.65 µs for 6×6, once per step)
         tau = terms.mass_matrix.dot(commanded_acceleration) + bias
         if self.torque_limit is None:
             return tau, commanded_acceleration

@@ -12,15 +12,25 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
-
+from stsmc.pipeline.controllers import laws
 from stsmc.pipeline.controllers.base import SlidingModeController, joint_vector
 from stsmc.pipeline.controllers.observer import LEVANT_GAINS, SuperTwistingObserver
-from stsmc.pipeline.interfaces import ControlStep, DynamicsModel, ReferenceSample
+from stsmc.pipeline.interfaces import DynamicsModel
+
+
+def observer_gain_rows(controller: SlidingModeController, observer: SuperTwistingObserver) -> None:
+    """Copy the observer's Ts·k·L gains into the controller's gain rows (ESMC, HOSTSMC)."""
+    controller.gains[laws.TS_OBSERVER_GAIN1] = observer.ts_gain1
+    controller.gains[laws.TS_OBSERVER_GAIN2] = observer.ts_gain2
+    controller.gains[laws.TS_OBSERVER_GAIN3] = observer.ts_gain3
 
 
 class ESMC(SlidingModeController):
+    """The law is `laws.esmc_acceleration`, the observer `laws.observer_next`."""
+
     name = "esmc"
+    kind = laws.ESMC
+    has_observer = True
 
     def __init__(
         self,
@@ -35,25 +45,13 @@ class ESMC(SlidingModeController):
     ) -> None:
         super().__init__(model, alpha=alpha, control_period=control_period, torque_limit=torque_limit)
         self.switching_gain = joint_vector(switching_gain, self.num_joints, "switching_gain K_B")
+        self.gains[laws.SWITCHING_GAIN] = self.switching_gain
         self.observer = SuperTwistingObserver(
-            model, lipschitz=observer_lipschitz, control_period=control_period, k=observer_k
+            model, lipschitz=observer_lipschitz, control_period=control_period, k=observer_k,
+            state=self.state[laws.Z1:laws.Z3 + 1],
         )
+        observer_gain_rows(self, self.observer)
 
-    def reset(self, q0: np.ndarray) -> None:
+    def reset(self, q0) -> None:
+        super().reset(q0)
         self.observer.reset(q0)
-
-    def step(self, t: float, q: np.ndarray, ref: ReferenceSample) -> ControlStep:
-        observer = self.observer
-        z1, z2, z3 = observer.z1, observer.z2, observer.z3  # estimates at t_k (before the update)
-        if z2 is None:
-            raise RuntimeError("call reset(q0) before step()")
-        velocity_error = z2 - ref.v
-        sliding = self.alpha * (q - ref.q) + velocity_error  # S = α e + (ẑ₂ − q̇_d)
-        terms = self.model.terms(q, z2)  # the one model call: U_eq and the observer share it
-        # eq. 13: τ = M₀(q̈_d − α(ẑ₂ − q̇_d) − ẑ₃ − K_B sgn S) + C₀(q, ẑ₂)ẑ₂ + g₀
-        commanded_acceleration = (
-            ref.a - self.alpha * velocity_error - z3 - self.switching_gain * np.sign(sliding)
-        )
-        tau, nominal_acceleration = self._torque(terms, commanded_acceleration)
-        observer.advance(q, nominal_acceleration)  # ẑ(k+1) from ẑ(k), q_k, τ_k
-        return ControlStep(tau=tau, sliding=sliding, velocity_estimate=z2, z1=z1, z2=z2, z3=z3)

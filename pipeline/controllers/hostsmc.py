@@ -17,13 +17,20 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from stsmc.pipeline.controllers import laws
 from stsmc.pipeline.controllers.base import SlidingModeController, joint_vector
+from stsmc.pipeline.controllers.esmc import observer_gain_rows
 from stsmc.pipeline.controllers.observer import LEVANT_GAINS, SuperTwistingObserver
-from stsmc.pipeline.interfaces import ControlStep, DynamicsModel, ReferenceSample
+from stsmc.pipeline.interfaces import DynamicsModel
 
 
 class HOSTSMC(SlidingModeController):
+    """The law is `laws.hostsmc_acceleration` with Λ by `laws.twisting_integral_next`, the
+    observer `laws.observer_next`."""
+
     name = "hostsmc"
+    kind = laws.HOSTSMC
+    has_observer = True
 
     def __init__(
         self,
@@ -40,34 +47,19 @@ class HOSTSMC(SlidingModeController):
         super().__init__(model, alpha=alpha, control_period=control_period, torque_limit=torque_limit)
         self.root_gain = joint_vector(root_gain, self.num_joints, "root_gain K_C")
         self.integral_gain = joint_vector(integral_gain, self.num_joints, "integral_gain K")
-        self._ts_integral_gain = self.control_period * self.integral_gain  # Ts·K, precomputed
+        self.gains[laws.ROOT_GAIN] = self.root_gain
+        self.gains[laws.TS_INTEGRAL_GAIN] = self.control_period * self.integral_gain  # Ts·K
         self.observer = SuperTwistingObserver(
-            model, lipschitz=observer_lipschitz, control_period=control_period, k=observer_k
+            model, lipschitz=observer_lipschitz, control_period=control_period, k=observer_k,
+            state=self.state[laws.Z1:laws.Z3 + 1],
         )
-        self.twisting_integral = np.zeros(self.num_joints)  # Λ [rad/s²]
+        observer_gain_rows(self, self.observer)
 
-    def reset(self, q0: np.ndarray) -> None:
+    @property
+    def twisting_integral(self) -> np.ndarray:
+        """Λ [rad/s²] (a copy), Λ(0) = 0."""
+        return self.state[laws.TWISTING_INTEGRAL].copy()
+
+    def reset(self, q0) -> None:
+        super().reset(q0)
         self.observer.reset(q0)
-        self.twisting_integral = np.zeros(self.num_joints)  # Λ(0) = 0
-
-    def step(self, t: float, q: np.ndarray, ref: ReferenceSample) -> ControlStep:
-        observer = self.observer
-        z1, z2, z3 = observer.z1, observer.z2, observer.z3  # estimates at t_k (before the update)
-        if z2 is None:
-            raise RuntimeError("call reset(q0) before step()")
-        velocity_error = z2 - ref.v
-        sliding = self.alpha * (q - ref.q) + velocity_error  # S = α e + (ẑ₂ − q̇_d)
-        sign = np.sign(sliding)
-        terms = self.model.terms(q, z2)  # the one model call: U_eq and the observer share it
-        # eq. 26: τ = M₀(q̈_d − α(ẑ₂ − q̇_d) − ẑ₃ − K_C|S|^{1/2} sgn S + Λ) + C₀(q, ẑ₂)ẑ₂ + g₀
-        commanded_acceleration = (
-            ref.a
-            - self.alpha * velocity_error
-            - z3
-            - self.root_gain * np.sqrt(np.abs(sliding)) * sign
-            + self.twisting_integral
-        )
-        tau, nominal_acceleration = self._torque(terms, commanded_acceleration)
-        observer.advance(q, nominal_acceleration)  # ẑ(k+1) from ẑ(k), q_k, τ_k
-        self.twisting_integral = self.twisting_integral - self._ts_integral_gain * sign  # eq. 24 (Euler)
-        return ControlStep(tau=tau, sliding=sliding, velocity_estimate=z2, z1=z1, z2=z2, z3=z3)

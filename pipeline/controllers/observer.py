@@ -12,9 +12,11 @@ paper's Θ). This is Levant's non-recursive form; the default k = (2, 2.12, 1.1)
 set (2, 1.5, 1.1) rewritten (2.12 = 1.5·√2). The paper's eq. 16 (1.1Θ, 1.9∛Θ, 1.5√Θ) is the
 recursive form with garbled arguments; it is not used here.
 
-Discrete time (SPEC §3): explicit Euler every Ts. At step k the estimates ẑ(k) are used to
-compute τ_k, then ẑ(k+1) = ẑ(k) + Ts·f(ẑ(k), q_k, τ_k). Each update makes new arrays (never
-in-place), so arrays handed out earlier (e.g. in a ControlStep) keep their values.
+Discrete time (SPEC §3): explicit Euler every Ts (`laws.observer_next`, the one
+implementation). At step k the estimates ẑ(k) are used to compute τ_k, then
+ẑ(k+1) = ẑ(k) + Ts·f(ẑ(k), q_k, τ_k). The estimates live in rows of a state array (a
+controller's own, when it embeds the observer); `z1`, `z2`, `z3` read copies, so arrays handed
+out earlier (e.g. in a ControlStep) keep their values.
 
 Sampling accuracy (Levant 2003, Int. J. Control 76(9–10), the discrete-sampling theorem;
 Shtessel, Edwards, Fridman & Levant 2014, the paper's ref. 42): |λ − ẑ₃| = O(L·Ts);
@@ -29,6 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from stsmc.pipeline.controllers.base import joint_vector
+from stsmc.pipeline.controllers.laws import observer_next
 from stsmc.pipeline.interfaces import DynamicsModel
 
 LEVANT_GAINS = (2.0, 2.12, 1.1)  # non-recursive (k₁, k₂, k₃) for the 2nd-order differentiator
@@ -45,6 +48,7 @@ class SuperTwistingObserver:
         lipschitz: float | Sequence[float],  # L_i ≥ |λ̇_i| [rad/s³]
         control_period: float,  # Ts [s]
         k: Sequence[float] = LEVANT_GAINS,  # (k₁, k₂, k₃) [-]
+        state: np.ndarray | None = None,  # (3, n) rows ẑ₁, ẑ₂, ẑ₃ to use (a controller's); None = own
     ) -> None:
         self.model = model
         n = int(model.num_joints)
@@ -56,37 +60,50 @@ class SuperTwistingObserver:
             raise ValueError(f"control_period must be a positive number of seconds, got {control_period}")
         self.control_period = float(control_period)
         # Ts times the injection gains, precomputed: Ts·k₁L^{1/3}, Ts·k₂L^{2/3}, Ts·k₃L; and Ts as
-        # a per-joint array (array·array is ~40 % cheaper than float·array on 6 elements).
+        # a per-joint array (what the compiled update takes).
         ts = self.control_period
-        self._ts = np.full(n, ts)
-        self._ts_gain1 = ts * self.k[0] * np.cbrt(self.lipschitz)
-        self._ts_gain2 = ts * self.k[1] * np.cbrt(self.lipschitz) ** 2
-        self._ts_gain3 = ts * self.k[2] * self.lipschitz
-        self.z1: np.ndarray | None = None  # position estimate ẑ₁ [rad]
-        self.z2: np.ndarray | None = None  # velocity estimate ẑ₂ [rad/s]
-        self.z3: np.ndarray | None = None  # uncertainty estimate ẑ₃ = λ̂ [rad/s²]
+        self.ts = np.full(n, ts)
+        self.ts_gain1 = ts * self.k[0] * np.cbrt(self.lipschitz)
+        self.ts_gain2 = ts * self.k[1] * np.cbrt(self.lipschitz) ** 2
+        self.ts_gain3 = ts * self.k[2] * self.lipschitz
+        self._estimates = np.zeros((3, n)) if state is None else state
+        self._ready = False
+
+    def _get(self, row: int) -> np.ndarray | None:
+        return self._estimates[row].copy() if self._ready else None
+
+    def _set(self, row: int, value: np.ndarray) -> None:
+        self._estimates[row] = value
+        self._ready = True
+
+    z1 = property(lambda self: self._get(0), lambda self, v: self._set(0, v),
+                  doc="position estimate ẑ₁ [rad] (a copy; None before reset)")
+    z2 = property(lambda self: self._get(1), lambda self, v: self._set(1, v),
+                  doc="velocity estimate ẑ₂ [rad/s]")
+    z3 = property(lambda self: self._get(2), lambda self, v: self._set(2, v),
+                  doc="uncertainty estimate ẑ₃ = λ̂ [rad/s²]")
 
     def reset(self, q0: np.ndarray) -> None:
         """ẑ₁ = q0, ẑ₂ = 0, ẑ₃ = 0 (the robot starts at rest, λ unknown)."""
-        self.z1 = np.array(q0, dtype=float)
-        self.z2 = np.zeros_like(self.z1)
-        self.z3 = np.zeros_like(self.z1)
+        self._estimates[0] = np.asarray(q0, dtype=float)
+        self._estimates[1:] = 0.0
+        self._ready = True
 
     def advance(self, q: np.ndarray, nominal_acceleration: np.ndarray) -> None:
         """One Euler step, given nominal_acceleration = M₀⁻¹(q)(τ − C₀(q, ẑ₂)ẑ₂ − g₀(q))."""
-        z1, z2, z3 = self.z1, self.z2, self.z3
-        if z1 is None:
+        if not self._ready:
             raise RuntimeError("call reset(q0) before stepping the observer")
-        root = np.cbrt(q - z1)  # |e₁|^{1/3} sgn(e₁); then |e₁|^{2/3} sgn(e₁) = root·|root|
-        self.z1 = z1 + (self._ts * z2 + self._ts_gain1 * root * np.abs(root))  # ż₁
-        self.z2 = z2 + (self._ts * (nominal_acceleration + z3) + self._ts_gain2 * root)  # ż₂
-        self.z3 = z3 + self._ts_gain3 * np.sign(root)  # ż₃ = k₃ L sgn(e₁)
+        z = self._estimates
+        z[0], z[1], z[2] = observer_next(
+            z[0], z[1], z[2], np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(nominal_acceleration, dtype=float),
+            self.ts, self.ts_gain1, self.ts_gain2, self.ts_gain3)
 
     def update(self, q: np.ndarray, tau: np.ndarray) -> None:
         """One Euler step from the measured q and the applied τ (one model call and a solve)."""
-        if self.z2 is None:
+        if not self._ready:
             raise RuntimeError("call reset(q0) before stepping the observer")
-        terms = self.model.terms(q, self.z2)
+        terms = self.model.terms(q, self._estimates[1].copy())
         nominal_acceleration = np.linalg.solve(
             terms.mass_matrix, tau - terms.coriolis - terms.gravity
         )

@@ -13,14 +13,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
-
+from stsmc.pipeline.controllers import laws
 from stsmc.pipeline.controllers.base import SlidingModeController, joint_vector
-from stsmc.pipeline.interfaces import ControlStep, DynamicsModel, ReferenceSample
+from stsmc.pipeline.interfaces import DynamicsModel
 
 
 class TSMC(SlidingModeController):
+    """The law is `laws.tsmc_acceleration` (x̂₂ by `laws.backward_difference`)."""
+
     name = "tsmc"
+    kind = laws.TSMC
 
     def __init__(
         self,
@@ -33,24 +35,4 @@ class TSMC(SlidingModeController):
     ) -> None:
         super().__init__(model, alpha=alpha, control_period=control_period, torque_limit=torque_limit)
         self.switching_gain = joint_vector(switching_gain, self.num_joints, "switching_gain K_ω")
-        self._previous_position: np.ndarray | None = None
-        self._inverse_period = np.full(self.num_joints, 1.0 / self.control_period)  # 1/Ts [1/s]
-
-    def reset(self, q0: np.ndarray) -> None:
-        # Nothing to estimate yet: the first step uses x̂₂ = 0 (at rest).
-        self._previous_position = None
-
-    def step(self, t: float, q: np.ndarray, ref: ReferenceSample) -> ControlStep:
-        if self._previous_position is None:
-            velocity_estimate = np.zeros(self.num_joints)
-        else:
-            velocity_estimate = (q - self._previous_position) * self._inverse_period  # backward difference
-        self._previous_position = np.array(q, dtype=float)  # copy: the caller may reuse its buffer
-
-        velocity_error = velocity_estimate - ref.v
-        sliding = self.alpha * (q - ref.q) + velocity_error  # S = α e + (x̂₂ − q̇_d)
-        terms = self.model.terms(q, velocity_estimate)
-        # eq. 8: τ = M₀(q̈_d − α(x̂₂ − q̇_d) − K_ω sgn S) + C₀(q, x̂₂)x̂₂ + g₀ = U_eq − M₀K_ω sgn S
-        commanded_acceleration = ref.a - self.alpha * velocity_error - self.switching_gain * np.sign(sliding)
-        tau, _ = self._torque(terms, commanded_acceleration)
-        return ControlStep(tau=tau, sliding=sliding, velocity_estimate=velocity_estimate)
+        self.gains[laws.SWITCHING_GAIN] = self.switching_gain
