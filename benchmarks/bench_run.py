@@ -1,19 +1,26 @@
-"""Speed of the reproduction: real-time factor per run and where the time goes.
+"""Speed of one run against its Drake floor, per default run, and of the default `stsmc run`.
 
-    python benchmarks/bench_run.py [--params params.yaml] [--repeat 3] [--skip-cli]
+    python benchmarks/bench_run.py [--params params.yaml] [--repeat 5] [--json FILE] [--skip-cli]
 
-For each controller × condition of the default parameters (10 s at 1 kHz), it measures
-  - the headline: simulate + write the MCAP log, un-instrumented, best of --repeat;
-  - a breakdown from one instrumented run: nominal-model terms (Drake calls from Python),
-    observer update, the rest of the controller, Drake (integrator + event dispatch + the
-    adapter's bookkeeping), the true λ after the run, and the log write;
-and then the wall time of the default `stsmc run` (all six runs, both cores), as a user runs it.
-Timings, not assertions: this is a measurement script, not a test.
+For each controller × condition of the parameter file (10 s at 1 kHz by default) it measures,
+in this one process, the median over --repeat of:
+  - simulation: `Simulator.Initialize` + `AdvanceTo` of the run (controller, plant, forces);
+  - floor: the same diagram (same plant, forces, integrator, duration) with the controller
+    replaced by a constant torque (`simulate.simulate_floor`); ratio = simulation / floor;
+  - λ: the true lumped uncertainty after an uncertain run; log: writing its MCAP file.
+It then times the floor's ingredients (the plant alone, viscous friction as joint damping, the
+disturbance as a `Sine` source, Coulomb friction symbolic or compiled) to show where the
+uncertain floor goes, and the wall time of the default `stsmc run` (six runs, two workers,
+start-up included) as a user runs it. `--json FILE` writes
+{"runs": {"hostsmc-uncertain": {"simulation_s", "floor_s", "ratio", "lambda_s", "log_s"}, …},
+ "floor_parts": {…}, "stsmc_run_wall_s": …}. Timings, not assertions: a measurement script.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -23,55 +30,99 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-class Timer:
-    def __init__(self) -> None:
-        self.total = 0.0
-
-    def wrap(self, function):
-        def timed(*args, **kwargs):
-            start = time.perf_counter()
-            try:
-                return function(*args, **kwargs)
-            finally:
-                self.total += time.perf_counter() - start
-
-        return timed
+def median_of(repeat: int, function) -> float:
+    return statistics.median(function() for _ in range(repeat))
 
 
-def instrumented_run(params, controller_name, condition_name, gains, *, true_uncertainty=True):
-    """One run with timers around the model, the observer, the controller and λ."""
-    import stsmc.pipeline.controllers as controllers
-    import stsmc.pipeline.simulate as simulate
+def floor_parts(params, repeat: int) -> dict[str, float]:
+    """The uncertain floor taken apart: each diagram is the uncertain plant at constant torque
+    for the run's duration, with the same forces F(q̇) = B q̇ + F_c tanh(q̇/v_s) and τ_d(t)
+    made one way or another (every way exact: the same expressions in double precision)."""
+    import numpy as np
+    from numba import njit
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.symbolic import Variable, sin, tanh
+    from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+    from pydrake.systems.primitives import ConstantVectorSource, SymbolicVectorSystem
 
-    timers = {name: Timer() for name in ("model", "observer", "controller", "lambda")}
-    original_make = controllers.make_controller
-    original_lambda = simulate.TrueUncertainty.__call__
+    from stsmc.models.puma560 import add_puma
+    from stsmc.pipeline.reference import Reference
+    from stsmc.pipeline.simulate import JointForces, _simulator, compiled_model, plant_variation
 
-    def make(name, model, gains_, **kwargs):
-        model.terms = timers["model"].wrap(model.terms)
-        controller = original_make(name, model, gains_, **kwargs)
-        if hasattr(controller, "observer"):
-            controller.observer.advance = timers["observer"].wrap(controller.observer.advance)
-        controller.step = timers["controller"].wrap(controller.step)
-        return controller
+    sim = params.simulation
+    condition = params.conditions.get("uncertain")
+    forces = JointForces(condition)
+    q0 = Reference(params.reference).initial_position()
+    hold = compiled_model().inverse_dynamics(q0, np.zeros(6), np.zeros(6))
 
-    controllers.make_controller = make
-    simulate.TrueUncertainty.__call__ = lambda self, *a: timers["lambda"].wrap(original_lambda)(self, *a)
-    try:
-        outcome = simulate.simulate_run(
-            params=params, controller_name=controller_name, condition_name=condition_name,
-            gains=gains, metadata={}, true_uncertainty=true_uncertainty,
-        )
-    finally:
-        controllers.make_controller = original_make
-        simulate.TrueUncertainty.__call__ = original_lambda
-    return outcome, {name: t.total for name, t in timers.items()}
+    def symbolic_forces():
+        """−F(q̇) − τ_d(t) as one SymbolicVectorSystem (what runs used before)."""
+        t = Variable("t")
+        x = [Variable(f"x{i}") for i in range(12)]
+        out = [-(forces.viscous[i] * x[6 + i] + forces.coulomb[i] * tanh(x[6 + i] / forces.smoothing)
+                 + forces.amplitude[i] * sin(forces.omega[i] * t + forces.phase[i])) for i in range(6)]
+        dummy = Variable("unused")
+        return SymbolicVectorSystem(time=t, state=[dummy], dynamics=[0.0 * dummy], input=x, output=out)
+
+    @njit(cache=True)
+    def compiled_forces(t, v, viscous, coulomb, smoothing, amplitude, omega, phase):
+        return -(viscous * v + coulomb * np.tanh(v / smoothing) + amplitude * np.sin(omega * t + phase))
+
+    class CompiledForces(LeafSystem):
+        """The same forces from a Python output calling a compiled function."""
+
+        def __init__(self):
+            super().__init__()
+            self.DeclareVectorInputPort("x", 12)
+            self.DeclareVectorOutputPort("force", BasicVector(6), self._calc)
+
+        def _calc(self, context, output):
+            x = self.get_input_port(0).Eval(context)
+            output.SetFromVector(compiled_forces(
+                context.get_time(), x[6:], forces.viscous, forces.coulomb, forces.smoothing,
+                forces.amplitude, forces.omega, forces.phase))
+
+    def timed(kind: str) -> float:
+        builder = DiagramBuilder()
+        plant = MultibodyPlant(0.0)
+        add_puma(plant, variation=plant_variation(condition))
+        if kind.startswith("DoorHinge"):
+            forces.add_friction(plant)
+        plant.Finalize()
+        plant = builder.AddSystem(plant)
+        source = builder.AddSystem(ConstantVectorSource(hold))
+        builder.Connect(source.get_output_port(0), plant.get_actuation_input_port())
+        system = None
+        if kind.startswith("SymbolicVectorSystem"):
+            system = symbolic_forces()
+        elif kind.startswith("Python output"):
+            system = CompiledForces()
+        elif kind.endswith("+ Sine (as runs)"):
+            system = forces.disturbance_source()
+        if system is not None:
+            system = builder.AddSystem(system)
+            if system.num_input_ports() > 0:
+                builder.Connect(plant.get_state_output_port(), system.get_input_port(0))
+            builder.Connect(system.get_output_port(0), plant.get_applied_generalized_force_input_port())
+        simulator = _simulator(builder.Build(), sim)
+        plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), q0)
+        start = time.perf_counter()
+        simulator.Initialize()
+        simulator.AdvanceTo(sim.duration)
+        return time.perf_counter() - start
+
+    kinds = ("plant alone (no forces)", "SymbolicVectorSystem (before)",
+             "Python output, compiled forces", "DoorHinge friction only",
+             "DoorHinge + Sine (as runs)")
+    timed("Python output, compiled forces")  # compile / load the kernel first
+    return {kind: median_of(repeat, lambda kind=kind: timed(kind)) for kind in kinds}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--params", default=str(REPO / "params.yaml"))
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--json", type=Path, default=None, help="write the figures as JSON")
     parser.add_argument("--skip-cli", action="store_true", help="do not time the full `stsmc run`")
     args = parser.parse_args()
 
@@ -80,7 +131,7 @@ def main() -> None:
     from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
     from stsmc.pipeline.logs import write_run_log
     from stsmc.pipeline.provenance import provenance
-    from stsmc.pipeline.simulate import simulate_run
+    from stsmc.pipeline.simulate import simulate_floor, simulate_run
 
     params = load_params(args.params)
     start = time.perf_counter()
@@ -89,39 +140,64 @@ def main() -> None:
     metadata = {"params": params.simulation_dict(), "gains": gains, **provenance(params.hash())}
     duration = params.simulation.duration
     print(f"{duration:g} s per run at Ts = {params.simulation.control_period * 1e3:g} ms, "
-          f"integrator {params.simulation.integrator}\n")
-    header = (f"{'run':<19}{'sim+log':>9}{'×RT':>7} |{'model':>7}{'observer':>9}{'ctrl rest':>10}"
-              f"{'Drake+adapter':>14}{'λ':>7}{'log':>7}  [s]")
+          f"integrator {params.simulation.integrator}; median of {args.repeat}\n")
+    # warm-up: load the compiled kernels from the disk cache (or compile them, once per machine)
+    warm = time.perf_counter()
+    simulate_run(params=params, controller_name="hostsmc", condition_name="uncertain", gains=gains)
+    print(f"first run in this process (kernels loaded or compiled): {time.perf_counter() - warm:.2f} s\n")
+    header = (f"{'run':<19}{'simulation':>11}{'floor':>8}{'ratio':>7}{'×RT':>7}"
+              f"{'λ':>8}{'log':>8}  [s]")
     print(header)
     print("-" * len(header))
+    runs: dict[str, dict[str, float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for controller in CONTROLLER_NAMES:
             for condition in CONDITION_NAMES:
-                best = float("inf")
+                simulation, lam, log = [], [], []
+                floors = []
                 for _ in range(args.repeat):
-                    begin = time.perf_counter()
                     outcome = simulate_run(params=params, controller_name=controller,
                                            condition_name=condition, gains=gains, metadata=metadata)
+                    simulation.append(outcome.simulation_time)
+                    lam.append(outcome.lambda_time)
+                    begin = time.perf_counter()
                     write_run_log(Path(tmp) / "run.mcap", outcome.log)
-                    best = min(best, time.perf_counter() - begin)
-                outcome, parts = instrumented_run(params, controller, condition, gains)
-                begin = time.perf_counter()
-                write_run_log(Path(tmp) / "run.mcap",
-                              type(outcome.log)(**{**outcome.log.__dict__, "metadata": {**outcome.log.metadata, **metadata}}))
-                log_time = time.perf_counter() - begin
-                controller_rest = parts["controller"] - parts["model"] - parts["observer"]
-                drake = outcome.wall_time - parts["controller"] - parts["lambda"]
-                print(f"{controller + '-' + condition:<19}{best:>9.3f}{duration / best:>7.1f} |"
-                      f"{parts['model']:>7.3f}{parts['observer']:>9.3f}{controller_rest:>10.3f}"
-                      f"{drake:>14.3f}{parts['lambda']:>7.3f}{log_time:>7.3f}")
-    print("\n(breakdown columns come from one instrumented run; timers add ~0.5 µs per call)")
+                    log.append(time.perf_counter() - begin)
+                    floors.append(simulate_floor(params=params, condition_name=condition))
+                row = {
+                    "simulation_s": statistics.median(simulation),
+                    "floor_s": statistics.median(floors),
+                    "lambda_s": statistics.median(lam),
+                    "log_s": statistics.median(log),
+                }
+                row["ratio"] = row["simulation_s"] / row["floor_s"]
+                runs[f"{controller}-{condition}"] = row
+                print(f"{controller + '-' + condition:<19}{row['simulation_s']:>11.3f}"
+                      f"{row['floor_s']:>8.3f}{row['ratio']:>7.2f}{duration / row['simulation_s']:>7.1f}"
+                      f"{row['lambda_s']:>8.3f}{row['log_s']:>8.3f}")
+    parts = floor_parts(params, args.repeat)
+    print("\nthe uncertain floor taken apart (constant torque, same plant and integrator):")
+    for kind, seconds in parts.items():
+        print(f"  {kind:<24}{seconds:>7.3f} s")
+    print(
+        "  Runs use the last: Drake's DoorHinge force element is exactly F(q̇) = B q̇ + F_c tanh(q̇/v_s)\n"
+        "  (no static friction, spring or catch), evaluated inside the plant, and a Sine source is\n"
+        "  exactly τ_d(t). What is left above the plant alone is the disturbance's extra system\n"
+        "  (one more input port evaluated at every integrator stage); τ_d(t) cannot go into the plant\n"
+        "  itself (no time-dependent force element) nor into the controller's held torque (it is not\n"
+        "  constant over Ts), so no exact path is cheaper."
+    )
+    result = {"runs": runs, "floor_parts": parts}
     if not args.skip_cli:
         with tempfile.TemporaryDirectory() as tmp:
             begin = time.perf_counter()
             subprocess.run([str(Path(sys.executable).with_name("stsmc")), "run", "--params", args.params,
                             "--out", tmp, "--quiet"], check=True, cwd=REPO)
-            print(f"\ndefault `stsmc run` (6 runs, 2 workers, incl. start-up): "
-                  f"{time.perf_counter() - begin:.2f} s wall")
+            wall = time.perf_counter() - begin
+            result["stsmc_run_wall_s"] = wall
+            print(f"\ndefault `stsmc run` (6 runs, 2 workers, incl. start-up): {wall:.2f} s wall")
+    if args.json is not None:
+        args.json.write_text(json.dumps(result, indent=2) + "\n")
 
 
 if __name__ == "__main__":

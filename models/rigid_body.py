@@ -145,17 +145,22 @@ def _cross(a0, a1, a2, b0, b1, b2):
 @njit(cache=True)
 def unpack_tree(packed, n):
     """`KinematicTree.packed()` of an n-joint chain back into its eight arrays (views)."""
-    sizes = (9 * n, 3 * n, 3 * n, n, 3 * n, 9 * n, n, 3)
-    offsets = np.cumsum(np.array((0,) + sizes))
+    a = 9 * n  # ends of joint_rotation, joint_position, … in `packed`
+    b = a + 3 * n
+    c = b + 3 * n
+    d = c + n
+    e = d + 3 * n
+    f = e + 9 * n
+    g = f + n
     return (
-        packed[offsets[0]:offsets[1]].reshape((n, 3, 3)),
-        packed[offsets[1]:offsets[2]].reshape((n, 3)),
-        packed[offsets[2]:offsets[3]].reshape((n, 3)),
-        packed[offsets[3]:offsets[4]],
-        packed[offsets[4]:offsets[5]].reshape((n, 3)),
-        packed[offsets[5]:offsets[6]].reshape((n, 3, 3)),
-        packed[offsets[6]:offsets[7]],
-        packed[offsets[7]:offsets[8]],
+        packed[0:a].reshape((n, 3, 3)),
+        packed[a:b].reshape((n, 3)),
+        packed[b:c].reshape((n, 3)),
+        packed[c:d],
+        packed[d:e].reshape((n, 3)),
+        packed[e:f].reshape((n, 3, 3)),
+        packed[f:g],
+        packed[g:g + 3],
     )
 
 
@@ -167,13 +172,11 @@ def inverse_dynamics(joint_rotation, joint_position, axis, mass, center_of_mass,
     gravity_scale = 1 gives the full inverse dynamics, 0 leaves gravity out."""
     n = q.shape[0]
     rotation = np.empty((n, 3, 3))  # R_{M_{i−1} M_i}(q_i)
-    omega = np.empty((n, 3))  # ω_i in M_i
-    omega_dot = np.empty((n, 3))  # ω̇_i in M_i
     force = np.empty((n, 3))  # m_i · a_cm,i in M_i
     torque = np.empty((n, 3))  # I_cm,i ω̇_i + ω_i × I_cm,i ω_i in M_i
     # the base accelerates upwards at −g: gravity as an inertial force (one pass for both)
-    w0 = w1 = w2 = 0.0
-    wd0 = wd1 = wd2 = 0.0
+    w0 = w1 = w2 = 0.0  # ω of the previous body, in its frame
+    wd0 = wd1 = wd2 = 0.0  # ω̇ likewise
     lin0 = -gravity_scale * gravity[0]
     lin1 = -gravity_scale * gravity[1]
     lin2 = -gravity_scale * gravity[2]
@@ -211,8 +214,6 @@ def inverse_dynamics(joint_rotation, joint_position, axis, mass, center_of_mass,
         x0, x1, x2 = _cross(u0, u1, u2, k0 * v[i], k1 * v[i], k2 * v[i])
         w0, w1, w2 = u0 + k0 * v[i], u1 + k1 * v[i], u2 + k2 * v[i]
         wd0, wd1, wd2 = ud0 + x0 + k0 * a[i], ud1 + x1 + k1 * a[i], ud2 + x2 + k2 * a[i]
-        omega[i, 0], omega[i, 1], omega[i, 2] = w0, w1, w2
-        omega_dot[i, 0], omega_dot[i, 1], omega_dot[i, 2] = wd0, wd1, wd2
         # COM acceleration a_cm = a_o + ω̇ × c + ω × (ω × c)
         m0, m1, m2 = center_of_mass[i, 0], center_of_mass[i, 1], center_of_mass[i, 2]
         f0, f1, f2 = _cross(wd0, wd1, wd2, m0, m1, m2)

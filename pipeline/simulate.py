@@ -1,10 +1,10 @@
 """Closed-loop simulation of one run (one controller × one condition) with Drake (SPEC §3).
 
 The diagram is: the true PUMA 560 `MultibodyPlant` (continuous, integrated by Drake's
-Simulator), a `SymbolicVectorSystem` for the uncertain condition's friction and disturbance
-(−F(q̇) − τ_d(t) as a generalized force; Drake has no Coulomb joint friction), and one
-adapter `LeafSystem` that calls the controller from a periodic discrete update every Ts and
-holds its torque (zero-order hold). The controller only sees the measured q and its own
+Simulator) with the uncertain condition's joint friction as Drake `DoorHinge` force elements,
+a `Sine` source for its disturbance (−τ_d(t) as a generalized force), and one adapter
+`LeafSystem` that calls the controller from a periodic discrete update every Ts and holds its
+torque (zero-order hold). The controller only sees the measured q and its own
 nominal model; the adapter also records the true state and λ for the log.
 """
 
@@ -17,12 +17,18 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.symbolic import Variable, sin, tanh
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-from pydrake.systems.primitives import SymbolicVectorSystem
+from pydrake.systems.primitives import Sine
 
-from stsmc.models.puma560 import GEAR_RATIO, PlantVariation, build_plant, output_position
+from stsmc.models.puma560 import (
+    GEAR_RATIO,
+    JOINT_NAMES,
+    PlantVariation,
+    add_puma,
+    build_plant,
+    output_position,
+)
 from stsmc.models.rigid_body import CompiledDynamics
 from stsmc.pipeline.config import MeasurementConfig, Params, UncertaintyConfig
 from stsmc.pipeline.controllers.compiled import (
@@ -62,11 +68,16 @@ def plant_variation(condition: UncertaintyConfig) -> PlantVariation:
 
 
 class JointForces:
-    """Friction and disturbance of a condition, in numpy (for λ and the gain bounds).
+    """Friction and disturbance of a condition: in numpy (for λ and the gain bounds) and as
+    the Drake parts of a run's diagram.
 
     F(q̇) = B q̇ + F_c tanh(q̇ / v_s) (link side) and τ_d(t) = A sin(2π f t + φ); the plant
-    receives −F(q̇) − τ_d(t) as an applied generalized force (eq. 1 puts both on the
-    left-hand side with τ)."""
+    feels −F(q̇) − τ_d(t) (eq. 1 puts both on the left-hand side with τ). In the diagram F is
+    a `DoorHinge` force element per joint — Drake's hinge friction, −k_df tanh(q̇/v_th) − b q̇
+    (with no static friction, spring or catch), which is this F exactly, computed inside the
+    plant — and τ_d a `Sine` source on the applied generalized force: both C++, so the
+    friction costs ≈ 0.02 s per 10 s run where a `SymbolicVectorSystem` of the same
+    expressions cost ≈ 0.1–0.2 s (benchmarks/bench_run.py)."""
 
     def __init__(self, condition: UncertaintyConfig):
         self.viscous = np.asarray(condition.viscous_friction, dtype=float)
@@ -83,20 +94,27 @@ class JointForces:
     def disturbance(self, t: float) -> np.ndarray:
         return self.amplitude * np.sin(self.omega * t + self.phase)
 
-    def symbolic_system(self) -> SymbolicVectorSystem:
-        """The same forces as a Drake system (evaluated in C++ inside the integrator)."""
-        t = Variable("t")
-        x = [Variable(f"x{i}") for i in range(2 * NUM_JOINTS)]
-        out = []
+    def add_friction(self, plant: MultibodyPlant) -> None:
+        """F(q̇) as one `DoorHinge` per joint of a not-yet-finalized plant (none if F = 0)."""
+        from pydrake.multibody.tree import DoorHinge, DoorHingeConfig
+
+        if not (self.viscous.any() or self.coulomb.any()):
+            return
         for i in range(NUM_JOINTS):
-            v = x[NUM_JOINTS + i]
-            friction = self.viscous[i] * v + self.coulomb[i] * tanh(v / self.smoothing)
-            disturbance = self.amplitude[i] * sin(self.omega[i] * t + self.phase[i])
-            out.append(-(friction + disturbance))
-        # SymbolicVectorSystem asserts on an empty state when the integrator asks for its
-        # derivatives; one dummy state with zero derivative keeps it a pure function of (t, x).
-        dummy = Variable("unused")
-        return SymbolicVectorSystem(time=t, state=[dummy], dynamics=[0.0 * dummy], input=x, output=out)
+            config = DoorHingeConfig(
+                spring_zero_angle_rad=0.0, spring_constant=0.0, static_friction_torque=0.0,
+                catch_width=0.0, catch_torque=0.0,
+                dynamic_friction_torque=float(self.coulomb[i]),  # F_c [N·m]
+                viscous_friction=float(self.viscous[i]),  # B [N·m·s/rad]
+                motion_threshold=float(self.smoothing),  # v_s [rad/s]
+            )
+            plant.AddForceElement(DoorHinge(plant.GetJointByName(JOINT_NAMES[i]), config))
+
+    def disturbance_source(self):
+        """−τ_d(t) as a Drake `Sine` source, or None when τ_d = 0."""
+        if not self.amplitude.any():
+            return None
+        return Sine(-self.amplitude, self.omega, self.phase, True)  # time-based: t is the input
 
 
 class TrueUncertainty:
@@ -302,15 +320,19 @@ def build_closed_loop(builder: DiagramBuilder, *, variation: PlantVariation, for
     the one diagram of a run, and of its floor (`simulate_floor`)."""
     # No SceneGraph: the model has visual geometry only (no contact), and nothing here
     # draws it, so a SceneGraph would only add per-step bookkeeping (≈ 1 µs per step).
-    plant = builder.AddSystem(build_plant(variation=variation))
+    plant = MultibodyPlant(0.0)
+    add_puma(plant, variation=variation)
+    forces.add_friction(plant)
+    plant.Finalize()
+    plant = builder.AddSystem(plant)
     source = builder.AddSystem(torque_source)
     if source.num_input_ports() > 0:
         builder.Connect(plant.get_state_output_port(), source.get_input_port(0))
     builder.Connect(source.get_output_port(0), plant.get_actuation_input_port())
-    if forces.any:
-        force_system = builder.AddSystem(forces.symbolic_system())
-        builder.Connect(plant.get_state_output_port(), force_system.get_input_port(0))
-        builder.Connect(force_system.get_output_port(0), plant.get_applied_generalized_force_input_port())
+    disturbance = forces.disturbance_source()
+    if disturbance is not None:
+        disturbance = builder.AddSystem(disturbance)
+        builder.Connect(disturbance.get_output_port(0), plant.get_applied_generalized_force_input_port())
     return plant
 
 
