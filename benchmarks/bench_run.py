@@ -6,7 +6,8 @@ For each controller × condition of the parameter file (10 s at 1 kHz by default
 in this one process, the median over --repeat of:
   - simulation: `Simulator.Initialize` + `AdvanceTo` of the run (controller, plant, forces);
   - floor: the same diagram (same plant, forces, integrator, duration) with the controller
-    replaced by a constant torque (`simulate.simulate_floor`); ratio = simulation / floor;
+    replaced by a constant torque (`simulate.simulate_floor`), timed in turn with the run;
+    ratio = the median of the pairs' simulation / floor (robust to a machine's drift);
   - λ: the true lumped uncertainty after an uncertain run; log: writing its MCAP file.
 It then times the floor's ingredients (the plant alone, viscous friction as joint damping, the
 disturbance as a `Sine` source, Coulomb friction symbolic or compiled) to show where the
@@ -154,8 +155,9 @@ def main() -> None:
         for controller in CONTROLLER_NAMES:
             for condition in CONDITION_NAMES:
                 simulation, lam, log = [], [], []
-                floors = []
-                for _ in range(args.repeat):
+                floors, ratios = [], []
+                for _ in range(args.repeat):  # run and floor in turn, the ratio pair by pair
+
                     outcome = simulate_run(params=params, controller_name=controller,
                                            condition_name=condition, gains=gains, metadata=metadata)
                     simulation.append(outcome.simulation_time)
@@ -164,13 +166,14 @@ def main() -> None:
                     write_run_log(Path(tmp) / "run.mcap", outcome.log)
                     log.append(time.perf_counter() - begin)
                     floors.append(simulate_floor(params=params, condition_name=condition))
+                    ratios.append(simulation[-1] / floors[-1])
                 row = {
                     "simulation_s": statistics.median(simulation),
                     "floor_s": statistics.median(floors),
                     "lambda_s": statistics.median(lam),
                     "log_s": statistics.median(log),
                 }
-                row["ratio"] = row["simulation_s"] / row["floor_s"]
+                row["ratio"] = statistics.median(ratios)
                 runs[f"{controller}-{condition}"] = row
                 print(f"{controller + '-' + condition:<19}{row['simulation_s']:>11.3f}"
                       f"{row['floor_s']:>8.3f}{row['ratio']:>7.2f}{duration / row['simulation_s']:>7.1f}"

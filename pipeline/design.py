@@ -20,8 +20,7 @@ from stsmc.pipeline.reference import Reference
 
 def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, np.ndarray]:
     """(bounds, times, λ samples) of the design condition along the reference."""
-    from stsmc.models.puma560 import DrakeDynamics
-    from stsmc.pipeline.simulate import JointForces, plant_variation
+    from stsmc.pipeline.simulate import JointForces, compiled_model, plant_variation
 
     cfg = params.controllers.bounds
     condition = params.conditions.get(cfg.design_condition)
@@ -33,8 +32,8 @@ def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, n
             "than 3 samples in controllers.bounds.horizon"
         )
     lam = uncertainty_along_reference(
-        DrakeDynamics(),
-        DrakeDynamics(variation=plant_variation(condition)),
+        compiled_model(),
+        compiled_model(plant_variation(condition)),
         forces.friction,
         forces.disturbance,
         Reference(params.reference),

@@ -83,21 +83,29 @@ def uncertainty_along_reference(
     times = np.asarray(times, dtype=float)
     if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
         raise ValueError("times must be a non-empty 1-D array of finite sample times")
-    lam = np.empty((times.size, int(nominal.num_joints)))
-    for k, t in enumerate(times):
-        ref = reference(float(t))
-        true_terms = true.terms(ref.q, ref.v)
-        required = true_terms.mass_matrix @ ref.a + true_terms.coriolis + true_terms.gravity
-        if friction is not None:
-            required = required + friction(ref.v)
-        if disturbance is not None:
-            required = required + disturbance(float(t))
-        nominal_terms = nominal.terms(ref.q, ref.v)
-        explained = np.linalg.solve(
-            nominal_terms.mass_matrix, required - nominal_terms.coriolis - nominal_terms.gravity
-        )
-        lam[k] = ref.a - explained
-    return lam
+    samples = [reference(float(t)) for t in times]
+    q = np.array([sample.q for sample in samples], dtype=float)
+    v = np.array([sample.v for sample in samples], dtype=float)
+    a = np.array([sample.a for sample in samples], dtype=float)
+    true_mass, true_coriolis, true_gravity = _terms_along(true, q, v)
+    required = np.matmul(true_mass, a[..., None])[..., 0] + true_coriolis + true_gravity
+    if friction is not None:
+        required += np.array([friction(v_k) for v_k in v])
+    if disturbance is not None:
+        required += np.array([disturbance(float(t)) for t in times])
+    nominal_mass, nominal_coriolis, nominal_gravity = _terms_along(nominal, q, v)
+    explained = np.linalg.solve(
+        nominal_mass, (required - nominal_coriolis - nominal_gravity)[..., None])[..., 0]
+    return a - explained
+
+
+def _terms_along(model: DynamicsModel, q: np.ndarray, v: np.ndarray):
+    """(M, C·v, g) at every row of q, v: one compiled call for a model that has `terms_batch`
+    (the PUMA's compiled model), one `terms` call per row otherwise."""
+    if hasattr(model, "terms_batch"):
+        return model.terms_batch(q, v)
+    terms = [model.terms(q_k, v_k) for q_k, v_k in zip(q, v)]
+    return tuple(np.array([t[i] for t in terms], dtype=float) for i in range(3))
 
 
 # ----- 2. bounds ---------------------------------------------------------------------------------

@@ -114,8 +114,10 @@ class SlidingModeController:
         z1 = z2 = z3 = None
         if self.has_observer:  # estimates at t_k (before the update)
             z1, z2, z3 = state[laws.Z1].copy(), state[laws.Z2].copy(), state[laws.Z3].copy()
-        sliding, velocity_estimate, acceleration = control_law(
-            self.kind, q, *(np.ascontiguousarray(x, dtype=float) for x in ref), gains, state)
+        n = self.num_joints
+        sliding, velocity_estimate, acceleration = np.empty(n), np.empty(n), np.empty(n)
+        control_law(self.kind, q, *(np.ascontiguousarray(x, dtype=float) for x in ref), gains,
+                    state, sliding, velocity_estimate, acceleration)
         tau, nominal_acceleration = self._torque(self.model.terms(q, velocity_estimate), acceleration)
         advance_state(self.kind, q, nominal_acceleration, sliding, gains, state)
         return ControlStep(tau=tau, sliding=sliding, velocity_estimate=velocity_estimate,

@@ -37,17 +37,32 @@ def measure(q, k, noise, resolution):
 
 
 @njit(cache=True)
-def applied_torque(tree, q, velocity_estimate, commanded_acceleration, torque_limit):
-    """(τ, a₀): τ = M₀(q) a_cmd + C₀(q, x̂₂)x̂₂ + g₀(q), clipped to ±torque_limit; a₀ is a_cmd
-    itself unless the limit clipped τ, then M₀⁻¹(τ − C₀x̂₂ − g₀) (the observer needs the
-    applied τ)."""
+def applied_torque(tree, q, velocity_estimate, commanded_acceleration, torque_limit, tau):
+    """τ = M₀(q) a_cmd + C₀(q, x̂₂)x̂₂ + g₀(q), clipped to ±torque_limit, into `tau`; returns
+    a₀: a_cmd itself unless the limit clipped τ, then M₀⁻¹(τ − C₀x̂₂ − g₀) (the observer needs
+    the applied τ)."""
     model = unpack_tree(tree, q.shape[0])
-    tau = inverse_dynamics(*model, q, velocity_estimate, commanded_acceleration, 1.0)
-    clipped = np.minimum(np.maximum(tau, -torque_limit), torque_limit)
-    if np.array_equal(clipped, tau):
-        return tau, commanded_acceleration
+    tau[:] = inverse_dynamics(*model, q, velocity_estimate, commanded_acceleration, 1.0)
+    clipped = False
+    for i in range(tau.shape[0]):
+        if tau[i] > torque_limit[i]:
+            tau[i], clipped = torque_limit[i], True
+        elif tau[i] < -torque_limit[i]:
+            tau[i], clipped = -torque_limit[i], True
+    if not clipped:
+        return commanded_acceleration
     mass_matrix, coriolis, gravity = dynamics_terms(*model, q, velocity_estimate)
-    return clipped, np.linalg.solve(mass_matrix, clipped - (coriolis + gravity))
+    return np.linalg.solve(mass_matrix, tau - (coriolis + gravity))
+
+
+@njit(cache=True)
+def within_bounds(q, q_d, tau, max_joint_error, max_torque):
+    """|q − q_d| ≤ max_joint_error and |τ| ≤ max_torque on every joint; NaN fails both
+    comparisons, so a non-finite state or torque is out of bounds too."""
+    for i in range(q.shape[0]):
+        if not (abs(q[i] - q_d[i]) <= max_joint_error and abs(tau[i]) <= max_torque):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -56,22 +71,21 @@ def control_step(kind, k, x, times, t, record, reference, noise, resolution, gai
     """Step k at time t from the plant state x = (q, q̇): returns True, or False when the run
     diverged (|q − q_d| or |τ| beyond its bound, or not finite). τ_k is record[k, TORQUE]."""
     n = record.shape[2]
+    row = record[k]
     q_true = x[:n]
     q_d, v_d, a_d = reference[0, k], reference[1, k], reference[2, k]
     q = measure(q_true, k, noise, resolution)
     if kind != 0:  # observer states at t_k, before this step's update
-        record[k, RECORD_Z1] = state[Z1]
-        record[k, RECORD_Z2] = state[Z2]
-        record[k, RECORD_Z3] = state[Z3]
-    sliding, velocity_estimate, acceleration = control_law(kind, q, q_d, v_d, a_d, gains, state)
-    tau, nominal_acceleration = applied_torque(
-        tree, q, velocity_estimate, acceleration, gains[TORQUE_LIMIT])
-    advance_state(kind, q, nominal_acceleration, sliding, gains, state)
+        row[RECORD_Z1] = state[Z1]
+        row[RECORD_Z2] = state[Z2]
+        row[RECORD_Z3] = state[Z3]
+    acceleration = np.empty(n)
+    control_law(kind, q, q_d, v_d, a_d, gains, state, row[SLIDING], row[VELOCITY_ESTIMATE],
+                acceleration)
+    nominal_acceleration = applied_torque(tree, q, row[VELOCITY_ESTIMATE], acceleration,
+                                          gains[TORQUE_LIMIT], row[TORQUE])
+    advance_state(kind, q, nominal_acceleration, row[SLIDING], gains, state)
     times[k] = t
-    record[k, POSITION] = q_true
-    record[k, VELOCITY] = x[n:]
-    record[k, TORQUE] = tau
-    record[k, SLIDING] = sliding
-    record[k, VELOCITY_ESTIMATE] = velocity_estimate
-    # NaN fails both comparisons, so a non-finite state or torque is a divergence too
-    return np.abs(q_true - q_d).max() <= max_joint_error and np.abs(tau).max() <= max_torque
+    row[POSITION] = q_true
+    row[VELOCITY] = x[n:]
+    return within_bounds(q_true, q_d, row[TORQUE], max_joint_error, max_torque)

@@ -22,10 +22,11 @@ e₁ = q − ẑ₁, a₀ = M₀⁻¹(q)(τ − C₀(q, ẑ₂)ẑ₂ − g₀(q
     ẑ₂(k+1) = ẑ₂ + Ts (a₀ + ẑ₃) + Ts k₂L^{2/3} |e₁|^{1/3} sgn e₁
     ẑ₃(k+1) = ẑ₃ + Ts k₃L sgn e₁
 
-A controller's numbers travel as two (rows, n) arrays: `gains` (rows below, filled once by
-the controller's constructor) and `state` (its internal states, advanced in place). The
-expressions are written in the order the numpy version had them, and numba does not
-reassociate or fuse them (no fastmath), so each law gives the same bits as before.
+Each law is a function of one joint's numbers (SPEC §4: every law is per joint); `control_law`
+and `advance_state` apply them to every joint. A controller's numbers travel as two (rows, n)
+arrays: `gains` (rows below, filled once by the controller's constructor) and `state` (its
+internal states, advanced in place). The expressions keep the order the numpy version had,
+and numba does not reassociate or fuse them (no fastmath), so each law gives the same bits.
 """
 
 from __future__ import annotations
@@ -56,34 +57,28 @@ PREVIOUS_POSITION = 4  # q_{k−1} (TSMC); NaN before the first step
 STATE_ROWS = 5
 
 
-@njit(cache=True)
-def backward_difference(q, previous_position, inverse_period):
-    """TSMC's x̂₂ = (q_k − q_{k−1})/Ts; 0 at the first step (the robot starts at rest)."""
-    if np.isnan(previous_position[0]):
-        return np.zeros_like(q)
-    return (q - previous_position) * inverse_period
+# --- the laws, per joint (scalars in, scalars out) -----------------------------------------
 
 
-@njit(cache=True)
-def sliding_variable(q, velocity_estimate, q_d, v_d, alpha):
-    """S = α e + (x̂₂ − q̇_d) and the velocity error x̂₂ − q̇_d."""
-    velocity_error = velocity_estimate - v_d
-    return alpha * (q - q_d) + velocity_error, velocity_error
+@njit(cache=True, inline="always")
+def sliding_variable(e, velocity_error, alpha):
+    """S = α e + (x̂₂ − q̇_d)."""
+    return alpha * e + velocity_error
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def tsmc_acceleration(a_d, velocity_error, sliding, alpha, switching_gain):
     """eq. 8: q̈_d − α(x̂₂ − q̇_d) − K_ω sgn S."""
     return a_d - alpha * velocity_error - switching_gain * np.sign(sliding)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def esmc_acceleration(a_d, velocity_error, sliding, z3, alpha, switching_gain):
     """eq. 13: q̈_d − α(ẑ₂ − q̇_d) − ẑ₃ − K_B sgn S."""
     return a_d - alpha * velocity_error - z3 - switching_gain * np.sign(sliding)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hostsmc_acceleration(a_d, velocity_error, sliding, z3, twisting_integral, alpha, root_gain):
     """eq. 26: q̈_d − α(ẑ₂ − q̇_d) − ẑ₃ − K_C|S|^½ sgn S + Λ."""
     return (
@@ -95,13 +90,13 @@ def hostsmc_acceleration(a_d, velocity_error, sliding, z3, twisting_integral, al
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def twisting_integral_next(twisting_integral, sliding, ts_integral_gain):
     """eq. 24, explicit Euler: Λ(k+1) = Λ(k) − Ts·K sgn S_k."""
     return twisting_integral - ts_integral_gain * np.sign(sliding)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def observer_next(z1, z2, z3, q, nominal_acceleration, ts, ts_gain1, ts_gain2, ts_gain3):
     """One explicit-Euler step of the observer (eq. 14–16 corrected): ẑ(k+1) from ẑ(k), q_k and
     a₀ = M₀⁻¹(q)(τ − C₀(q, ẑ₂)ẑ₂ − g₀(q))."""
@@ -112,26 +107,42 @@ def observer_next(z1, z2, z3, q, nominal_acceleration, ts, ts_gain1, ts_gain2, t
     return next_z1, next_z2, next_z3
 
 
+# --- every joint: what a controller step runs ------------------------------------------------
+
+
 @njit(cache=True)
-def control_law(kind, q, q_d, v_d, a_d, gains, state):
-    """(S, x̂₂, a_cmd) of controller `kind` at the measured q and the reference (q_d, q̇_d, q̈_d),
-    from its gains and its states at t_k (not changed here)."""
-    alpha = gains[ALPHA]
-    if kind == TSMC:
-        velocity_estimate = backward_difference(q, state[PREVIOUS_POSITION], gains[INVERSE_PERIOD])
-    else:
-        velocity_estimate = state[Z2].copy()
-    sliding, velocity_error = sliding_variable(q, velocity_estimate, q_d, v_d, alpha)
-    if kind == TSMC:
-        acceleration = tsmc_acceleration(a_d, velocity_error, sliding, alpha, gains[SWITCHING_GAIN])
-    elif kind == ESMC:
-        acceleration = esmc_acceleration(
-            a_d, velocity_error, sliding, state[Z3], alpha, gains[SWITCHING_GAIN])
-    else:
-        acceleration = hostsmc_acceleration(
-            a_d, velocity_error, sliding, state[Z3], state[TWISTING_INTEGRAL], alpha,
-            gains[ROOT_GAIN])
-    return sliding, velocity_estimate, acceleration
+def control_law(kind, q, q_d, v_d, a_d, gains, state, sliding, velocity_estimate, acceleration):
+    """S, x̂₂ and a_cmd of controller `kind` at the measured q and the reference (q_d, q̇_d, q̈_d),
+    from its gains and its states at t_k (not changed here), written into the last three
+    arrays (no allocation: this runs every control step)."""
+    previous = state[PREVIOUS_POSITION]
+    first_step = np.isnan(previous[0])
+    for i in range(q.shape[0]):
+        if kind == TSMC:  # backward difference (q_k − q_{k−1})/Ts; 0 at the first step (at rest)
+            velocity = 0.0 if first_step else (q[i] - previous[i]) * gains[INVERSE_PERIOD, i]
+        else:
+            velocity = state[Z2, i]
+        velocity_error = velocity - v_d[i]
+        alpha = gains[ALPHA, i]
+        s = sliding_variable(q[i] - q_d[i], velocity_error, alpha)
+        if kind == TSMC:
+            a = tsmc_acceleration(a_d[i], velocity_error, s, alpha, gains[SWITCHING_GAIN, i])
+        elif kind == ESMC:
+            a = esmc_acceleration(a_d[i], velocity_error, s, state[Z3, i], alpha,
+                                  gains[SWITCHING_GAIN, i])
+        else:
+            a = hostsmc_acceleration(a_d[i], velocity_error, s, state[Z3, i],
+                                     state[TWISTING_INTEGRAL, i], alpha, gains[ROOT_GAIN, i])
+        sliding[i], velocity_estimate[i], acceleration[i] = s, velocity, a
+
+
+@njit(cache=True)
+def advance_observer(estimates, q, nominal_acceleration, ts, ts_gain1, ts_gain2, ts_gain3):
+    """The observer's step for every joint, in place on `estimates` = rows (ẑ₁, ẑ₂, ẑ₃)."""
+    for i in range(q.shape[0]):
+        estimates[0, i], estimates[1, i], estimates[2, i] = observer_next(
+            estimates[0, i], estimates[1, i], estimates[2, i], q[i], nominal_acceleration[i],
+            ts[i], ts_gain1[i], ts_gain2[i], ts_gain3[i])
 
 
 @njit(cache=True)
@@ -141,10 +152,9 @@ def advance_state(kind, q, nominal_acceleration, sliding, gains, state):
     if kind == TSMC:
         state[PREVIOUS_POSITION] = q
         return
-    z1, z2, z3 = observer_next(
-        state[Z1], state[Z2], state[Z3], q, nominal_acceleration, gains[CONTROL_PERIOD],
-        gains[TS_OBSERVER_GAIN1], gains[TS_OBSERVER_GAIN2], gains[TS_OBSERVER_GAIN3])
-    state[Z1], state[Z2], state[Z3] = z1, z2, z3
+    advance_observer(state[Z1:Z3 + 1], q, nominal_acceleration, gains[CONTROL_PERIOD],
+                     gains[TS_OBSERVER_GAIN1], gains[TS_OBSERVER_GAIN2], gains[TS_OBSERVER_GAIN3])
     if kind == HOSTSMC:
-        state[TWISTING_INTEGRAL] = twisting_integral_next(
-            state[TWISTING_INTEGRAL], sliding, gains[TS_INTEGRAL_GAIN])
+        for i in range(q.shape[0]):
+            state[TWISTING_INTEGRAL, i] = twisting_integral_next(
+                state[TWISTING_INTEGRAL, i], sliding[i], gains[TS_INTEGRAL_GAIN, i])

@@ -13,7 +13,7 @@ set (2, 1.5, 1.1) rewritten (2.12 = 1.5·√2). The paper's eq. 16 (1.1Θ, 1.9�
 recursive form with garbled arguments; it is not used here.
 
 Discrete time (SPEC §3): explicit Euler every Ts (`laws.observer_next`, the one
-implementation). At step k the estimates ẑ(k) are used to compute τ_k, then
+implementation, per joint). At step k the estimates ẑ(k) are used to compute τ_k, then
 ẑ(k+1) = ẑ(k) + Ts·f(ẑ(k), q_k, τ_k). The estimates live in rows of a state array (a
 controller's own, when it embeds the observer); `z1`, `z2`, `z3` read copies, so arrays handed
 out earlier (e.g. in a ControlStep) keep their values.
@@ -31,7 +31,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from stsmc.pipeline.controllers.base import joint_vector
-from stsmc.pipeline.controllers.laws import observer_next
+from stsmc.pipeline.controllers.laws import advance_observer
 from stsmc.pipeline.interfaces import DynamicsModel
 
 LEVANT_GAINS = (2.0, 2.12, 1.1)  # non-recursive (k₁, k₂, k₃) for the 2nd-order differentiator
@@ -93,11 +93,9 @@ class SuperTwistingObserver:
         """One Euler step, given nominal_acceleration = M₀⁻¹(q)(τ − C₀(q, ẑ₂)ẑ₂ − g₀(q))."""
         if not self._ready:
             raise RuntimeError("call reset(q0) before stepping the observer")
-        z = self._estimates
-        z[0], z[1], z[2] = observer_next(
-            z[0], z[1], z[2], np.ascontiguousarray(q, dtype=float),
-            np.ascontiguousarray(nominal_acceleration, dtype=float),
-            self.ts, self.ts_gain1, self.ts_gain2, self.ts_gain3)
+        advance_observer(self._estimates, np.ascontiguousarray(q, dtype=float),
+                         np.ascontiguousarray(nominal_acceleration, dtype=float),
+                         self.ts, self.ts_gain1, self.ts_gain2, self.ts_gain3)
 
     def update(self, q: np.ndarray, tau: np.ndarray) -> None:
         """One Euler step from the measured q and the applied τ (one model call and a solve)."""
