@@ -95,7 +95,7 @@ controllers:
     # 2008) is for a perturbation bounded by δ|S|^½, which vanishes on the surface; ours does not,
     # and eq. 27 with δ = |λ − λ̂| gives K < C and a 20–40 Hz limit cycle (docs/method.md).
     rule: moreno_osorio       # moreno_osorio or eq27
-    gain_margin: 1.1          # -, safety factor on eq. 27's strict inequalities
+    gain_margin: 1.0          # -, moreno_osorio: C = margin·(1 + k₃)L (≥ 1); eq27: on its strict inequalities (> 1)
     root_gain: null        # explicit K_C overrides the rule
     integral_gain: null       # explicit K overrides the rule
 
@@ -142,3 +142,14 @@ sweep:
     noise_std: {distribution: choice, values: [0.0, 1.0e-5, 1.0e-4]}         # rad, σ on measured q
     quantization: {distribution: choice, values: [none, encoder]}            # measured q
     torque_limit: {distribution: choice, values: [none, script_400]}         # applied τ
+    # design factors (SPEC §9): the margins above the rules' lower bounds, α and μ, sampled with
+    # the setup so that "what decides a claim" can name a design choice as well as a setup
+    sliding_slope: {distribution: log_uniform, low: 2.0, high: 50.0}         # 1/s, α (one for all three)
+    gamma_margin: {distribution: uniform, low: 1.0, high: 3.0}               # -, Γ = m·max|λ|
+    rate_margin: {distribution: uniform, low: 1.0, high: 3.0}                # -, L = m·max|λ̇|
+    tsmc_gain_margin: {distribution: uniform, low: 1.0, high: 5.0}           # -, K_ω = m·Γ
+    esmc_gain_margin: {distribution: log_uniform, low: 1.0, high: 100.0}     # -, K_B = m·δ (δ ∝ Ts: tiny)
+    hostsmc_gain_margin: {distribution: uniform, low: 1.0, high: 5.0}        # -, C = m·(1 + k₃)L
+    observer_accuracy: {distribution: log_uniform, low: 1.0, high: 20.0}     # -, μ in δ = μ·L·Ts
+    hostsmc_rule: {distribution: choice, values: [moreno_osorio, eq27]}      # eq27: see docs/method.md
+    reaching_time: null                                                      # s, or null: the rules only

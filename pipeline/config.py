@@ -270,6 +270,8 @@ class FactorSpec:
 
     @staticmethod
     def _value(value: Any, key: str, meta: dict[str, Any], src: str) -> Any:
+        if value is None and meta.get("nullable"):
+            return None
         choices = meta.get("choices")
         if choices is not None:
             if meta.get("open_choices") and isinstance(value, str):
@@ -309,6 +311,17 @@ class FactorsConfig:
     # simulation.measurement.encoder_counts)
     torque_limit: FactorSpec = factor(choices=("none",), open_choices=True)  # "none" or a name
     # from sweep.torque_limit_sets
+    # --- design factors (SPEC §9): the designer's choices above the rules' lower bounds; each
+    # replaces its `controllers` key in a scenario (a fixed value: the same for every scenario)
+    sliding_slope: FactorSpec = factor(**_positive(max=1000.0))  # 1/s, α of every joint (all three)
+    gamma_margin: FactorSpec = factor(min=1.0, max=100.0)  # -, controllers.bounds.gamma_margin
+    rate_margin: FactorSpec = factor(min=1.0, max=100.0)  # -, controllers.bounds.rate_margin
+    tsmc_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_ω = m·Γ
+    esmc_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_B = m·δ
+    hostsmc_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, on the rule's bound
+    observer_accuracy: FactorSpec = factor(**_positive(max=1000.0))  # -, μ in δ = μ·L·Ts
+    hostsmc_rule: FactorSpec = factor(choices=("eq27", "moreno_osorio"))  # (K_C, K) rule
+    reaching_time: FactorSpec = factor(**_positive(max=3600.0), nullable=True)  # s, or null: none
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ uncertainty λ — not fitted to a run.
    residual   δ = μ·L·Ts ≥ |λ − λ̂|                  Levant 2003 discrete-sampling accuracy
    ESMC       K_B = m·δ, m ≥ 1                      eq. 13 (K_B ≥ ‖Δα‖ = δ)
    HOSTSMC    eq. 27: K_C = m·2δ, K = m·K_C(5K_C + 4δ)δ/(2K_C − 4δ), m > 1
-              or K_C = 1.5√C, K = 1.1C with C = (1 + k₃)L ≥ |d(λ − ẑ₃)/dt|
+              or K_C = 1.5√C, K = 1.1C with C = m·(1 + k₃)L ≥ |d(λ − ẑ₃)/dt|, m ≥ 1
 
 4. `design_gains` returns everything as a JSON-serialisable dict with the rule text per gain.
 
@@ -249,7 +249,7 @@ def design_gains(
     Ts: float,  # control period [s]
     tsmc_margin: float = 1.2,  # K_ω = m·Γ [-]
     esmc_margin: float = 1.2,  # K_B = m·δ [-]
-    hostsmc_margin: float = 1.2,  # eq. 27's m [-] (unused by "moreno_osorio")
+    hostsmc_margin: float = 1.2,  # eq. 27's m (> 1), or moreno_osorio's C = m·(1 + k₃)L (≥ 1) [-]
     observer_k: Sequence[float] = LEVANT_GAINS,  # [-]
     residual_mu: float = LEVANT_SAMPLING_MU,  # δ = μ·L·Ts [-]
     hostsmc_rule: str = "eq27",  # "eq27" or "moreno_osorio"
@@ -308,10 +308,13 @@ def design_gains(
             f"K = {hostsmc_margin:g}·K_C(5K_C + 4δ)δ/(2K_C − 4δ) (eq. 27, Moreno–Osorio 2008)"
         )
     else:
-        rate_bound = (1.0 + observer.k[2]) * rate  # |d(λ − ẑ₃)/dt| ≤ |λ̇| + k₃L
+        margin = _margin(hostsmc_margin, "HOSTSMC Moreno–Osorio margin")
+        # |d(λ − ẑ₃)/dt| ≤ |λ̇| + k₃L; the margin designs for a larger bound (SPEC §9)
+        rate_bound = margin * (1.0 + observer.k[2]) * rate
+        bound_text = "C = (1 + k₃)·L" if margin == 1.0 else f"C = {margin:g}·(1 + k₃)·L"
+        rules["hostsmc.root_gain"] = f"K_C = 1.5·√C, {bound_text} ≥ |d(λ − λ̂)/dt| (SPEC §4)"
+        rules["hostsmc.integral_gain"] = f"K = 1.1·C, {bound_text} (SPEC §4)"
         root_gain, integral_gain = moreno_osorio_gains(rate_bound)
-        rules["hostsmc.root_gain"] = "K_C = 1.5·√C, C = (1 + k₃)·L ≥ |d(λ − λ̂)/dt| (SPEC §4)"
-        rules["hostsmc.integral_gain"] = "K = 1.1·C, C = (1 + k₃)·L (SPEC §4)"
     if reaching:
         root_gain = np.maximum(root_gain, 2.0 * np.sqrt(s0) / reaching_time)  # eq. 22
         rules["hostsmc.root_gain"] = (

@@ -197,6 +197,41 @@ def friction_stiffness(params: Params) -> float:
     )
 
 
+# The design factors (SPEC §9) and the `controllers` keys they set; which of them each
+# controller has (what `stsmc tune` searches for it).
+DESIGN_FACTORS = {
+    "sliding_slope": ("sliding_slope",),
+    "gamma_margin": ("bounds", "gamma_margin"),
+    "rate_margin": ("bounds", "rate_margin"),
+    "tsmc_gain_margin": ("tsmc", "gain_margin"),
+    "esmc_gain_margin": ("esmc", "gain_margin"),
+    "hostsmc_gain_margin": ("hostsmc", "gain_margin"),
+    "observer_accuracy": ("observer", "accuracy_factor"),
+    "hostsmc_rule": ("hostsmc", "rule"),
+    "reaching_time": ("reaching_time",),
+}
+CONTROLLER_DESIGN_FACTORS = {
+    "tsmc": ("sliding_slope", "gamma_margin", "tsmc_gain_margin"),
+    "esmc": ("sliding_slope", "rate_margin", "observer_accuracy", "esmc_gain_margin"),
+    "hostsmc": ("sliding_slope", "rate_margin", "observer_accuracy", "hostsmc_gain_margin",
+                "hostsmc_rule"),
+}
+
+
+def apply_design(controllers: dict[str, Any], values: dict[str, Any]) -> None:
+    """Set the `controllers` keys (a parameter dict's section) of the design factors in `values`."""
+    for name, path in DESIGN_FACTORS.items():
+        if name not in values:
+            continue
+        value = values[name]
+        if name == "sliding_slope":
+            value = [float(value)] * 6
+        section = controllers
+        for key in path[:-1]:
+            section = section[key]
+        section[path[-1]] = value
+
+
 def scenario(params: Params, index: int, point: np.ndarray | None = None) -> Scenario:
     """Scenario `index` of the sweep (`point`: its Sobol point, if already computed)."""
     sweep = params.sweep
@@ -233,6 +268,7 @@ def scenario(params: Params, index: int, point: np.ndarray | None = None) -> Sce
                                      quantization=values["quantization"])
     limits = {s.name: s.limits for s in sweep.torque_limit_sets}
     data["controllers"]["torque_limit"] = limits.get(values["torque_limit"])
+    apply_design(data["controllers"], values)
     source = f"{params.source or '<params>'} scenario {index}"
     scenario_params = params_from_dict(data, source=source)
     stiffness = friction_stiffness(scenario_params)

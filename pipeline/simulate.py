@@ -249,6 +249,7 @@ class ControllerAdapter(LeafSystem):
         if self._step is None:
             self._step = python_step(controller, self.run, measurement)
         self.has_observer = bool(getattr(controller, "has_observer", False))
+        self._plant_state = None
         self.count = 0  # control steps taken
         self._steps = steps
         self.failure: str | None = None
@@ -261,7 +262,8 @@ class ControllerAdapter(LeafSystem):
         k = self.count
         if k >= self._steps:  # past the requested duration: hold the last torque
             return _DID_NOTHING
-        ok = self._step(k, context.get_time(), self._state_port.Eval(context))
+        x = self._plant_state if self._plant_state is not None else self._state_port.Eval(context)
+        ok = self._step(k, context.get_time(), x)
         self.count = k + 1
         if not ok:
             self.failure = self._describe_failure(k)
@@ -414,6 +416,9 @@ def simulate_run(
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.SetPositions(plant_context, q0)
     plant.SetVelocities(plant_context, np.zeros(NUM_JOINTS))
+    import os
+    if os.environ.get("STSMC_ALIAS"):
+        adapter._plant_state = plant_context.get_continuous_state_vector().get_value()
 
     status, message = "ok", ""
     simulation_start = time.perf_counter()

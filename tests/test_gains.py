@@ -238,7 +238,7 @@ def test_design_gains_is_serialisable_and_follows_the_rules(rule):
     delta = LEVANT_SAMPLING_MU * BOUNDS.lambda_rate * TS
     np.testing.assert_allclose(gains["bounds"]["residual"], delta, rtol=1e-15)
     np.testing.assert_allclose(gains["esmc"]["switching_gain"], 1.2 * delta, rtol=1e-15)
-    expected = eq27_gains(delta, 1.2) if rule == "eq27" else moreno_osorio_gains((1 + LEVANT_GAINS[2]) * BOUNDS.lambda_rate)
+    expected = eq27_gains(delta, 1.2) if rule == "eq27" else moreno_osorio_gains(1.2 * (1 + LEVANT_GAINS[2]) * BOUNDS.lambda_rate)
     np.testing.assert_allclose(gains["hostsmc"]["root_gain"], expected[0], rtol=1e-15)
     np.testing.assert_allclose(gains["hostsmc"]["integral_gain"], expected[1], rtol=1e-15)
     # SPEC §4: K_B < K_ω (the observer removed most of λ) for these bounds
