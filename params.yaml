@@ -153,3 +153,16 @@ sweep:
     observer_accuracy: {distribution: log_uniform, low: 1.0, high: 20.0}     # -, μ in δ = μ·L·Ts
     hostsmc_rule: {distribution: choice, values: [moreno_osorio, eq27]}      # eq27: see docs/method.md
     reaching_time: null                                                      # s, or null: the rules only
+
+tune:
+  # `stsmc tune` (SPEC §9): is it the controller or the tuning? For each setup, each controller's
+  # own design factors (sweep.factors' ranges: α, its margins, μ, HOSTSMC's rule) are searched
+  # with the same budget, the same seeded sampler (Optuna's multi-objective TPE) and the same two
+  # objectives on the uncertain condition: RMS e_p (whole run) and τ total variation.
+  seed: 2026              # -, seeds every search (with its setup, controller and batch)
+  trials: 48              # -, T per controller and setup; raise it on a cluster
+  batch: 8                # -, trials asked together and told in trial order (any number of workers)
+  duration: 10.0          # s, simulated time of every run
+  default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
+  scenarios: [0, 1, 2, 3, 4]  # -, sweep scenario indices: their setups (the sweep's nearest to the paper)
+  controllers: [tsmc, esmc, hostsmc]

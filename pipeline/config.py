@@ -345,6 +345,21 @@ class SweepConfig:
 
 
 @dataclass(frozen=True)
+class TuneConfig:
+    """`stsmc tune` (SPEC §9): for each setup, each controller's own design factors (their
+    ranges: `sweep.factors`) searched with the same budget, sampler and objectives."""
+
+    seed: int = field(metadata={"min": 0})  # -, seeds every search (with its setup, controller, batch)
+    trials: int = field(metadata={"min": 1, "max": 100_000})  # -, T per controller and setup
+    batch: int = field(metadata={"min": 1, "max": 10_000})  # -, trials asked together, then told
+    # in trial order: the trials are the same for any number of workers
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of every run
+    default_setup: bool  # -, tune on the parameter file's own setup too
+    scenarios: list[int] = field(metadata={"min": 0})  # -, sweep scenario indices (their setups)
+    controllers: list[str]  # names from CONTROLLER_NAMES
+
+
+@dataclass(frozen=True)
 class Params:
     run: RunConfig
     simulation: SimulationConfig
@@ -353,6 +368,7 @@ class Params:
     controllers: ControllersConfig
     report: ReportConfig
     sweep: SweepConfig
+    tune: TuneConfig
     source: str = field(default="", compare=False)  # the file it came from (for messages)
 
     def to_dict(self) -> dict[str, Any]:
@@ -574,3 +590,8 @@ def validate_sweep(params: Params) -> None:
     from stsmc.pipeline.scenarios import check_scenario_space
 
     check_scenario_space(params, source=src)
+    tune = params.tune
+    check_names("controller", tune.controllers, CONTROLLER_NAMES, src + ": tune.controllers")
+    if not (tune.default_setup or tune.scenarios):
+        raise ParamsError(f"{src}: tune: no setup to tune on (default_setup is false and "
+                          "scenarios is empty)")

@@ -1,0 +1,86 @@
+"""`stsmc tune`: each controller tuned with the same budget, on Dask (SPEC §9)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stsmc.cli.common import EXIT_FAILED, ParamsOption, check_duration_option, fail, handles_errors
+from stsmc.cli.run import default_jobs
+from stsmc.pipeline.config import ParamsError, load_params, with_values
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    @handles_errors
+    def tune(
+        params: ParamsOption = Path("params.yaml"),
+        scenario: Annotated[list[str] | None, typer.Option(
+            "--scenario", "-s", help="A setup to tune on: 'default' (the parameter file's own) or "
+            "a sweep scenario index; repeat for several (default: the tune section's).",
+            show_default=False)] = None,
+        trials: Annotated[int | None, typer.Option(
+            "--trials", "-t", help="Trials per controller and setup (overrides tune.trials).",
+            show_default=False)] = None,
+        duration: Annotated[float | None, typer.Option(
+            "--duration", "-d", help="Simulated seconds per run (overrides tune.duration).",
+            show_default=False)] = None,
+        workers: Annotated[int, typer.Option(
+            "--workers", "-w", help="Worker processes of the local Dask cluster (not used "
+            "with --scheduler).")] = default_jobs(),
+        scheduler: Annotated[str | None, typer.Option(
+            "--scheduler", envvar="DASK_SCHEDULER_ADDRESS", show_default=False,
+            help="Address of a running Dask scheduler (tcp://HOST:PORT); default: a local "
+            "cluster.")] = None,
+        out: Annotated[Path, typer.Option("--out", "-o", help="Folder for trials.parquet, "
+                                          "claims.json and figures.")] = Path("results/tune"),
+        resume: Annotated[bool, typer.Option(
+            "--resume", help="Keep the trials of the same study in --out; run the rest.")] = False,
+        connect_timeout: Annotated[float, typer.Option(
+            "--connect-timeout", help="Seconds to wait for --scheduler and its first worker.",
+            min=0.1)] = 10.0,
+        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+    ) -> None:
+        """Tune every controller's design on each setup with the same budget; write
+        DIR/trials.parquet, DIR/claims.json and DIR/figures/."""
+        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        from stsmc.pipeline.studies.tune import parse_setup, run_tune, setup_names
+        from stsmc.pipeline.studies.tuned import write_tuned
+
+        if trials is not None and trials < 1:
+            raise ParamsError(f"--trials must be a positive number of trials, got {trials}")
+        check_duration_option(duration)
+        if workers < 1:
+            raise ParamsError(f"--workers must be at least 1, got {workers}")
+        params_ = load_params(params)
+        overrides = {}
+        if trials is not None:
+            overrides["tune.trials"] = trials
+        if duration is not None:
+            overrides["tune.duration"] = duration
+        if overrides:
+            params_ = with_values(params_, overrides, "--trials/--duration")
+        setups = [parse_setup(name, params_) for name in scenario] if scenario else setup_names(params_)
+        if len(set(setups)) != len(setups):
+            raise ParamsError(f"--scenario: a setup is named twice ({', '.join(setups)})")
+        for name in setups:
+            if name != "default" and int(name) >= params_.sweep.scenarios:
+                raise ParamsError(f"--scenario {name}: out of range (the sweep has scenarios "
+                                  f"0 … {params_.sweep.scenarios - 1}: sweep.scenarios)")
+        if out.exists() and not out.is_dir():
+            raise fail(f"{out}: --out must be a folder")
+        with progress_bar("trials", quiet=quiet) as progress:
+            try:
+                result = run_tune(params_, out=out, setups=setups, workers=workers,
+                                  scheduler=scheduler, connect_timeout_s=connect_timeout,
+                                  resume=resume, progress=progress)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+        document = write_tuned(result.path, out)
+        typer.echo(f"{result.path}: {result.rows} runs ({result.computed} computed now, "
+                   f"{result.kept} kept); {result.wall_s:.1f} s wall")
+        for name, claim in document["claims"].items():
+            share = "—" if claim["share"] is None else f"{claim['k']}/{claim['n']}"
+            typer.echo(f"  {name}: {share}")
