@@ -134,7 +134,7 @@ sweep:
     link_mass_scale: {distribution: uniform, low: 0.8, high: 1.3}            # -, links 2–6
     friction_scale: {distribution: uniform, low: 0.0, high: 2.0}             # -, × the toolbox's friction
     # SPEC §7 suggests 0.001–0.1 rad/s; below ≈ 0.005 the tanh's stiffness needs integration steps
-    # down to 0.06 ms (pipeline/scenarios.py), 5–15× the plant's cost, for a friction law that
+    # down to 0.06 ms (pipeline/studies/scenarios.py), 5–15× the plant's cost, for a friction law that
     # differs from a sign function only within |q̇| < v_s: left out of the default, not of the code.
     coulomb_smoothing_velocity: {distribution: log_uniform, low: 0.005, high: 0.1}  # rad/s
     disturbance_scale: {distribution: uniform, low: 0.0, high: 3.0}          # -, × τ_d's amplitudes

@@ -4,7 +4,7 @@ scaling efficiency, Dask's overhead per task, and where a scenario's time goes.
     python benchmarks/bench_sweep.py [--scenarios 8] [--duration 10] [--workers 1 2]
 
 Run it on an idle machine: it measures wall time. Every sweep here is the real engine
-(`stsmc.pipeline.sweep.run_sweep` on a LocalCluster of worker processes) on the default
+(`stsmc.pipeline.studies.sweep.run_sweep` on a LocalCluster of worker processes) on the default
 params.yaml scenario space; the breakdown calls the task's own steps in this process.
 """
 
@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from stsmc.pipeline.config import load_params
-from stsmc.pipeline.sweep import run_sweep, with_overrides
+from stsmc.pipeline.studies.sweep import run_sweep, with_overrides
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).parent))
@@ -30,7 +30,7 @@ def breakdown(params, scenarios: int) -> dict[str, list[float]]:
     simulation split as bench_run.py does (timers add ≈ 0.5 µs per call)."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
-    from stsmc.pipeline.scenarios import scenario, unit_points
+    from stsmc.pipeline.studies.scenarios import scenario, unit_points
 
     points = unit_points(params, scenarios)
     report = params.report
@@ -66,28 +66,25 @@ def breakdown(params, scenarios: int) -> dict[str, list[float]]:
 
 def cluster_start_s(workers: int) -> float:
     """Wall time to start and stop a LocalCluster with a client, no task."""
-    from stsmc.pipeline.sweep import _connect
+    from stsmc.pipeline.studies.engine import connect, disconnect
 
     start = time.perf_counter()
-    client, cluster = _connect(None, workers, 10.0)
-    client.close()
-    cluster.close()
+    disconnect(*connect(None, workers, 10.0))
     return time.perf_counter() - start
 
 
 def task_overhead_s(workers: int, tasks: int = 200) -> float:
     """Dask's own cost per task: submit, schedule, run a no-op, return (seconds per task)."""
-    from stsmc.pipeline.sweep import _connect
+    from stsmc.pipeline.studies.engine import connect, disconnect
 
-    client, cluster = _connect(None, workers, 10.0)
+    client, cluster = connect(None, workers, 10.0)
     try:
         client.gather(client.map(abs, range(-20, 0), pure=False))  # warm the workers up
         start = time.perf_counter()
         client.gather(client.map(abs, range(tasks), pure=False))
         return (time.perf_counter() - start) / tasks
     finally:
-        client.close()
-        cluster.close()
+        disconnect(client, cluster)
 
 
 def main() -> None:

@@ -112,14 +112,15 @@ def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: in
     (as written: through JSON, so NaN is null like in the baseline)."""
     from stsmc.cli.claims import load_sweep_analysis
     from stsmc.pipeline.metrics import metrics_json_text
-    from stsmc.pipeline.report.sweep_tables import claims_document
-    from stsmc.pipeline.sweep import SweepError, run_sweep, with_overrides
+    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.sweep import run_sweep, with_overrides
+    from stsmc.pipeline.studies.tables import claims_document
 
     params = with_overrides(load_params(params_path), scenarios=scenarios, duration=duration)
     with tempfile.TemporaryDirectory(prefix="stsmc-check-sweep-") as tmp:
         try:
             result = run_sweep(params=params, out_dir=Path(tmp), workers=workers)
-        except SweepError as exc:
+        except StudyError as exc:
             raise fail(str(exc), EXIT_FAILED) from None
         analysis = load_sweep_analysis(params_path, result.path)
         return json.loads(metrics_json_text(claims_document(analysis)))

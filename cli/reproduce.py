@@ -34,7 +34,7 @@ def committed_sweep(params_path: Path, out_dir: Path) -> Path | None:
     sweep, `make sweep`), so report.md keeps its "Over the scenario space" section; a table of
     other parameters is left out with a note, not an error (the sweep is not re-run here)."""
     from stsmc.pipeline.config import load_params
-    from stsmc.pipeline.report.sweep_claims import (
+    from stsmc.pipeline.studies.claims import (
         SweepTableError,
         check_made_with,
         read_sweep_table,

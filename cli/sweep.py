@@ -58,17 +58,8 @@ def register(app: typer.Typer) -> None:
         quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
     ) -> None:
         """Run N scenarios × controllers × conditions on Dask; write DIR/runs.parquet."""
-        from rich.console import Console
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        from stsmc.pipeline.sweep import SweepError, run_sweep, with_overrides
+        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        from stsmc.pipeline.studies.sweep import run_sweep, with_overrides
 
         _check_options(scenarios, duration, workers)
         params_ = with_overrides(load_params(params), scenarios=scenarios, duration=duration)
@@ -76,28 +67,14 @@ def register(app: typer.Typer) -> None:
             raise fail(f"{out}: --out must be a folder")
         if logs is not None and logs.exists() and not logs.is_dir():
             raise fail(f"{logs}: --logs must be a folder")
-        console = Console(stderr=True, quiet=quiet)
-        columns = (TextColumn("scenarios"), BarColumn(), MofNCompleteColumn(),
-                   TextColumn("elapsed"), TimeElapsedColumn(), TextColumn("ETA"),
-                   TimeRemainingColumn())
-        with Progress(*columns, console=console) as bar:
-            task = bar.add_task("sweep", total=params_.sweep.scenarios)
-            started: list[bool] = []
-
-            def progress(done: int, total: int) -> None:
-                if not started:  # the kept scenarios are not progress: restart the clock at them
-                    started.append(True)
-                    bar.reset(task, total=total, completed=done)
-                else:
-                    bar.update(task, completed=done)
-
+        with progress_bar("scenarios", quiet=quiet) as progress:
             try:
                 result = run_sweep(
                     params=params_, out_dir=out, workers=workers, scheduler=scheduler,
                     resume=resume, logs_dir=logs, connect_timeout_s=connect_timeout,
                     progress=progress,
                 )
-            except SweepError as exc:
+            except StudyError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
         for note in result.notes:
             typer.echo(f"note: {note}", err=True)

@@ -546,7 +546,7 @@ def validate(params: Params) -> None:
 
 def validate_sweep(params: Params) -> None:
     """The sweep section's cross-field checks; the scenario space's own (joint limits of every
-    family at the largest amplitude and initial error) are in stsmc.pipeline.scenarios."""
+    family at the largest amplitude and initial error) are in stsmc.pipeline.studies.scenarios."""
     src = params.source or "<params>"
     sweep = params.sweep
     check_names("controller", sweep.controllers, CONTROLLER_NAMES, src + ": sweep.controllers")
@@ -558,6 +558,6 @@ def validate_sweep(params: Params) -> None:
         if value != "none" and value not in names:
             raise ParamsError(f"{src}: sweep.factors.torque_limit: unknown set {value!r} "
                               f"(allowed: none, {', '.join(names) or 'no sets defined'})")
-    from stsmc.pipeline.scenarios import check_scenario_space
+    from stsmc.pipeline.studies.scenarios import check_scenario_space
 
     check_scenario_space(params, source=src)

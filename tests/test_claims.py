@@ -1,4 +1,4 @@
-"""The paper's claims over a sweep (pipeline/report/sweep_*.py) on hand-made tables: intervals
+"""The paper's claims over a sweep (pipeline/studies/: claims, factors, tables, figures, markdown) on hand-made tables: intervals
 and bootstrap against known values, claim logic (ties, a diverged run, a missing controller,
 an error run, a non-finite value), what decides a claim, and the distance to the paper."""
 
@@ -14,7 +14,7 @@ import pytest
 from stsmc.pipeline import paper
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
 from stsmc.pipeline.metrics import metrics_json_text
-from stsmc.pipeline.report.sweep_claims import (
+from stsmc.pipeline.studies.claims import (
     CLAIM_METRICS,
     PAIRS,
     SweepTableError,
@@ -23,10 +23,10 @@ from stsmc.pipeline.report.sweep_claims import (
     share_of,
     sweep_table,
 )
-from stsmc.pipeline.report.sweep_factors import analyse_sweep, slice_count
-from stsmc.pipeline.report.sweep_figures import write_sweep_figures
-from stsmc.pipeline.report.sweep_markdown import sweep_section_markdown, sweep_verdict
-from stsmc.pipeline.report.sweep_tables import claims_document
+from stsmc.pipeline.studies.factors import analyse_sweep, slice_count
+from stsmc.pipeline.studies.figures import write_sweep_figures
+from stsmc.pipeline.studies.markdown import sweep_section_markdown, sweep_verdict
+from stsmc.pipeline.studies.tables import claims_document
 
 SEED = 7
 # Errors and chattering per controller where every claim holds: HOSTSMC < ESMC < TSMC, and

@@ -13,10 +13,10 @@ import pytest
 
 from stsmc.pipeline.config import load_params
 from stsmc.pipeline.metrics import metrics_json_text
-from stsmc.pipeline.report.sweep_claims import read_sweep_table
-from stsmc.pipeline.report.sweep_factors import analyse_sweep
-from stsmc.pipeline.report.sweep_tables import claims_document
-from stsmc.pipeline.sweep import PARQUET_METADATA_KEY
+from stsmc.pipeline.studies.claims import read_sweep_table
+from stsmc.pipeline.studies.factors import analyse_sweep
+from stsmc.pipeline.studies.sweep import PARQUET_METADATA_KEY
+from stsmc.pipeline.studies.tables import claims_document
 
 TINY_SCENARIOS = 2
 TINY_DURATION_S = 1.5  # past T₀ = 1 s: the t ≥ T₀ claims have values

@@ -93,9 +93,9 @@ def test_sweep_check_names_a_claim_whose_count_moved(tmp_path: Path) -> None:
 def test_committed_claims_match_the_committed_sweep_table() -> None:
     from stsmc.pipeline.config import load_params
     from stsmc.pipeline.metrics import metrics_json_text
-    from stsmc.pipeline.report.sweep_claims import read_sweep_table
-    from stsmc.pipeline.report.sweep_factors import analyse_sweep
-    from stsmc.pipeline.report.sweep_tables import claims_document
+    from stsmc.pipeline.studies.claims import read_sweep_table
+    from stsmc.pipeline.studies.factors import analyse_sweep
+    from stsmc.pipeline.studies.tables import claims_document
 
     t0 = load_params(REPO / "params.yaml").report.steady_state_from_s
     analysis = analyse_sweep(read_sweep_table(COMMITTED_SWEEP / "runs.parquet"),

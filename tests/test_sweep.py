@@ -24,7 +24,8 @@ import pytest
 from stsmc.pipeline.config import ParamsError, load_params, params_from_dict
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
 from stsmc.pipeline.reference import Reference, urdf_joint_limits
-from stsmc.pipeline.scenarios import (
+from stsmc.pipeline.simulate import Measurement
+from stsmc.pipeline.studies.scenarios import (
     VAN_SCRIPT_OFFSET,
     factor_names,
     family_reference,
@@ -32,8 +33,7 @@ from stsmc.pipeline.scenarios import (
     scenario,
     unit_points,
 )
-from stsmc.pipeline.simulate import Measurement
-from stsmc.pipeline.sweep import RUNS_FILE, read_sweep_metadata
+from stsmc.pipeline.studies.sweep import RUNS_FILE, read_sweep_metadata
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -308,7 +308,7 @@ def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
 def store_with_a_part(out: Path, params, *, true_lambda: bool = False):
     """A SweepStore of the repo's sweep holding one real part: scenario 0's rows of the
     reference table (written by the store's own code)."""
-    from stsmc.pipeline.sweep import SweepStore, store_identity, sweep_provenance
+    from stsmc.pipeline.studies.sweep import SweepStore, store_identity, sweep_provenance
 
     store = SweepStore(out, params, sweep_provenance(params),
                        store_identity(params, true_lambda=true_lambda))
@@ -316,7 +316,7 @@ def store_with_a_part(out: Path, params, *, true_lambda: bool = False):
 
 
 def test_resume_refuses_parts_of_another_sweep(reference_table, params, tmp_path) -> None:
-    from stsmc.pipeline.sweep import SweepError
+    from stsmc.pipeline.studies.engine import StudyError as SweepError
 
     rows = pd.read_parquet(reference_table).query("scenario == 0").to_dict("records")
     with_lambda = store_with_a_part(tmp_path / "out", params, true_lambda=True)

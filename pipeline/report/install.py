@@ -2,16 +2,18 @@
 built in a temporary sibling folder and only then moved into place, so an exception anywhere
 (bad log, plotting error, full disk) leaves the previous results intact and never a partial
 table. Only the entries it owns (`OWNED_ENTRIES`) are replaced; anything else in the folder is
-left alone. `write_sweep_claims` does the same for a sweep's folder (claims.json, tables/,
-figures/ beside runs.parquet, which it leaves alone)."""
+left alone. `staging` and `install_entries` do the same for a sweep's folder
+(`studies.install.write_sweep_claims`)."""
 
 from __future__ import annotations
 
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from stsmc.pipeline.interfaces import RunLog
 from stsmc.pipeline.metrics import (
@@ -24,18 +26,29 @@ from stsmc.pipeline.report.claims import evaluate_claims, unavailable_runs
 from stsmc.pipeline.report.common import ProgressCallback
 from stsmc.pipeline.report.figures import runs_by_condition, write_figures
 from stsmc.pipeline.report.markdown import report_markdown
-from stsmc.pipeline.report.sweep_factors import SweepAnalysis
-from stsmc.pipeline.report.sweep_figures import write_sweep_figures
-from stsmc.pipeline.report.sweep_markdown import sweep_section_markdown
-from stsmc.pipeline.report.sweep_tables import claims_document, sweep_tables
 from stsmc.pipeline.report.tables import report_tables, write_tables
+from stsmc.pipeline.studies.markdown import sweep_section_markdown
+
+if TYPE_CHECKING:
+    from stsmc.pipeline.studies.factors import SweepAnalysis
 
 OWNED_ENTRIES = ("metrics.json", "tables", "figures", "report.md")
-SWEEP_OWNED_ENTRIES = ("claims.json", "tables", "figures")
 SWEEP_LINK = "sweep"  # the sweep folder as report.md links it (results/sweep beside report.md)
 
 
-def _install(staging: Path, out_dir: Path, entries: tuple[str, ...] = OWNED_ENTRIES) -> None:
+@contextmanager
+def staging(out_dir: Path) -> Iterator[Path]:
+    """A temporary folder beside `out_dir` (so that moving out of it is a rename), removed
+    at the end whatever happens."""
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.staging-"))
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def install_entries(staging: Path, out_dir: Path, entries: tuple[str, ...] = OWNED_ENTRIES) -> None:
     """Move the owned `entries` from `staging` into `out_dir`, rolling back on failure."""
     if not out_dir.exists():
         os.replace(staging, out_dir)  # one rename: atomic
@@ -75,8 +88,8 @@ def write_report(
     return the all_metrics() dict. `chattering_cutoff_hz` [Hz], `reaching_band` [rad/s],
     `steady_state_from_s` [s] (T₀ of the "t ≥ T₀" columns, verdict lines and findings);
     `sweep`: a sweep's claims, for the "Over the scenario space" section (linking to its
-    folder `out_dir/sweep`, written by `write_sweep_claims`); `progress(message)` is called
-    before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
+    folder `out_dir/sweep`, written by `studies.install.write_sweep_claims`); `progress(message)`
+    is called before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
     out_dir = Path(out_dir)
 
     def step(message: str) -> None:
@@ -95,18 +108,16 @@ def write_report(
     unavailable = unavailable_runs(logs)
     verdicts = evaluate_claims(metrics, unavailable=unavailable)
 
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.staging-"))
-    try:
-        write_metrics_json(metrics, staging / "metrics.json")
+    with staging(out_dir) as folder:
+        write_metrics_json(metrics, folder / "metrics.json")
 
         step("tables")
         tables = report_tables(metrics, unavailable, chattering_cutoff_hz)
-        write_tables(tables, staging / "tables", metrics["provenance"])
+        write_tables(tables, folder / "tables", metrics["provenance"])
 
         figures = write_figures(
             runs_by_condition(logs),
-            staging / "figures",
+            folder / "figures",
             chattering_cutoff_hz=chattering_cutoff_hz,
             reaching_band=reaching_band,
             steady_state_from_s=steady_state_from_s,
@@ -118,37 +129,11 @@ def write_report(
         if sweep is not None:
             section = sweep_section_markdown(sweep, metrics, unavailable, link_prefix=SWEEP_LINK)
         atomic_write_text(
-            staging / "report.md",
+            folder / "report.md",
             report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
                             sweep_section=section),
         )
 
         step(f"install into {out_dir}")
-        _install(staging, out_dir)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
+        install_entries(folder, out_dir)
     return metrics
-
-
-def write_sweep_claims(
-    analysis: SweepAnalysis, out_dir: Path, *, progress: ProgressCallback | None = None
-) -> dict[str, Any]:
-    """Write claims.json, tables/ and figures/ of a sweep into `out_dir` as a whole (staged,
-    then swapped in; anything else there, e.g. runs.parquet, is left alone) and return
-    claims.json's content."""
-    out_dir = Path(out_dir)
-    document = claims_document(analysis)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.staging-"))
-    try:
-        write_metrics_json(document, staging / "claims.json")
-        if progress:
-            progress("tables")
-        write_tables(sweep_tables(analysis), staging / "tables", document["provenance"])
-        write_sweep_figures(analysis, staging / "figures", progress=progress)
-        if progress:
-            progress(f"install into {out_dir}")
-        _install(staging, out_dir, SWEEP_OWNED_ENTRIES)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    return document

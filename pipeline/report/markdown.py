@@ -165,7 +165,7 @@ def report_markdown(
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
-    `sweep_markdown.sweep_section_markdown`) right after the single-run verdicts."""
+    `studies.markdown.sweep_section_markdown`) right after the single-run verdicts."""
     provenance = metrics["provenance"]
     lines = [
         "# stsmc: reproduction of HOSTSMC vs ESMC vs TSMC (PUMA 560)",

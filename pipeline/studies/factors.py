@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from stsmc.pipeline.report.sweep_claims import (
+from stsmc.pipeline.studies.claims import (
     ClaimResult,
     PaperDistance,
     Ratio,

@@ -7,7 +7,8 @@ from typing import Any
 
 from stsmc.pipeline import paper
 from stsmc.pipeline.report.common import CONTROLLER_LABELS, format_number
-from stsmc.pipeline.report.sweep_claims import (
+from stsmc.pipeline.report.tables import Table
+from stsmc.pipeline.studies.claims import (
     BOOTSTRAP_RESAMPLES,
     EXCLUSION_REASONS,
     PAPER_CELLS,
@@ -17,8 +18,7 @@ from stsmc.pipeline.report.sweep_claims import (
     Share,
     metric_label,
 )
-from stsmc.pipeline.report.sweep_factors import SweepAnalysis, varying_factor_specs
-from stsmc.pipeline.report.tables import Table
+from stsmc.pipeline.studies.factors import SweepAnalysis, varying_factor_specs
 
 NEAREST_COUNT = 5  # scenarios shown nearest the paper's tables
 EXCLUSION_LABELS = {"error": "error", "diverged": "diverged", "missing_run": "missing run",

@@ -13,8 +13,8 @@ from matplotlib.figure import Figure
 
 from stsmc.pipeline.report.common import ProgressCallback
 from stsmc.pipeline.report.figures import save_figure
-from stsmc.pipeline.report.sweep_claims import ClaimResult
-from stsmc.pipeline.report.sweep_factors import ClaimFactors, SweepAnalysis
+from stsmc.pipeline.studies.claims import ClaimResult
+from stsmc.pipeline.studies.factors import ClaimFactors, SweepAnalysis
 
 FACTOR_COLUMNS = 5  # subplots per row of a claim's factor figure
 # The claims drawn one figure each: the paper's three, each ranking on one metric in one

@@ -1,21 +1,19 @@
-"""`stsmc sweep`: many scenarios (stsmc.pipeline.scenarios) on Dask distributed, one Parquet table.
+"""`stsmc sweep`: many scenarios (`scenarios`) on the studies' engine (`engine`), one Parquet table.
 
-Engine. A Dask `Client` on a `LocalCluster` of worker processes (one thread each), or on an
-existing scheduler (`tcp://HOST:PORT`): the same code on a laptop or a cluster. A task is one
-scenario: it takes plain parameters (the parameter file as a dict, the scenario index, the
-provenance), builds Drake inside the worker, runs every controller × condition of the
-scenario and returns plain metric rows — never Drake objects, which do not pickle. A worker
-that dies mid-task is replaced by its nanny and the scheduler re-runs the task elsewhere.
+A task is one scenario: it takes plain parameters (the parameter file as a dict, the scenario
+index, the provenance), builds Drake inside the worker, runs every controller × condition of
+the scenario and returns plain metric rows.
 
-Results. Each finished scenario is written at once, atomically, as `DIR/parts/scenario-NNNNNN.parquet`;
-at the end the parts of scenarios 0 … N−1 become `DIR/runs.parquet` (atomic rename) and the
-parts are removed. `--resume` keeps every finished scenario (from runs.parquet and the parts)
-of the same sweep — same parameters apart from N, same source revision — and computes only
-the rest, so a sweep stopped by Ctrl-C, SIGTERM or a crash loses at most the scenarios in
-flight and never duplicates a row. Rows are sorted (scenario, controller, condition) and every
-value is a pure function of (parameters, scenario index): the table is bit-identical with 1
-or N workers, in one go or resumed. A diverged run is a row with status "diverged"; a
-scenario whose gains cannot be designed is rows with status "error" — none is dropped.
+Results. Each finished scenario is written at once, atomically, as `DIR/parts/scenario-NNNNNN.parquet`
+(`engine.PartStore`); at the end the parts of scenarios 0 … N−1 become `DIR/runs.parquet` (atomic
+rename) and the parts are removed. `--resume` keeps every finished scenario (from runs.parquet
+and the parts) of the same sweep — same parameters apart from N, same code (`store_identity`)
+— and computes only the rest, so a sweep stopped by Ctrl-C, SIGTERM or a crash loses at most
+the scenarios in flight and never duplicates a row. Rows are sorted (scenario, controller,
+condition) and every value is a pure function of (parameters, scenario index): the table is
+bit-identical with 1 or N workers, in one go or resumed. A diverged run is a row with status
+"diverged"; a scenario whose gains cannot be designed is rows with status "error" — none is
+dropped.
 
 Metrics are `stsmc.pipeline.metrics.run_metrics`, the very function behind `stsmc report`, under
 the same names as metrics.json. Without `--logs` a sweep writes no MCAP logs and skips the
@@ -24,32 +22,22 @@ true λ of uncertain runs (≈ 0.16 s each), so their λ-based metrics (`lambda_
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-from distributed.diagnostics.plugin import WorkerPlugin
+from typing import IO, Any
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
 
 RUNS_FILE = "runs.parquet"
 PARTS_DIR = "parts"
 ID_COLUMNS = ("scenario", "controller", "condition")
 PROVENANCE_COLUMNS = ("package_version", "git_revision", "params_hash", "sweep_hash")
 PARQUET_METADATA_KEY = b"stsmc.sweep"
-TASK_RETRIES = 2  # a task whose worker died is re-run by the scheduler anyway; this adds retries
-# for errors raised inside the task (e.g. a worker's memory limit), not for a bug (it repeats)
-
-
-class SweepError(Exception):
-    """A sweep that cannot go on (unreachable scheduler, another sweep's results, a failed task);
-    the message is one line for the user."""
-
 
 # --------------------------------------------------------------------------------- identity
 
@@ -60,8 +48,7 @@ def sweep_hash(params: Params) -> str:
     data = params.to_dict()
     identity = {key: data[key] for key in (*SIMULATION_SECTIONS, "report", "sweep")}
     identity["sweep"] = {k: v for k, v in identity["sweep"].items() if k != "scenarios"}
-    blob = json.dumps(identity, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+    return identity_hash(identity)
 
 
 def sweep_provenance(params: Params) -> dict[str, str]:
@@ -129,8 +116,8 @@ def run_scenario(
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
-    from stsmc.pipeline.scenarios import scenario as make_scenario
     from stsmc.pipeline.simulate import simulate_run
+    from stsmc.pipeline.studies.scenarios import scenario as make_scenario
 
     params = params_from_dict(params_data, source=source)
     sweep, report = params.sweep, params.report
@@ -198,8 +185,8 @@ def rows_frame(rows: list[dict[str, Any]], factors: list[str]):
     return frame[_column_order(list(frame.columns), factors)].reset_index(drop=True)
 
 
-def _write_parquet(frame, path: Path, metadata: Mapping[str, Any]) -> None:
-    """Write `frame` to `path` atomically and durably (`metrics.atomic_file`: fsync, rename)."""
+def _write_parquet(frame, stream: IO[bytes], metadata: Mapping[str, Any]) -> None:
+    """Write `frame` with the sweep's `metadata` (under PARQUET_METADATA_KEY) to `stream`."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -208,10 +195,7 @@ def _write_parquet(frame, path: Path, metadata: Mapping[str, Any]) -> None:
         **(table.schema.metadata or {}),
         PARQUET_METADATA_KEY: json.dumps(metadata, sort_keys=True).encode(),
     })
-    from stsmc.pipeline.metrics import atomic_file
-
-    with atomic_file(path, "wb") as stream:
-        pq.write_table(table, stream, compression="zstd")
+    pq.write_table(table, stream, compression="zstd")
 
 
 def read_sweep_metadata(path: Path) -> dict[str, Any]:
@@ -221,91 +205,80 @@ def read_sweep_metadata(path: Path) -> dict[str, Any]:
     try:
         metadata = pq.read_schema(path).metadata or {}
     except Exception as exc:  # pyarrow raises ArrowInvalid / OSError for a broken file
-        raise SweepError(f"{path}: not a readable Parquet file ({exc})") from None
+        raise StudyError(f"{path}: not a readable Parquet file ({exc})") from None
     if PARQUET_METADATA_KEY not in metadata:
-        raise SweepError(f"{path}: not a stsmc sweep table (no {PARQUET_METADATA_KEY.decode()} metadata)")
+        raise StudyError(f"{path}: not a stsmc sweep table (no {PARQUET_METADATA_KEY.decode()} metadata)")
     return json.loads(metadata[PARQUET_METADATA_KEY])
 
 
-class SweepStore:
-    """The finished scenarios of one sweep in `out_dir`: parts as they complete, runs.parquet
-    at the end. `identity` (`store_identity`) decides which files belong to this sweep."""
+@dataclass(frozen=True)
+class RowsParquet:
+    """The engine's PartFormat of a sweep: a scenario's rows (`run_scenario`) as a Parquet
+    table in the table's order (`rows_frame`), read back as a DataFrame."""
+
+    factors: tuple[str, ...]
+    suffix: str = ".parquet"
+
+    def write(self, value: Any, stream: IO[bytes], stamp: Mapping[str, Any]) -> None:
+        _write_parquet(rows_frame(value, list(self.factors)), stream, stamp)
+
+    def read_stamp(self, path: Path) -> Mapping[str, Any]:
+        return read_sweep_metadata(path)
+
+    def read(self, path: Path) -> Any:
+        import pandas as pd
+
+        return pd.read_parquet(path)
+
+
+class SweepStore(PartStore):
+    """The finished scenarios of one sweep in `out_dir`: the engine's parts (DIR/parts/) as they
+    complete, runs.parquet at the end. `identity` (`store_identity`) decides which files
+    belong to this sweep; a scenario's rows are kept as a DataFrame."""
 
     def __init__(self, out_dir: Path, params: Params, provenance: Mapping[str, str],
                  identity: Mapping[str, Any]):
-        from stsmc.pipeline.scenarios import factor_names
+        from stsmc.pipeline.studies.scenarios import factor_names
 
         self.out_dir = Path(out_dir)
-        self.parts_dir = self.out_dir / PARTS_DIR
         self.factors = factor_names(params.sweep.factors)
-        self.identity = dict(identity)
-        self.metadata = {**self.identity, **provenance, "sweep": params.to_dict()["sweep"],
+        self.metadata = {**identity, **provenance, "sweep": params.to_dict()["sweep"],
                          "factors": self.factors}
+        super().__init__(self.out_dir / PARTS_DIR, identity, format=RowsParquet(tuple(self.factors)),
+                         task="scenario", study="sweep", stamp=self.metadata, describe=_describe)
         self.notes: list[str] = []  # what the user should know (e.g. a runs.parquet not kept)
 
-    def part_path(self, index: int) -> Path:
-        return self.parts_dir / f"scenario-{index:06d}.parquet"
-
-    def _own_parts(self) -> list[Path]:
-        return sorted(self.parts_dir.glob("scenario-*.parquet")) if self.parts_dir.is_dir() else []
-
-    def _identity_of(self, path: Path) -> dict[str, Any]:
-        stored = read_sweep_metadata(path)
-        return {key: stored.get(key) for key in self.identity}
-
     def finished(self, *, resume: bool) -> dict[int, Any]:
-        """Finished scenarios to keep (index → its rows as a DataFrame); reads, never deletes.
-        Without `resume`, none. With it: every part of this sweep (parts of another sweep are
-        refused — they hold work the user may want), and runs.parquet if it is this sweep's (a
-        table of another sweep, e.g. the committed one made by older code, is recomputed and
-        replaced at the end, with a note)."""
+        """Finished scenarios to keep (index → its rows); reads, never deletes. Besides the
+        parts (`PartStore.finished`: another sweep's are refused), runs.parquet if it is this
+        sweep's (a table of another sweep, e.g. the committed one made by older code, is
+        recomputed and replaced at the end, with a note)."""
         import pandas as pd
 
         if not resume:
             return {}
         kept: dict[int, Any] = {}
         runs = self.out_dir / RUNS_FILE
-        for path in ([runs] if runs.is_file() else []) + self._own_parts():
-            theirs = self._identity_of(path)
-            if theirs != self.identity:
-                if path == runs:
-                    self.notes.append(f"{path}: another sweep's table ({_describe(theirs)}; this "
-                                      f"one is {_describe(self.identity)}): not kept, replaced")
-                    continue
-                raise SweepError(
-                    f"{path}: --resume: holds another sweep's runs ({_describe(theirs)}; this one "
-                    f"is {_describe(self.identity)}); run without --resume to start over"
-                )
-            frame = pd.read_parquet(path)
-            for index, rows in frame.groupby("scenario", sort=True):
-                kept[int(index)] = rows
-        return kept
-
-    def clear(self, *, keep_parts: bool) -> None:
-        """Remove what a killed sweep left half-written in parts/ (temporary files) and, unless
-        `keep_parts`, the parts of an earlier sweep (called once the engine is up, so a sweep
-        that cannot start destroys nothing)."""
-        if not self.parts_dir.is_dir():
-            return
-        for leftover in self.parts_dir.glob(".scenario-*.tmp"):
-            leftover.unlink(missing_ok=True)
-        if not keep_parts:
-            for path in self._own_parts():
-                path.unlink()
-
-    def add(self, index: int, rows: list[dict[str, Any]]) -> None:
-        _write_parquet(rows_frame(rows, self.factors), self.part_path(index), self.metadata)
+        if runs.is_file():
+            theirs = self.identity_of(runs)
+            if theirs == self.identity:
+                for index, rows in pd.read_parquet(runs).groupby("scenario", sort=True):
+                    kept[int(index)] = rows
+            else:
+                self.notes.append(f"{runs}: {self.foreign(theirs, 'table')}: not kept, replaced")
+        return {**kept, **super().finished(resume=resume)}
 
     def finish(self, frames: list[Any]) -> Path:
         """Write runs.parquet from every scenario's rows, then remove the parts."""
         import pandas as pd
 
+        from stsmc.pipeline.metrics import atomic_file
+
         rows = pd.concat(frames, ignore_index=True).to_dict("records")
         path = self.out_dir / RUNS_FILE
-        _write_parquet(rows_frame(rows, self.factors), path, self.metadata)
-        self.clear(keep_parts=False)
-        if self.parts_dir.is_dir() and not any(self.parts_dir.iterdir()):
-            self.parts_dir.rmdir()
+        with atomic_file(path, "wb") as stream:
+            _write_parquet(rows_frame(rows, self.factors), stream, self.metadata)
+        self.remove()
         return path
 
 
@@ -314,7 +287,7 @@ def _describe(identity: Mapping[str, Any]) -> str:
             f"true λ {'yes' if identity.get('true_lambda') else 'no'}")
 
 
-# --------------------------------------------------------------------------------- the engine
+# --------------------------------------------------------------------------------- the sweep
 
 
 @dataclass(frozen=True)
@@ -327,102 +300,6 @@ class SweepResult:
     errors: int  # rows with status "error"
     wall_s: float
     notes: tuple[str, ...] = ()  # what the user should know (e.g. a runs.parquet not kept)
-
-
-class IgnoreInterrupts(WorkerPlugin):
-    """Worker plugin of the local cluster: its worker processes ignore SIGINT. Ctrl-C in a
-    terminal reaches the whole process group; the sweep (the parent) decides and closes the
-    cluster, instead of every worker printing a KeyboardInterrupt traceback. `setup` runs on
-    the worker's event loop, in its main thread, also for a worker the nanny restarts."""
-
-    name = "stsmc-ignore-sigint"
-
-    def setup(self, worker: Any) -> None:
-        import signal
-
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _local_cluster(workers: int):
-    import logging
-    import signal
-
-    from distributed import LocalCluster
-
-    # Worker processes with one thread each: a simulation holds the GIL, so threads would not
-    # run two at once. Loopback only, ephemeral ports for the scheduler and its HTTP server
-    # (the dashboard itself needs bokeh, not installed), so parallel sweeps (and tests) never
-    # collide. SIGINT is ignored while the workers start — they inherit that through exec,
-    # until IgnoreInterrupts takes over; a Ctrl-C in those 1–2 s is lost (press it again).
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            host="127.0.0.1", scheduler_port=0,
-                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def _connect(scheduler: str | None, workers: int, timeout_s: float):
-    """(client, cluster or None). An address that does not answer within `timeout_s` is a
-    SweepError, as is a scheduler with no worker after that wait."""
-    from distributed import Client
-
-    if scheduler is None:
-        cluster = _local_cluster(workers)
-        try:
-            client = Client(cluster, set_as_default=False)
-            client.register_plugin(IgnoreInterrupts())
-        except BaseException:  # Ctrl-C / SIGTERM here too: never leave the workers running
-            cluster.close()
-            raise
-        return client, cluster
-    try:
-        client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"scheduler {scheduler}: did not answer within {timeout_s:g} s "
-                         f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
-    try:
-        client.wait_for_workers(1, timeout=timeout_s)
-    except (TimeoutError, OSError):
-        client.close()
-        raise SweepError(f"scheduler {scheduler}: no worker joined within {timeout_s:g} s") from None
-    return client, None
-
-
-def _completed(client: Any, futures: dict[Any, int]):
-    """(index, rows) of each future as it finishes. SIGINT / SIGTERM only set a flag here (a
-    handler that raised could land inside Dask's event-loop thread and be lost — seen: Ctrl-C
-    had no effect); the loop wakes every 0.1 s and raises `Interrupted` in the main thread."""
-    import signal
-
-    from distributed import as_completed
-
-    from stsmc.pipeline.runner import Interrupted
-
-    received: list[int] = []
-    previous = {s: signal.signal(s, lambda signum, frame: received.append(signum))
-                for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        finished = as_completed(list(futures), loop=client.loop)
-        while not finished.is_empty():
-            if received:
-                raise Interrupted(received[0])
-            if not finished.has_ready():
-                time.sleep(0.1)
-                continue
-            for future in finished.next_batch(block=False):
-                try:
-                    rows = future.result()
-                except Exception as exc:
-                    raise SweepError(f"scenario {futures[future]} failed: {type(exc).__name__}: "
-                                     f"{' '.join(str(exc).split())}") from None
-                yield futures[future], rows
-        if received:
-            raise Interrupted(received[0])
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def run_sweep(
@@ -446,35 +323,15 @@ def run_sweep(
     provenance = sweep_provenance(params)
     identity = store_identity(params, true_lambda=logs_dir is not None)
     store = SweepStore(out_dir, params, provenance, identity)
-    kept = {i: rows for i, rows in store.finished(resume=resume).items() if i < total}
-    todo = [i for i in range(total) if i not in kept]
-    frames = dict(kept)
-    if progress:
-        progress(len(frames), total)
-    if todo:
-        client, cluster = _connect(scheduler, workers, connect_timeout_s)
-        try:
-            store.clear(keep_parts=resume)
-            data, source = params.to_dict(), params.source or "<params>"
-            logs = None if logs_dir is None else str(Path(logs_dir).resolve())
-            futures = {
-                client.submit(run_scenario, data, source, i, provenance, logs,
-                              key=f"stsmc-scenario-{provenance['sweep_hash']}-{i}",
-                              retries=TASK_RETRIES, pure=False): i
-                for i in todo
-            }
-            for index, rows in _completed(client, futures):
-                store.add(index, rows)
-                frames[index] = pd.DataFrame(rows)
-                if progress:
-                    progress(len(frames), total)
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    path = store.finish([frames[i] for i in range(total)])
+    data, source = params.to_dict(), params.source or "<params>"
+    logs = None if logs_dir is None else str(Path(logs_dir).resolve())
+    tasks = [Task(i, run_scenario, (data, source, i, provenance, logs)) for i in range(total)]
+    with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
+                 resume=resume, progress=progress, total=total) as session:
+        rows = session.run(tasks)
+    path = store.finish([pd.DataFrame(rows[i]) for i in range(total)])
     status = pd.read_parquet(path, columns=["status"])["status"]
-    return SweepResult(path=path, scenarios=total, computed=len(todo), rows=len(status),
+    return SweepResult(path=path, scenarios=total, computed=session.computed, rows=len(status),
                        diverged=int((status == "diverged").sum()),
                        errors=int((status == "error").sum()),
                        wall_s=time.perf_counter() - start, notes=tuple(store.notes))

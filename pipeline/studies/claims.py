@@ -92,7 +92,7 @@ class SweepTable:
     """A sweep's rows (one per scenario × controller × condition) and its stored metadata."""
 
     frame: Any  # pandas.DataFrame as `stsmc sweep` writes it
-    metadata: Mapping[str, Any]  # `stsmc.pipeline.sweep.read_sweep_metadata`
+    metadata: Mapping[str, Any]  # `stsmc.pipeline.studies.sweep.read_sweep_metadata`
     path: Path
 
     @property
@@ -137,7 +137,8 @@ def read_sweep_table(path: Path) -> SweepTable:
     lacks a column the claims need, or holds duplicate or unknown rows."""
     import pandas as pd
 
-    from stsmc.pipeline.sweep import SweepError, read_sweep_metadata
+    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.sweep import read_sweep_metadata
 
     path = Path(path)
     if not path.is_file():
@@ -145,7 +146,7 @@ def read_sweep_table(path: Path) -> SweepTable:
     try:
         metadata = read_sweep_metadata(path)
         frame = pd.read_parquet(path)
-    except SweepError as exc:
+    except StudyError as exc:
         raise SweepTableError(str(exc)) from None
     except Exception as exc:  # pyarrow's errors for a truncated or corrupt file vary
         raise SweepTableError(f"{path}: unreadable sweep table ({type(exc).__name__})") from None
@@ -459,7 +460,7 @@ def check_made_with(table: SweepTable, params: Any) -> None:
     sweep section (N, duration, …, stored in the table): the claims read T₀ from `params`,
     and results from other simulation or report settings must not be reported as these."""
     from stsmc.pipeline.config import ParamsError, params_from_dict
-    from stsmc.pipeline.sweep import sweep_hash
+    from stsmc.pipeline.studies.sweep import sweep_hash
 
     data = params.to_dict()
     data["sweep"] = dict(table.metadata.get("sweep", {}))

@@ -9,16 +9,16 @@ from typing import Any
 
 from stsmc.pipeline.report.claims import OUTCOMES, decide_claim
 from stsmc.pipeline.report.common import RunKey, escape_cell, format_number, steady_state_start
-from stsmc.pipeline.report.sweep_claims import (
+from stsmc.pipeline.studies.claims import (
     PAPER_CLAIMS,
     RUN_STATUSES,
     WITHIN_FACTOR,
     ClaimResult,
     Share,
 )
-from stsmc.pipeline.report.sweep_factors import SweepAnalysis
-from stsmc.pipeline.report.sweep_figures import figure_name
-from stsmc.pipeline.report.sweep_tables import (
+from stsmc.pipeline.studies.factors import SweepAnalysis
+from stsmc.pipeline.studies.figures import figure_name
+from stsmc.pipeline.studies.tables import (
     METHODS,
     nearest_table,
     not_usable_text,

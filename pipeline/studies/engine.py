@@ -1,0 +1,375 @@
+"""The engine of the studies over many runs (`stsmc sweep`, and the studies to come on it): Dask
+distributed, one part file per finished task, `--resume`, interrupts, the progress bar. It knows
+nothing of what a task computes.
+
+Interface. A study
+1. describes each unit of work as a `Task(key, function, args)`: `key` a number ≥ 0, unique
+   within the study (a scenario, a trial), `function` a module-level function (pickled by
+   reference; the workers import it), `args` plain picklable values — never Drake objects;
+2. keeps its results in a `PartStore(folder, identity, format=…)`: `DIR/<task>-NNNNNN<suffix>`
+   per finished task, written atomically by its `PartFormat` (how a result is written and read
+   back) and stamped with the study's `identity` (everything its results depend on). `--resume`
+   keeps the parts whose identity is this one and refuses, in one line, a folder holding
+   another study's. A study may extend the store (`finished`) with results kept elsewhere;
+3. opens a `Session(store, …)` — a context manager holding the Dask client, connected at the
+   first task there is to compute, closed on exit, Ctrl-C and SIGTERM included — and calls
+   `session.run(tasks)` once per batch (one for a sweep; one per ask-and-tell batch for a
+   search): it returns {key: result} of every task of the batch, in the batch's order, each
+   exactly once — kept (`PartStore.finished`: what `format.read` gives back) or computed now
+   (the function's return value, in the store before it is returned), in whatever order the
+   workers finish. `progress_bar` makes the `progress(done, total)` callback a Session takes.
+
+Dask. A `LocalCluster` of worker processes with one thread each (a simulation holds the GIL)
+on loopback, or an existing scheduler (`tcp://HOST:PORT`, `--scheduler` or
+DASK_SCHEDULER_ADDRESS): the same code on a laptop or a cluster. A worker that dies mid-task
+is replaced by its nanny and the scheduler re-runs its task elsewhere; an error raised inside a
+task is retried `TASK_RETRIES` times, then ends the study in one line (`StudyError`).
+Interrupts: SIGINT / SIGTERM only set a flag while the session waits, checked in the main
+thread, which raises `runner.Interrupted`; the local workers ignore SIGINT (`IgnoreInterrupts`).
+Whatever finished is in the store by then, so `--resume` loses at most the tasks in flight.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, Protocol
+
+from distributed.diagnostics.plugin import WorkerPlugin
+
+TASK_RETRIES = 2  # a task whose worker died is re-run by the scheduler anyway; this adds retries
+# for errors raised inside the task (e.g. a worker's memory limit), not for a bug (it repeats)
+
+Progress = Callable[[int, int], None]  # (done, total), kept results counting as done
+
+
+class StudyError(Exception):
+    """A study that cannot go on (unreachable scheduler, another study's parts, a failed task,
+    an unreadable file); the message is one line for the user."""
+
+
+def identity_hash(identity: Mapping[str, Any]) -> str:
+    """sha256 (16 hex digits) of an identity (JSON-able values)."""
+    blob = json.dumps(identity, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------------- tasks, parts
+
+
+@dataclass(frozen=True)
+class Task:
+    key: int  # names the result: its part file, its Dask key, the messages
+    function: Callable[..., Any]  # module-level (pickled by reference)
+    args: tuple[Any, ...] = ()  # plain, picklable values
+
+
+class PartFormat(Protocol):
+    """How a study's results are stored: one file a result, its stamp inside."""
+
+    suffix: str  # e.g. ".parquet"
+
+    def write(self, value: Any, stream: IO[bytes], stamp: Mapping[str, Any]) -> None:
+        """Write a task's result and the store's stamp (a JSON-able mapping)."""
+
+    def read_stamp(self, path: Path) -> Mapping[str, Any]:
+        """The stamp written with the file; StudyError (one line) if it cannot be read."""
+
+    def read(self, path: Path) -> Any:
+        """The result as a study gets it back when it is kept."""
+
+
+def _describe_identity(identity: Mapping[str, Any]) -> str:
+    return ", ".join(f"{key} {value}" for key, value in identity.items())
+
+
+class PartStore:
+    """The finished tasks of one study, as part files `folder/<task>-NNNNNN<suffix>` written as
+    they complete (atomically and durably: `metrics.atomic_file`). `identity` decides which
+    parts belong to the study; `stamp` (default: the identity; it must contain it) is what
+    each part records; `task` and `study` name them in file names and messages ("scenario",
+    "sweep"); `describe` words an identity for those messages."""
+
+    def __init__(self, folder: Path, identity: Mapping[str, Any], *, format: PartFormat,
+                 task: str, study: str, stamp: Mapping[str, Any] | None = None,
+                 describe: Callable[[Mapping[str, Any]], str] = _describe_identity):
+        self.folder = Path(folder)
+        self.identity = dict(identity)
+        self.stamp = dict(identity if stamp is None else stamp)
+        self.format, self.task, self.study, self.describe = format, task, study, describe
+        self.digest = identity_hash(self.identity)  # distinguishes studies on one scheduler
+
+    def path(self, key: int) -> Path:
+        return self.folder / f"{self.task}-{key:06d}{self.format.suffix}"
+
+    def parts(self) -> dict[int, Path]:
+        """The part files in the folder, by key."""
+        name = re.compile(rf"{re.escape(self.task)}-(\d+){re.escape(self.format.suffix)}")
+        found = sorted(self.folder.iterdir()) if self.folder.is_dir() else []
+        return {int(match[1]): path for path in found if (match := name.fullmatch(path.name))}
+
+    def identity_of(self, path: Path) -> dict[str, Any]:
+        stored = self.format.read_stamp(path)
+        return {key: stored.get(key) for key in self.identity}
+
+    def foreign(self, theirs: Mapping[str, Any], what: str = "runs") -> str:
+        """A file of identity `theirs` in a message: "another sweep's runs (…; this one is …)"."""
+        return (f"another {self.study}'s {what} ({self.describe(theirs)}; this one is "
+                f"{self.describe(self.identity)})")
+
+    def finished(self, *, resume: bool) -> dict[int, Any]:
+        """The finished tasks to keep (key → `format.read`); reads, never deletes. Without
+        `resume`, none; with it every part of this study — a part of another study is a
+        StudyError: it holds work the user may want."""
+        if not resume:
+            return {}
+        kept: dict[int, Any] = {}
+        for key, path in self.parts().items():
+            theirs = self.identity_of(path)
+            if theirs != self.identity:
+                raise StudyError(f"{path}: --resume: holds {self.foreign(theirs)}; run without "
+                                 "--resume to start over")
+            kept[key] = self.format.read(path)
+        return kept
+
+    def clear(self, *, keep_parts: bool) -> None:
+        """Remove what a killed study left half-written (temporary files) and, unless
+        `keep_parts`, the parts of an earlier one (a Session calls it once the engine is up,
+        so a study that cannot start destroys nothing)."""
+        if not self.folder.is_dir():
+            return
+        for leftover in self.folder.glob(f".{self.task}-*.tmp"):
+            leftover.unlink(missing_ok=True)
+        if not keep_parts:
+            for path in self.parts().values():
+                path.unlink()
+
+    def add(self, key: int, value: Any) -> None:
+        from stsmc.pipeline.metrics import atomic_file
+
+        with atomic_file(self.path(key), "wb") as stream:
+            self.format.write(value, stream, self.stamp)
+
+    def remove(self) -> None:
+        """Every part and temporary file, and the folder if nothing else is in it: once the
+        study has written its own result from them."""
+        self.clear(keep_parts=False)
+        if self.folder.is_dir() and not any(self.folder.iterdir()):
+            self.folder.rmdir()
+
+
+# --------------------------------------------------------------------------------- Dask
+
+
+class IgnoreInterrupts(WorkerPlugin):
+    """Worker plugin of the local cluster: its worker processes ignore SIGINT. Ctrl-C in a
+    terminal reaches the whole process group; the study (the parent) decides and closes the
+    cluster, instead of every worker printing a KeyboardInterrupt traceback. `setup` runs on
+    the worker's event loop, in its main thread, also for a worker the nanny restarts."""
+
+    name = "stsmc-ignore-sigint"
+
+    def setup(self, worker: Any) -> None:
+        import signal
+
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _local_cluster(workers: int):
+    import logging
+    import signal
+
+    from distributed import LocalCluster
+
+    # Worker processes with one thread each: a simulation holds the GIL, so threads would not
+    # run two at once. Loopback only, ephemeral ports for the scheduler and its HTTP server
+    # (the dashboard itself needs bokeh, not installed), so parallel studies (and tests) never
+    # collide. SIGINT is ignored while the workers start — they inherit that through exec,
+    # until IgnoreInterrupts takes over; a Ctrl-C in those 1–2 s is lost (press it again).
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            host="127.0.0.1", scheduler_port=0,
+                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def connect(scheduler: str | None, workers: int, timeout_s: float):
+    """(client, cluster or None): a local cluster of `workers` processes, or the scheduler at
+    `scheduler`. An address that does not answer within `timeout_s` is a StudyError, as is a
+    scheduler with no worker after that wait. Close both with `disconnect`."""
+    from distributed import Client
+
+    if scheduler is None:
+        cluster = _local_cluster(workers)
+        try:
+            client = Client(cluster, set_as_default=False)
+            client.register_plugin(IgnoreInterrupts())
+        except BaseException:  # Ctrl-C / SIGTERM here too: never leave the workers running
+            cluster.close()
+            raise
+        return client, cluster
+    try:
+        client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise StudyError(f"scheduler {scheduler}: did not answer within {timeout_s:g} s "
+                         f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (TimeoutError, OSError):
+        client.close()
+        raise StudyError(f"scheduler {scheduler}: no worker joined within {timeout_s:g} s") from None
+    return client, None
+
+
+def disconnect(client: Any, cluster: Any) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def _completed(client: Any, futures: Mapping[Any, int], task: str) -> Iterator[tuple[int, Any]]:
+    """(key, result) of each future as it finishes. SIGINT / SIGTERM only set a flag here (a
+    handler that raised could land inside Dask's event-loop thread and be lost — seen: Ctrl-C
+    had no effect); the loop wakes every 0.1 s and raises `Interrupted` in the main thread."""
+    import signal
+
+    from distributed import as_completed
+
+    from stsmc.pipeline.runner import Interrupted
+
+    received: list[int] = []
+    previous = {s: signal.signal(s, lambda signum, frame: received.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        finished = as_completed(list(futures), loop=client.loop)
+        while not finished.is_empty():
+            if received:
+                raise Interrupted(received[0])
+            if not finished.has_ready():
+                time.sleep(0.1)
+                continue
+            for future in finished.next_batch(block=False):
+                try:
+                    value = future.result()
+                except Exception as exc:
+                    raise StudyError(f"{task} {futures[future]} failed: {type(exc).__name__}: "
+                                     f"{' '.join(str(exc).split())}") from None
+                yield futures[future], value
+        if received:
+            raise Interrupted(received[0])
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+# --------------------------------------------------------------------------------- the session
+
+
+class Session:
+    """One study's use of Dask over one or more batches (module docstring). `resume`: keep the
+    store's finished tasks (read on entering; another study's parts refuse it there, before
+    anything connects); without it the store's old parts are removed once the engine is up.
+    `progress(done, total)` after the kept tasks of each batch and after each computed one;
+    `total` is the study's task count if known (else the tasks of the batches so far).
+    `kept` and `computed` count the session's tasks so far."""
+
+    def __init__(self, store: PartStore, *, scheduler: str | None = None, workers: int = 1,
+                 connect_timeout_s: float = 10.0, resume: bool = False,
+                 progress: Progress | None = None, total: int | None = None):
+        self.store, self.scheduler, self.workers = store, scheduler, workers
+        self.connect_timeout_s, self.resume = connect_timeout_s, resume
+        self.progress, self.total = progress, total
+        self.kept = self.computed = 0
+        self._stored: dict[int, Any] = {}
+        self._delivered: set[int] = set()
+        self._connection: tuple[Any, Any] | None = None
+
+    def __enter__(self) -> Session:
+        self._stored = dict(self.store.finished(resume=self.resume))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._connection is not None:
+            connection, self._connection = self._connection, None
+            disconnect(*connection)
+
+    def _client(self) -> Any:
+        if self._connection is None:
+            self._connection = connect(self.scheduler, self.workers, self.connect_timeout_s)
+            self.store.clear(keep_parts=self.resume)
+        return self._connection[0]
+
+    def _report(self, total: int) -> None:
+        if self.progress:
+            self.progress(self.kept + self.computed, total)
+
+    def run(self, tasks: Sequence[Task]) -> dict[int, Any]:
+        """{key: result} of every task, in `tasks`' order (module docstring)."""
+        keys = [task.key for task in tasks]
+        again = sorted((set(keys) & self._delivered) | {k for k in keys if keys.count(k) > 1})
+        if again:
+            raise ValueError(f"{self.store.task} {again[0]}: asked for twice in one session")
+        results = {key: self._stored.pop(key) for key in keys if key in self._stored}
+        self.kept += len(results)
+        todo = [task for task in tasks if task.key not in results]
+        total = self.total or len(self._delivered) + len(tasks)
+        self._report(total)
+        if todo:
+            client = self._client()
+            futures = {
+                client.submit(task.function, *task.args, retries=TASK_RETRIES, pure=False,
+                              key=f"stsmc-{self.store.task}-{self.store.digest}-{task.key}"): task.key
+                for task in todo
+            }
+            for key, value in _completed(client, futures, self.store.task):
+                self.store.add(key, value)
+                results[key] = value
+                self.computed += 1
+                self._report(total)
+        self._delivered.update(keys)
+        return {key: results[key] for key in keys}
+
+
+# --------------------------------------------------------------------------------- progress
+
+
+@contextmanager
+def progress_bar(noun: str, *, quiet: bool = False) -> Iterator[Progress]:
+    """A progress bar on stderr — "NOUN ━━━━ 3/8 elapsed 0:00:14 ETA 0:00:05" — as the
+    `progress(done, total)` callback of a Session. Its clock restarts at the first call, after
+    the kept tasks: they are not progress, and would make the ETA far too short."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+    from rich.progress import Progress as Bar
+
+    columns = (TextColumn(noun), BarColumn(), MofNCompleteColumn(), TextColumn("elapsed"),
+               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+    with Bar(*columns, console=Console(stderr=True, quiet=quiet)) as bar:
+        task = bar.add_task(noun, total=None)
+        started: list[bool] = []
+
+        def progress(done: int, total: int) -> None:
+            if not started:
+                started.append(True)
+                bar.reset(task, total=total, completed=done)
+            else:
+                bar.update(task, total=total, completed=done)
+
+        yield progress
