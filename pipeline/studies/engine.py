@@ -8,7 +8,7 @@ Interface. A study
    reference; the workers import it), `args` plain picklable values — never Drake objects;
 2. keeps its results in a `PartStore(folder, identity, format=…)`: `DIR/<task>-NNNNNN<suffix>`
    per finished task, written atomically by its `PartFormat` (how a result is written and read
-   back) and stamped with the study's `identity` (everything its results depend on). `--resume`
+   back: the sweep's Parquet rows, or `JsonFormat` for small JSON-able results) and stamped with the study's `identity` (everything its results depend on). `--resume`
    keeps the parts whose identity is this one and refuses, in one line, a folder holding
    another study's. A study may extend the store (`finished`) with results kept elsewhere;
 3. opens a `Session(store, …)` — a context manager holding the Dask client, connected at the
@@ -35,6 +35,7 @@ import hashlib
 import json
 import re
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -83,6 +84,31 @@ class PartFormat(Protocol):
 
     def read(self, path: Path) -> Any:
         """The result as a study gets it back when it is kept."""
+
+
+class JsonFormat:
+    """A PartFormat for small JSON-able results (e.g. a trial's numbers): one JSON object
+    {"stamp": …, "value": …} a file."""
+
+    suffix = ".json"
+
+    def write(self, value: Any, stream: IO[bytes], stamp: Mapping[str, Any]) -> None:
+        stream.write(json.dumps({"stamp": stamp, "value": value}, sort_keys=True).encode())
+
+    def _load(self, path: Path) -> dict[str, Any]:
+        try:
+            data = json.loads(Path(path).read_bytes())
+        except (OSError, ValueError) as exc:
+            raise StudyError(f"{path}: not a readable part ({type(exc).__name__})") from None
+        if not isinstance(data, dict) or not isinstance(data.get("stamp"), dict):
+            raise StudyError(f"{path}: not a part of a study (no stamp)")
+        return data
+
+    def read_stamp(self, path: Path) -> Mapping[str, Any]:
+        return self._load(path)["stamp"]
+
+    def read(self, path: Path) -> Any:
+        return self._load(path).get("value")
 
 
 def _describe_identity(identity: Mapping[str, Any]) -> str:
@@ -317,7 +343,7 @@ class Session:
     def run(self, tasks: Sequence[Task]) -> dict[int, Any]:
         """{key: result} of every task, in `tasks`' order (module docstring)."""
         keys = [task.key for task in tasks]
-        again = sorted((set(keys) & self._delivered) | {k for k in keys if keys.count(k) > 1})
+        again = sorted({k for k, n in Counter(keys).items() if n > 1} | (set(keys) & self._delivered))
         if again:
             raise ValueError(f"{self.store.task} {again[0]}: asked for twice in one session")
         results = {key: self._stored.pop(key) for key in keys if key in self._stored}

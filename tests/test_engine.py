@@ -1,0 +1,81 @@
+"""The studies' engine on its own (pipeline/studies/engine.py), with a task that is a builtin
+(operator.mul: the workers import it, no Drake): several batches in one session on one
+client, resume from the parts, another study's parts refused, a failing task, a key asked for
+twice — each result exactly once."""
+
+from __future__ import annotations
+
+import json
+import operator
+
+import pytest
+
+from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
+
+IDENTITY = {"study_hash": "abc", "source_hash": "def"}
+
+
+def store(folder, identity=IDENTITY) -> PartStore:
+    return PartStore(folder, identity, format=JsonFormat(), task="trial", study="search")
+
+
+def doubled(keys) -> list[Task]:
+    return [Task(key, operator.mul, (key, 2)) for key in keys]
+
+
+@pytest.fixture(scope="module")
+def resumed(tmp_path_factory):
+    """Two batches in one session, then a resumed session asking for more."""
+    folder = tmp_path_factory.mktemp("engine") / "parts"
+    calls: list[tuple[int, int]] = []
+    with Session(store(folder), workers=1, progress=lambda *a: calls.append(a)) as session:
+        first = session.run(doubled([2, 0, 1]))
+        client = session._connection[0]
+        second = session.run(doubled([3, 4]))
+        same_client = session._connection[0] is client
+        counts = (session.kept, session.computed)
+    names = sorted(p.name for p in folder.iterdir())
+    (folder / "trial-000004.json").unlink()  # as if the first session had stopped before it
+    with Session(store(folder), workers=1, resume=True, total=6) as again:
+        third = again.run(doubled(range(6)))
+        again_counts = (again.kept, again.computed)
+    return dict(first=first, second=second, same_client=same_client, counts=counts, names=names,
+                calls=calls, third=third, again_counts=again_counts, folder=folder)
+
+
+def test_batches_share_one_client_and_give_every_result_once_in_order(resumed) -> None:
+    assert list(resumed["first"].items()) == [(2, 4), (0, 0), (1, 2)]  # the batch's order
+    assert resumed["second"] == {3: 6, 4: 8}
+    assert resumed["same_client"] and resumed["counts"] == (0, 5)
+    assert resumed["names"] == [f"trial-{k:06d}.json" for k in range(5)]
+    stamp = json.loads((resumed["folder"] / "trial-000000.json").read_text())["stamp"]
+    assert stamp == IDENTITY
+    # progress: after the kept ones (none) and after each computed one; total = batches so far
+    assert resumed["calls"][0] == (0, 3) and resumed["calls"][3] == (3, 3)
+    assert resumed["calls"][4] == (3, 5) and resumed["calls"][-1] == (5, 5)
+
+
+def test_resume_keeps_the_parts_and_computes_only_the_rest(resumed) -> None:
+    assert resumed["third"] == {k: 2 * k for k in range(6)}
+    assert resumed["again_counts"] == (4, 2)  # 0–3 kept; 4 (removed) and 5 computed
+
+
+def test_another_studys_parts_are_refused_in_one_line(resumed) -> None:
+    other = store(resumed["folder"], {**IDENTITY, "source_hash": "xyz"})
+    with pytest.raises(StudyError, match="another search's runs") as refused:
+        with Session(other, resume=True):
+            pass
+    assert "\n" not in str(refused.value) and "--resume" in str(refused.value)
+    assert store(resumed["folder"]).finished(resume=False) == {}  # without resume: nothing
+
+
+def test_a_failing_task_is_one_line_and_a_key_is_asked_for_once(tmp_path) -> None:
+    with Session(store(tmp_path / "parts"), workers=1) as session:
+        with pytest.raises(ValueError, match="trial 1: asked for twice"):
+            session.run(doubled([1, 1]))
+        assert session.run(doubled([1])) == {1: 2}
+        with pytest.raises(ValueError, match="trial 1"):
+            session.run(doubled([1]))
+        with pytest.raises(StudyError, match="^trial 7 failed: ZeroDivisionError: division by zero$"):
+            session.run([Task(7, operator.truediv, (1, 0))])
+    assert not (tmp_path / "parts" / "trial-000007.json").exists()
