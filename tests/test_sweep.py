@@ -2,7 +2,8 @@
 alone, families inside the joint limits, the stiffness step rule), and the engine with real
 scheduler and worker processes — a LocalCluster, a `dask scheduler` + `dask worker` started
 as separate processes on localhost, resume after a signal, a worker killed mid-task, 1 vs 2
-workers — always giving the same table, bit for bit."""
+workers — always giving the same table, bit for bit; and under faults: a scheduler lost
+mid-sweep and a damaged part, each one line saying how to go on."""
 
 from __future__ import annotations
 
@@ -364,9 +365,10 @@ def test_a_sweep_that_cannot_start_keeps_the_parts_it_found(reference_table, par
 
 
 @pytest.fixture
-def external_cluster(tmp_path) -> Iterator[tuple[str, subprocess.Popen]]:
+def external_processes(tmp_path) -> Iterator[tuple[str, subprocess.Popen, subprocess.Popen]]:
     """`dask scheduler` and one `dask worker` (a nanny and its worker process), each its own
-    process on localhost with an ephemeral port; yields (address, worker's nanny process)."""
+    process on localhost with an ephemeral port; yields (address, scheduler process, worker's
+    nanny process)."""
     scheduler_file = tmp_path / "scheduler.json"
     log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - closed below
     common = dict(stdout=log, stderr=subprocess.STDOUT, cwd="/", start_new_session=True)
@@ -380,7 +382,7 @@ def external_cluster(tmp_path) -> Iterator[tuple[str, subprocess.Popen]]:
         address = json.loads(scheduler_file.read_text())["address"]
         worker = subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads",
                                    "1", "--no-dashboard", "--host", "127.0.0.1"], **common)
-        yield address, worker
+        yield address, scheduler, worker
     finally:
         for process in (worker, scheduler):
             if process is not None and process.poll() is None:
@@ -393,6 +395,13 @@ def external_cluster(tmp_path) -> Iterator[tuple[str, subprocess.Popen]]:
         log.close()
 
 
+@pytest.fixture
+def external_cluster(external_processes) -> tuple[str, subprocess.Popen]:
+    """(address, worker's nanny process) of `external_processes`."""
+    address, _, worker = external_processes
+    return address, worker
+
+
 def test_external_scheduler_and_worker_give_the_same_table(reference_table, external_cluster,
                                                            tmp_path) -> None:
     address, _ = external_cluster
@@ -402,29 +411,96 @@ def test_external_scheduler_and_worker_give_the_same_table(reference_table, exte
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
 
 
-def test_worker_killed_mid_sweep_is_replaced_and_every_row_comes_once(
-    reference_table, external_cluster, tmp_path
-) -> None:
-    address, nanny = external_cluster
-    out = tmp_path / "killed"
+def sweep_with_a_fault(out: Path, address: str, fault) -> subprocess.CompletedProcess:
+    """A sweep on the scheduler at `address`; `fault()` once its first scenario is finished."""
     process = subprocess.Popen(sweep_args(out, "--scheduler", address, "--connect-timeout", "60"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
     try:
         wait_until(lambda: len(parts(out)) >= 1, 120, "the first finished scenario")
-        # the worker process (the nanny's child) is inside the next scenario's task now
-        (worker,) = [child for child in psutil.Process(nanny.pid).children(recursive=True)
-                     if "spawn_main" in " ".join(child.cmdline())]
-        worker.kill()
+        fault()
         stdout, stderr = process.communicate(timeout=240)
     finally:
         if process.poll() is None:
             process.kill()
             process.wait(timeout=10)
-    assert process.returncode == 0, stderr
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
+
+
+def test_worker_killed_mid_sweep_is_replaced_and_every_row_comes_once(
+    reference_table, external_cluster, tmp_path
+) -> None:
+    address, nanny = external_cluster
+    out = tmp_path / "killed"
+
+    def kill_the_worker() -> None:
+        # the worker process (the nanny's child) is inside the next scenario's task now
+        (worker,) = [child for child in psutil.Process(nanny.pid).children(recursive=True)
+                     if "spawn_main" in " ".join(child.cmdline())]
+        worker.kill()
+
+    done = sweep_with_a_fault(out, address, kill_the_worker)
+    stdout, stderr = done.stdout, done.stderr
+    assert done.returncode == 0, stderr
     assert f"{SCENARIOS} scenarios, {SCENARIOS * len(RUNS)} runs" in stdout
     table = pd.read_parquet(out / RUNS_FILE)
     assert not table.duplicated(["scenario", "controller", "condition"]).any()
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+def test_scheduler_lost_mid_sweep_is_one_line_and_resume_goes_on(
+    reference_table, external_processes, tmp_path
+) -> None:
+    """SIGTERM to the scheduler (it closes its connections: the client's reconnection attempts
+    were a page of distributed's tracebacks on stderr) once a scenario is finished."""
+    address, scheduler, _ = external_processes
+    out = tmp_path / "lost"
+    done = sweep_with_a_fault(out, address, lambda: os.killpg(scheduler.pid, signal.SIGTERM))
+    stderr = done.stderr
+    assert done.returncode == 1, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    kept = len(parts(out))
+    assert 1 <= kept < SCENARIOS
+    assert stderr.startswith(f"error: scheduler {address}: lost mid-sweep; {kept} of {SCENARIOS} "
+                             "scenarios finished and are kept") and "--resume" in stderr, stderr
+    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+def damage_a_data_page(path: Path) -> None:
+    """Flip one byte inside the compressed data of the part's largest column chunk (its
+    footer intact: the file opens, its metadata reads)."""
+    import pyarrow.parquet as pq
+
+    group = pq.ParquetFile(path).metadata.row_group(0)
+    chunk = max((group.column(i) for i in range(group.num_columns)),
+                key=lambda c: c.total_compressed_size)
+    data = bytearray(path.read_bytes())
+    data[chunk.data_page_offset + chunk.total_compressed_size // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("damage", ["truncated", "data page"])
+def test_a_damaged_part_is_named_with_the_way_to_recover(reference_table, params, tmp_path,
+                                                         damage) -> None:
+    from stsmc.pipeline.studies.sweep import with_overrides
+
+    rows = pd.read_parquet(reference_table).query("scenario == 0").to_dict("records")
+    this_sweep = with_overrides(params, scenarios=SCENARIOS, duration=DURATION)
+    store_with_a_part(tmp_path / "out", this_sweep).add(0, rows)
+    part = tmp_path / "out" / "parts" / "scenario-000000.parquet"
+    if damage == "truncated":
+        part.write_bytes(part.read_bytes()[: part.stat().st_size // 2])
+    else:  # a page checksum refuses it: never read back as other values
+        damage_a_data_page(part)
+    before = part.read_bytes()
+    done = run_sweep_cli(tmp_path / "out", "--resume", timeout=60)
+    assert done.returncode == 1, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert done.stderr.startswith(f"error: {part}: damaged"), done.stderr
+    assert "delete it" in done.stderr and "--resume" in done.stderr
+    assert part.read_bytes() == before and not (tmp_path / "out" / RUNS_FILE).exists()
 
 
 def test_logs_option_writes_every_run_with_its_true_lambda(tmp_path) -> None:

@@ -27,12 +27,19 @@ task is retried `TASK_RETRIES` times, then ends the study in one line (`StudyErr
 Interrupts: SIGINT / SIGTERM only set a flag while the session waits, checked in the main
 thread, which raises `runner.Interrupted`; the local workers ignore SIGINT (`IgnoreInterrupts`).
 Whatever finished is in the store by then, so `--resume` loses at most the tasks in flight.
+
+Faults, each one line (`StudyError`): a scheduler lost mid-study names its address, how many
+tasks are kept and that `--resume` goes on — distributed's own log records (its reconnection
+attempts, a page of tracebacks) are held while a session is connected (`HeldLogs`) and dropped
+when it fails, passed on when it ends well; a kept file that cannot be read back (a damaged
+part) is named with the way to recover.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import re
 import time
 from collections import Counter
@@ -144,6 +151,23 @@ class PartStore:
         stored = self.format.read_stamp(path)
         return {key: stored.get(key) for key in self.identity}
 
+    def damaged(self, path: Path, exc: BaseException, what: str | None = None) -> StudyError:
+        """The one line for a kept file that cannot be read back (`what` it held: one task by
+        default): its name and the way to recover."""
+        detail = " ".join(str(exc).removeprefix(f"{path}: ").split()) or type(exc).__name__
+        return StudyError(f"{path}: damaged, cannot be kept ({detail}): delete it to compute "
+                          f"{what or f'its {self.task}'} again with --resume, or run without "
+                          "--resume to start over")
+
+    def read(self, path: Path, what: str | None = None) -> tuple[dict[str, Any], Any]:
+        """(identity of `path`, its content if the identity is this study's, else None);
+        a damaged file is a StudyError (`damaged`)."""
+        try:
+            theirs = self.identity_of(path)
+            return theirs, self.format.read(path) if theirs == self.identity else None
+        except Exception as exc:  # whatever the format's reader raises for a damaged file
+            raise self.damaged(path, exc, what) from None
+
     def foreign(self, theirs: Mapping[str, Any], what: str = "runs") -> str:
         """A file of identity `theirs` in a message: "another sweep's runs (…; this one is …)"."""
         return (f"another {self.study}'s {what} ({self.describe(theirs)}; this one is "
@@ -157,11 +181,11 @@ class PartStore:
             return {}
         kept: dict[int, Any] = {}
         for key, path in self.parts().items():
-            theirs = self.identity_of(path)
+            theirs, value = self.read(path)
             if theirs != self.identity:
                 raise StudyError(f"{path}: --resume: holds {self.foreign(theirs)}; run without "
                                  "--resume to start over")
-            kept[key] = self.format.read(path)
+            kept[key] = value
         return kept
 
     def clear(self, *, keep_parts: bool) -> None:
@@ -261,11 +285,56 @@ def disconnect(client: Any, cluster: Any) -> None:
         cluster.close()
 
 
+class HeldLogs:
+    """While started, what distributed's (and tornado's) log handlers in this process would
+    print is held instead; `stop(pass_on)` prints it — or drops it after a failure the study
+    words in one line, instead of distributed's page of reconnection tracebacks. A filter on
+    each handler: the handlers' own levels (e.g. a LocalCluster's `silence_logs`) still apply."""
+
+    PREFIXES = ("distributed", "tornado")
+
+    def __init__(self) -> None:
+        self.records: list[tuple[logging.Handler, logging.LogRecord]] = []
+        self._holds: list[_Hold] = []
+
+    def start(self) -> None:
+        for name in list(logging.Logger.manager.loggerDict):
+            logger = logging.getLogger(name)
+            if name.split(".")[0] in self.PREFIXES:
+                for handler in logger.handlers:
+                    hold = _Hold(self, handler)
+                    handler.addFilter(hold)
+                    self._holds.append(hold)
+
+    def stop(self, *, pass_on: bool) -> None:
+        for hold in self._holds:
+            hold.handler.removeFilter(hold)
+        self._holds.clear()
+        records, self.records = self.records, []
+        for handler, record in records if pass_on else ():
+            handler.handle(record)
+
+
+class _Hold(logging.Filter):
+    def __init__(self, held: HeldLogs, handler: logging.Handler):
+        super().__init__()
+        self.held, self.handler = held, handler
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        self.held.records.append((self.handler, record))
+        return False
+
+
+class SchedulerLost(Exception):
+    """The client lost its scheduler (its futures were cancelled, or it closed)."""
+
+
 def _completed(client: Any, futures: Mapping[Any, int], task: str) -> Iterator[tuple[int, Any]]:
     """(key, result) of each future as it finishes. SIGINT / SIGTERM only set a flag here (a
     handler that raised could land inside Dask's event-loop thread and be lost — seen: Ctrl-C
     had no effect); the loop wakes every 0.1 s and raises `Interrupted` in the main thread."""
     import signal
+    from concurrent.futures import CancelledError
 
     from distributed import as_completed
 
@@ -286,6 +355,8 @@ def _completed(client: Any, futures: Mapping[Any, int], task: str) -> Iterator[t
                 try:
                     value = future.result()
                 except Exception as exc:
+                    if isinstance(exc, CancelledError) or client.status != "running":
+                        raise SchedulerLost(type(exc).__name__) from None
                     raise StudyError(f"{task} {futures[future]} failed: {type(exc).__name__}: "
                                      f"{' '.join(str(exc).split())}") from None
                 yield futures[future], value
@@ -317,24 +388,43 @@ class Session:
         self._stored: dict[int, Any] = {}
         self._delivered: set[int] = set()
         self._connection: tuple[Any, Any] | None = None
+        self._logs = HeldLogs()
 
     def __enter__(self) -> Session:
         self._stored = dict(self.store.finished(resume=self.resume))
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        self.close(failed=exc_type is not None)
 
-    def close(self) -> None:
+    def close(self, *, failed: bool = False) -> None:
+        """Close the client (and the local cluster); distributed's held log records are
+        printed then, or dropped if the session `failed` (its one line says why)."""
         if self._connection is not None:
             connection, self._connection = self._connection, None
-            disconnect(*connection)
+            try:
+                disconnect(*connection)
+            finally:
+                self._logs.stop(pass_on=not failed)
 
     def _client(self) -> Any:
         if self._connection is None:
-            self._connection = connect(self.scheduler, self.workers, self.connect_timeout_s)
+            self._logs.start()
+            try:
+                self._connection = connect(self.scheduler, self.workers, self.connect_timeout_s)
+            except BaseException:
+                self._logs.stop(pass_on=False)
+                raise
             self.store.clear(keep_parts=self.resume)
         return self._connection[0]
+
+    def _lost(self, total: int) -> StudyError:
+        client, cluster = self._connection
+        address = self.scheduler or getattr(cluster, "scheduler_address", "of the local cluster")
+        task, study = self.store.task, self.store.study
+        return StudyError(f"scheduler {address}: lost mid-{study}; {self.kept + self.computed} of "
+                          f"{total} {task}s finished and are kept: run the same command with "
+                          "--resume to go on")
 
     def _report(self, total: int) -> None:
         if self.progress:
@@ -353,16 +443,21 @@ class Session:
         self._report(total)
         if todo:
             client = self._client()
-            futures = {
-                client.submit(task.function, *task.args, retries=TASK_RETRIES, pure=False,
-                              key=f"stsmc-{self.store.task}-{self.store.digest}-{task.key}"): task.key
-                for task in todo
-            }
-            for key, value in _completed(client, futures, self.store.task):
-                self.store.add(key, value)
-                results[key] = value
-                self.computed += 1
-                self._report(total)
+            try:
+                if client.status != "running":
+                    raise SchedulerLost(client.status)
+                futures = {
+                    client.submit(task.function, *task.args, retries=TASK_RETRIES, pure=False,
+                                  key=f"stsmc-{self.store.task}-{self.store.digest}-{task.key}"): task.key
+                    for task in todo
+                }
+                for key, value in _completed(client, futures, self.store.task):
+                    self.store.add(key, value)
+                    results[key] = value
+                    self.computed += 1
+                    self._report(total)
+            except SchedulerLost:
+                raise self._lost(total) from None
         self._delivered.update(keys)
         return {key: results[key] for key in keys}
 

@@ -185,8 +185,10 @@ def rows_frame(rows: list[dict[str, Any]], factors: list[str]):
     return frame[_column_order(list(frame.columns), factors)].reset_index(drop=True)
 
 
-def _write_parquet(frame, stream: IO[bytes], metadata: Mapping[str, Any]) -> None:
-    """Write `frame` with the sweep's `metadata` (under PARQUET_METADATA_KEY) to `stream`."""
+def _write_parquet(frame, stream: IO[bytes], metadata: Mapping[str, Any], *,
+                   checksums: bool = False) -> None:
+    """Write `frame` with the sweep's `metadata` (under PARQUET_METADATA_KEY) to `stream`;
+    `checksums`: a CRC per page, so damaged data is refused on reading, never read as values."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -195,7 +197,7 @@ def _write_parquet(frame, stream: IO[bytes], metadata: Mapping[str, Any]) -> Non
         **(table.schema.metadata or {}),
         PARQUET_METADATA_KEY: json.dumps(metadata, sort_keys=True).encode(),
     })
-    pq.write_table(table, stream, compression="zstd")
+    pq.write_table(table, stream, compression="zstd", write_page_checksum=checksums)
 
 
 def read_sweep_metadata(path: Path) -> dict[str, Any]:
@@ -214,13 +216,14 @@ def read_sweep_metadata(path: Path) -> dict[str, Any]:
 @dataclass(frozen=True)
 class RowsParquet:
     """The engine's PartFormat of a sweep: a scenario's rows (`run_scenario`) as a Parquet
-    table in the table's order (`rows_frame`), read back as a DataFrame."""
+    table in the table's order (`rows_frame`) with page checksums, read back (and verified)
+    as a DataFrame."""
 
     factors: tuple[str, ...]
     suffix: str = ".parquet"
 
     def write(self, value: Any, stream: IO[bytes], stamp: Mapping[str, Any]) -> None:
-        _write_parquet(rows_frame(value, list(self.factors)), stream, stamp)
+        _write_parquet(rows_frame(value, list(self.factors)), stream, stamp, checksums=True)
 
     def read_stamp(self, path: Path) -> Mapping[str, Any]:
         return read_sweep_metadata(path)
@@ -228,7 +231,7 @@ class RowsParquet:
     def read(self, path: Path) -> Any:
         import pandas as pd
 
-        return pd.read_parquet(path)
+        return pd.read_parquet(path, page_checksum_verification=True)
 
 
 class SweepStore(PartStore):
@@ -253,16 +256,14 @@ class SweepStore(PartStore):
         parts (`PartStore.finished`: another sweep's are refused), runs.parquet if it is this
         sweep's (a table of another sweep, e.g. the committed one made by older code, is
         recomputed and replaced at the end, with a note)."""
-        import pandas as pd
-
         if not resume:
             return {}
         kept: dict[int, Any] = {}
         runs = self.out_dir / RUNS_FILE
         if runs.is_file():
-            theirs = self.identity_of(runs)
-            if theirs == self.identity:
-                for index, rows in pd.read_parquet(runs).groupby("scenario", sort=True):
+            theirs, table = self.read(runs, what=f"its {self.task}s")
+            if table is not None:
+                for index, rows in table.groupby("scenario", sort=True):
                     kept[int(index)] = rows
             else:
                 self.notes.append(f"{runs}: {self.foreign(theirs, 'table')}: not kept, replaced")
