@@ -8,9 +8,10 @@ Interface. A study
    reference; the workers import it), `args` plain picklable values — never Drake objects;
 2. keeps its results in a `PartStore(folder, identity, format=…)`: `DIR/<task>-NNNNNN<suffix>`
    per finished task, written atomically by its `PartFormat` (how a result is written and read
-   back: the sweep's Parquet rows, or `JsonFormat` for small JSON-able results) and stamped with the study's `identity` (everything its results depend on). `--resume`
-   keeps the parts whose identity is this one and refuses, in one line, a folder holding
-   another study's. A study may extend the store (`finished`) with results kept elsewhere;
+   back: the sweep's Parquet rows, or `JsonFormat` for small JSON-able results) and stamped
+   with the study's `identity` (everything its results depend on). `--resume` keeps the parts
+   whose identity is this one and refuses, in one line, a folder holding another study's. A
+   study may extend the store (`finished`) with results kept elsewhere;
 3. opens a `Session(store, …)` — a context manager holding the Dask client, connected at the
    first task there is to compute, closed on exit, Ctrl-C and SIGTERM included — and calls
    `session.run(tasks)` once per batch (one for a sweep; one per ask-and-tell batch for a
@@ -87,10 +88,11 @@ class PartFormat(Protocol):
         """Write a task's result and the store's stamp (a JSON-able mapping)."""
 
     def read_stamp(self, path: Path) -> Mapping[str, Any]:
-        """The stamp written with the file; StudyError (one line) if it cannot be read."""
+        """The stamp written with the file. For a damaged file it may raise anything: the
+        store words it in one line (`PartStore.damaged`)."""
 
     def read(self, path: Path) -> Any:
-        """The result as a study gets it back when it is kept."""
+        """The result as a study gets it back when it is kept (may raise likewise)."""
 
 
 class JsonFormat:
@@ -419,7 +421,7 @@ class Session:
         return self._connection[0]
 
     def _lost(self, total: int) -> StudyError:
-        client, cluster = self._connection
+        cluster = self._connection[1]
         address = self.scheduler or getattr(cluster, "scheduler_address", "of the local cluster")
         task, study = self.store.task, self.store.study
         return StudyError(f"scheduler {address}: lost mid-{study}; {self.kept + self.computed} of "
