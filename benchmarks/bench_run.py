@@ -146,6 +146,9 @@ def main() -> None:
     warm = time.perf_counter()
     simulate_run(params=params, controller_name="hostsmc", condition_name="uncertain", gains=gains)
     print(f"first run in this process (kernels loaded or compiled): {time.perf_counter() - warm:.2f} s\n")
+    for controller in CONTROLLER_NAMES:  # the first runs of a process are ≈ 20 % slower: warm up
+        simulate_run(params=params, controller_name=controller, condition_name="certain", gains=gains)
+        simulate_floor(params=params, condition_name="uncertain")
     header = (f"{'run':<19}{'simulation':>11}{'floor':>8}{'ratio':>7}{'×RT':>7}"
               f"{'λ':>8}{'log':>8}  [s]")
     print(header)

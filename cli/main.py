@@ -14,7 +14,19 @@ try:  # typer ≥ 0.26 vendors click as typer._click; its parser raises these
 except ImportError:  # pragma: no cover - older typer on the real click
     from click.exceptions import NoArgsIsHelpError, UsageError
 
-from stsmc.cli import check, claims, gains, inspect, model, replay, report, reproduce, run, sweep
+from stsmc.cli import (
+    check,
+    claims,
+    gains,
+    inspect,
+    model,
+    replay,
+    report,
+    reproduce,
+    run,
+    sweep,
+    tune,
+)
 from stsmc.cli.common import fail
 
 
@@ -54,7 +66,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (reproduce, run, sweep, claims, report, replay, check, inspect, gains, model):
+for module in (reproduce, run, sweep, tune, claims, report, replay, check, inspect, gains, model):
     module.register(app)
 
 

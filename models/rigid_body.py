@@ -170,6 +170,16 @@ def inverse_dynamics(joint_rotation, joint_position, axis, mass, center_of_mass,
     """τ = M(q) a + C(q, v) v + gravity_scale · g(q): one recursive Newton–Euler pass (body
     frames; Luh, Walker & Paul 1980), with the reflected rotor inertia on M's diagonal.
     gravity_scale = 1 gives the full inverse dynamics, 0 leaves gravity out."""
+    tau = np.empty(q.shape[0])
+    inverse_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, v, a, gravity_scale, tau)
+    return tau
+
+
+@njit(cache=True)
+def inverse_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, v, a, gravity_scale, tau):
+    """`inverse_dynamics` written into `tau` (the per-step kernel's record row: no copy)."""
     n = q.shape[0]
     rotation = np.empty((n, 3, 3))  # R_{M_{i−1} M_i}(q_i)
     force = np.empty((n, 3))  # m_i · a_cm,i in M_i
@@ -230,7 +240,6 @@ def inverse_dynamics(joint_rotation, joint_position, axis, mass, center_of_mass,
         torque[i, 0] = J[0, 0] * wd0 + J[0, 1] * wd1 + J[0, 2] * wd2 + y0
         torque[i, 1] = J[1, 0] * wd0 + J[1, 1] * wd1 + J[1, 2] * wd2 + y1
         torque[i, 2] = J[2, 0] * wd0 + J[2, 1] * wd1 + J[2, 2] * wd2 + y2
-    tau = np.empty(n)
     fc0 = fc1 = fc2 = 0.0  # force of the child on this body, in this body's frame
     nc0 = nc1 = nc2 = 0.0  # moment about this body's origin, likewise
     for i in range(n - 1, -1, -1):
@@ -252,7 +261,6 @@ def inverse_dynamics(joint_rotation, joint_position, axis, mass, center_of_mass,
             nc0 = R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2 + s0
             nc1 = R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2 + s1
             nc2 = R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2 + s2
-    return tau
 
 
 @njit(cache=True)

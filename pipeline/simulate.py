@@ -258,6 +258,14 @@ class ControllerAdapter(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(control_period, 0.0, self._update)
         self.DeclareStateOutputPort("tau", self._tau_index)
 
+    def read_state_from(self, plant_context) -> None:
+        """Read x = (q, q̇) straight from the plant's continuous state in its (root-owned)
+        context instead of evaluating the input port: at an update the port's value is that
+        very vector, and the port's evaluation (through the diagram, copied into a new array)
+        costs ≈ 2 µs a step, 5 % of a run. The view stays valid while the simulator's context
+        lives; the input port stays declared and connected (the dependency is explicit)."""
+        self._plant_state = plant_context.get_continuous_state_vector().get_value()
+
     def _update(self, context, discrete_state) -> EventStatus:
         k = self.count
         if k >= self._steps:  # past the requested duration: hold the last torque
@@ -276,7 +284,7 @@ class ControllerAdapter(LeafSystem):
         update callback, held by Drake's C++ event, makes a cycle the garbage collector cannot
         see (measured: ≈ 10 MB kept per 10 s run, which a sweep's worker would accumulate)."""
         self.run = None
-        self._step = None
+        self._step = self._plant_state = None
 
     def _describe_failure(self, k: int) -> str:
         t = self.run.times[k]
@@ -416,9 +424,7 @@ def simulate_run(
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.SetPositions(plant_context, q0)
     plant.SetVelocities(plant_context, np.zeros(NUM_JOINTS))
-    import os
-    if os.environ.get("STSMC_ALIAS"):
-        adapter._plant_state = plant_context.get_continuous_state_vector().get_value()
+    adapter.read_state_from(plant_context)
 
     status, message = "ok", ""
     simulation_start = time.perf_counter()

@@ -222,3 +222,18 @@ def test_compiled_measurement_equals_the_python_one():
         resolution = python.resolution if python.resolution is not None else np.zeros(6)
         for k in range(50):
             np.testing.assert_array_equal(measure(q[k], k, noise, resolution), python(k, q[k]))
+
+
+def test_state_read_from_the_plant_context_is_the_input_port_value(params, gains, monkeypatch):
+    """The adapter reads x from the plant's context (no port evaluation per step): the run is
+    bit-identical to one that evaluates its input port."""
+    from stsmc.pipeline.simulate import ControllerAdapter
+
+    short = with_duration(params, 0.3)
+    direct = simulate_run(params=short, controller_name="hostsmc", condition_name="uncertain",
+                          gains=gains, metadata={}).log
+    monkeypatch.setattr(ControllerAdapter, "read_state_from", lambda self, context: None)
+    through_port = simulate_run(params=short, controller_name="hostsmc", condition_name="uncertain",
+                                gains=gains, metadata={}).log
+    for name in ("t", "q", "qdot", "tau", "sliding", "z3", "lambda_true"):
+        np.testing.assert_array_equal(getattr(direct, name), getattr(through_port, name))

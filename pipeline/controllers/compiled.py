@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from stsmc.models.rigid_body import dynamics_terms, inverse_dynamics, unpack_tree
+from stsmc.models.rigid_body import dynamics_terms, inverse_dynamics_into, unpack_tree
 from stsmc.pipeline.controllers.laws import TORQUE_LIMIT, Z1, Z2, Z3, advance_state, control_law
 
 # channels of `record` (record[k, channel] is an n-vector)
@@ -42,7 +42,7 @@ def applied_torque(tree, q, velocity_estimate, commanded_acceleration, torque_li
     a₀: a_cmd itself unless the limit clipped τ, then M₀⁻¹(τ − C₀x̂₂ − g₀) (the observer needs
     the applied τ)."""
     model = unpack_tree(tree, q.shape[0])
-    tau[:] = inverse_dynamics(*model, q, velocity_estimate, commanded_acceleration, 1.0)
+    inverse_dynamics_into(*model, q, velocity_estimate, commanded_acceleration, 1.0, tau)
     clipped = False
     for i in range(tau.shape[0]):
         if tau[i] > torque_limit[i]:

@@ -41,7 +41,14 @@ from typing import Any
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.interfaces import CONTROLLER_NAMES
-from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task, identity_hash
+from stsmc.pipeline.studies.engine import (
+    JsonFormat,
+    PartStore,
+    Session,
+    StudyError,
+    Task,
+    identity_hash,
+)
 from stsmc.pipeline.studies.fronts import front_mask
 
 TRIALS_FILE = "trials.parquet"

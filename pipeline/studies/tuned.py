@@ -42,7 +42,7 @@ def _points(frame, controller: str) -> tuple[np.ndarray, Any]:
     rows = frame[(frame.controller == controller) & (frame.condition == "uncertain")
                  & (frame.trial != RULE_TRIAL)].sort_values("trial")
     finished = (rows.status == "ok").to_numpy()
-    values = rows[list(OBJECTIVES)].to_numpy(dtype=float) if len(rows) else np.zeros((0, 2))
+    values = rows[list(OBJECTIVES)].to_numpy(dtype=float, copy=True) if len(rows) else np.zeros((0, 2))
     values[~finished] = math.inf  # a diverged or failed trial: +∞
     return objectives(values), rows
 
