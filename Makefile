@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test check bench lint clean constraints results sweep screenshot
+.PHONY: reproduce test check bench lint clean constraints results sweep tune screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -27,6 +27,10 @@ reproduce: $(BIN)/.stsmc-installed
 # The scenario space of params.yaml's `sweep` section on a local Dask cluster (results/sweep/).
 sweep: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc sweep
+
+# Each controller tuned with the same budget on params.yaml's tune setups (results/tune/).
+tune: $(BIN)/.stsmc-installed
+	$(BIN)/stsmc tune
 
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks

@@ -12,6 +12,8 @@
 #   runs.parquet is committed to git (cache: false), so a fresh clone has the table its claims
 #   were computed from. Each row depends on the simulation sections, `report` (the metrics'
 #   settings) and `sweep`.
+# tune: each controller's design tuned with the same budget on the tune section's setups
+#   (SPEC §9); trials.parquet committed (cache: false), its claims and fronts' figures beside it.
 # replay: per condition, a self-contained 3-D Meshcat replay (HTML) of the three controllers
 #   side by side; ≈ 4 MB each, so DVC outputs (git-ignored), like the logs.
 stages:
@@ -53,15 +55,43 @@ stages:
       - results/sweep/runs.parquet:
           cache: false
 
+  tune:
+    cmd: stsmc tune --params params.yaml --out results/tune --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep.seed
+      - sweep.factors
+      - sweep.torque_limit_sets
+      - tune
+    metrics:
+      - results/tune/claims.json:
+          cache: false
+    outs:
+      - results/tune/trials.parquet:
+          cache: false
+    plots:
+      - results/tune/figures:
+          cache: false
+
   report:
     cmd: >-
       stsmc report --params params.yaml --logs results/logs --out results
-      --sweep results/sweep/runs.parquet
+      --sweep results/sweep/runs.parquet --tune results/tune/trials.parquet
     deps:
       - cli
       - pipeline
       - constraints.txt
       - results/sweep/runs.parquet
+      - results/tune/trials.parquet
       - results/logs/tsmc-certain.mcap
       - results/logs/tsmc-uncertain.mcap
       - results/logs/esmc-certain.mcap

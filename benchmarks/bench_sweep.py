@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,23 +20,21 @@ from stsmc.pipeline.config import load_params
 from stsmc.pipeline.studies.sweep import run_sweep, with_overrides
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(Path(__file__).parent))
-from bench_run import instrumented_run  # noqa: E402  (the same instrumented run as bench_run)
 
 
 def breakdown(params, scenarios: int) -> dict[str, list[float]]:
     """Seconds per step of each scenario's task, run here serially (no Dask); a run's
-    simulation split as bench_run.py does (timers add ≈ 0.5 µs per call)."""
+    simulation beside its floor (the same diagram at constant torque, as bench_run.py)."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
+    from stsmc.pipeline.simulate import simulate_floor, simulate_run
     from stsmc.pipeline.studies.scenarios import scenario, unit_points
 
     points = unit_points(params, scenarios)
     report = params.report
     times: dict[str, list[float]] = {
         "scenario + step rule": [], "gains (bounds along q_d)": [], "simulate (per run)": [],
-        "  nominal model (Drake)": [], "  observer": [], "  controller rest": [],
-        "  Drake + adapter": [], "metrics (per run)": []}
+        "  Simulator.AdvanceTo": [], "  its floor (no controller)": [], "metrics (per run)": []}
     for i in range(scenarios):
         start = time.perf_counter()
         s = scenario(params, i, points[i])
@@ -48,14 +45,13 @@ def breakdown(params, scenarios: int) -> dict[str, list[float]]:
         for controller in params.sweep.controllers:
             for condition in params.sweep.conditions:
                 start = time.perf_counter()
-                outcome, parts = instrumented_run(s.params, controller, condition, gains,
-                                                  true_uncertainty=False)
+                outcome = simulate_run(params=s.params, controller_name=controller,
+                                       condition_name=condition, gains=gains,
+                                       true_uncertainty=False)
                 times["simulate (per run)"].append(time.perf_counter() - start)
-                times["  nominal model (Drake)"].append(parts["model"])
-                times["  observer"].append(parts["observer"])
-                times["  controller rest"].append(parts["controller"] - parts["model"]
-                                                  - parts["observer"])
-                times["  Drake + adapter"].append(outcome.wall_time - parts["controller"])
+                times["  Simulator.AdvanceTo"].append(outcome.simulation_time)
+                times["  its floor (no controller)"].append(
+                    simulate_floor(params=s.params, condition_name=condition))
                 start = time.perf_counter()
                 run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
                             reaching_band=report.reaching_band,
@@ -93,9 +89,10 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--breakdown-scenarios", type=int, default=2)
+    parser.add_argument("--params", default=str(REPO / "params.yaml"))
     args = parser.parse_args()
 
-    params = with_overrides(load_params(REPO / "params.yaml"), scenarios=args.scenarios,
+    params = with_overrides(load_params(args.params), scenarios=args.scenarios,
                             duration=args.duration)
     runs_per_scenario = len(params.sweep.controllers) * len(params.sweep.conditions)
     runs = args.scenarios * runs_per_scenario

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from stsmc.cli.common import ParamsOption, fail, handles_errors
-from stsmc.pipeline.config import load_params
+from stsmc.pipeline.config import ParamsError, load_params
 
 LogsOption = Annotated[Path, typer.Option("--logs", "-l", help="Folder of MCAP run logs.")]
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Folder for metrics, tables, figures, report.")]
@@ -20,8 +20,32 @@ SweepOption = Annotated[Path | None, typer.Option(
     "tables and figures, from `stsmc claims`, are linked as OUT/sweep/).")]
 
 
+TuneOption = Annotated[Path | None, typer.Option(
+    "--tune", "-t", show_default=False,
+    help="A tune study's trials.parquet: add the \"Tuned with the same budget\" section (its "
+    "claims.json and figures, from `stsmc tune`, are linked as OUT/tune/).")]
+
+
+def load_tuned_analysis(params_path: Path, trials: Path):
+    """The tuned claims of `trials`, which must be a study of these parameters (one line if
+    not)."""
+    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.tune import read_trials, tune_hash
+    from stsmc.pipeline.studies.tuned import analyse
+
+    try:
+        frame, metadata = read_trials(trials)
+    except StudyError as exc:
+        raise ParamsError(str(exc)) from None
+    expected = tune_hash(load_params(params_path), metadata["setups"])
+    if metadata.get("tune_hash") != expected:
+        raise ParamsError(f"{trials}: a tune study of other parameters (tune_hash "
+                          f"{metadata.get('tune_hash')}, these give {expected}): run `stsmc tune`")
+    return analyse(frame, metadata)
+
+
 def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False,
-                 sweep_runs: Path | None = None) -> dict:
+                 sweep_runs: Path | None = None, tune_trials: Path | None = None) -> dict:
     """Read every log in `logs_dir`, write the report into `out_dir` (atomically); with
     `sweep_runs`, the report includes that sweep's claims."""
     from stsmc.cli.claims import load_sweep_analysis
@@ -31,6 +55,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
 
     settings = load_params(params_path).report
     sweep = None if sweep_runs is None else load_sweep_analysis(params_path, sweep_runs)
+    tuned = None if tune_trials is None else load_tuned_analysis(params_path, tune_trials)
     logs = read_run_logs(logs_dir)
     # A log can be readable yet unusable for metrics (e.g. a run that diverged at its first
     # step has one sample): refuse it here, naming the file, before anything is written.
@@ -48,6 +73,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
         reaching_band=settings.reaching_band,
         steady_state_from_s=settings.steady_state_from_s,
         sweep=sweep,
+        tuned=tuned,
     )
     if not quiet:
         typer.echo(f"report: {len(logs)} runs from {logs_dir} → {out_dir}/report.md, "
@@ -85,8 +111,9 @@ def register(app: typer.Typer) -> None:
         out: OutOption = Path("results"),
         params: ParamsOption = Path("params.yaml"),
         sweep: SweepOption = None,
+        tune: TuneOption = None,
     ) -> None:
         """Compute metrics from the logs; write tables, figures and report.md."""
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
-        build_report(params, logs, out, sweep_runs=sweep)
+        build_report(params, logs, out, sweep_runs=sweep, tune_trials=tune)

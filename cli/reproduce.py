@@ -51,6 +51,23 @@ def committed_sweep(params_path: Path, out_dir: Path) -> Path | None:
     return runs
 
 
+def committed_tune(params_path: Path, out_dir: Path) -> Path | None:
+    """OUT/tune/trials.parquet when it is a tune study of these parameters (the committed one,
+    `make tune`), so report.md keeps "Tuned with the same budget"; else a note, not an error."""
+    from stsmc.cli.report import load_tuned_analysis
+    from stsmc.pipeline.config import ParamsError
+
+    trials = out_dir / "tune" / "trials.parquet"
+    if not trials.is_file():
+        return None
+    try:
+        load_tuned_analysis(params_path, trials)
+    except ParamsError as exc:
+        typer.echo(f"note: report without the tuned section: {exc}", err=True)
+        return None
+    return trials
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     @handles_errors
@@ -67,6 +84,7 @@ def register(app: typer.Typer) -> None:
         params_, runs = prepare(params, None, None, None)
         summaries = execute(params_, runs, out / "logs", jobs)
         print_summary(summaries)
-        build_report(params, out / "logs", out, sweep_runs=committed_sweep(params, out))
+        build_report(params, out / "logs", out, sweep_runs=committed_sweep(params, out),
+                     tune_trials=committed_tune(params, out))
         write_replays(summaries, out / "logs", out)
         report_failures(summaries)

@@ -26,7 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from stsmc.models.kernel_cache import use_source_keyed_cache
 from stsmc.pipeline.interfaces import DynamicsTerms
+
+use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
 
 
 @dataclass(frozen=True)

@@ -3,10 +3,13 @@ made from the repo's params.yaml with edits, and one short run (and its report) 
 
 from __future__ import annotations
 
+import json
 import os
+import signal
 import subprocess
 import sys
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -124,3 +127,45 @@ def repo_params() -> Path:
 def tree_bytes() -> Callable[[Path], dict[str, bytes]]:
     """`tree_bytes(folder)`: relative path → content of every file, to prove it is untouched."""
     return _tree_bytes
+
+
+DASK = Path(sys.executable).with_name("dask")
+
+
+def _wait_until(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def external_processes(tmp_path) -> Iterator[tuple[str, subprocess.Popen, subprocess.Popen]]:
+    """`dask scheduler` and one `dask worker` (a nanny and its worker process), each its own
+    process on localhost with an ephemeral port; yields (address, scheduler process, worker's
+    nanny process)."""
+    scheduler_file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - closed below
+    common = dict(stdout=log, stderr=subprocess.STDOUT, cwd="/", start_new_session=True)
+    scheduler = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                  "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                                 **common)
+    worker = None
+    try:
+        _wait_until(scheduler_file.exists, 60, "the scheduler file")
+        _wait_until(lambda: scheduler_file.stat().st_size > 0, 10, "the scheduler address")
+        address = json.loads(scheduler_file.read_text())["address"]
+        worker = subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads",
+                                   "1", "--no-dashboard", "--host", "127.0.0.1"], **common)
+        yield address, scheduler, worker
+    finally:
+        for process in (worker, scheduler):
+            if process is not None and process.poll() is None:
+                os.killpg(process.pid, signal.SIGTERM)
+                try:
+                    process.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(process.pid, signal.SIGKILL)
+                    process.wait(timeout=10)
+        log.close()

@@ -137,18 +137,20 @@ def test_a_tie_refutes_the_ranking_and_only_the_tied_pair():
     assert found["paper/error_ranking/steady"] == (1, 1)  # the tie is in the whole-run value
 
 
-def test_a_diverged_run_is_counted_apart_and_its_metrics_never_used():
-    # the diverged run's (truncated) metrics would refute every claim it enters
-    broken = {("hostsmc", "uncertain"): dict.fromkeys(CLAIM_METRICS, 100.0)}
+def test_a_diverged_run_counts_as_infinitely_bad_and_its_metrics_are_never_used():
+    # The one rule (single run, sweep, tune): a diverged run is worse than any finished one,
+    # +∞ on every metric, whatever its (truncated) metrics say: here small values that would
+    # otherwise make HOSTSMC look best
+    broken = {("hostsmc", "uncertain"): dict.fromkeys(CLAIM_METRICS, 1e-9)}
     diverged = {("hostsmc", "uncertain"): "diverged"}
     analysis = analysis_of(scenario_rows(0), scenario_rows(1, values=broken, status=diverged))
     found = shares(analysis)
     assert found["ranking/rms_error_m/certain"] == (2, 2)  # does not need the diverged run
     assert found["pairwise/esmc<tsmc/rms_error_m/uncertain"] == (2, 2)
-    assert found["ranking/rms_error_m/uncertain"] == (1, 1)
-    assert found["insensitivity/hostsmc/rms_error_m"] == (1, 1)
+    assert found["ranking/rms_error_m/uncertain"] == (1, 2)  # HOSTSMC ranks last there
+    assert found["insensitivity/hostsmc/rms_error_m"] == (1, 2)  # +∞ is not insensitive
     excluded = analysis.result("ranking/rms_error_m/uncertain").share.excluded
-    assert excluded == {"error": 0, "diverged": 1, "missing_run": 0, "no_finite_value": 0}
+    assert excluded == {"error": 0, "diverged": 0, "missing_run": 0, "no_finite_value": 0}
     assert analysis.statuses["hostsmc/uncertain"] == {"ok": 1, "diverged": 1, "error": 0}
     ratio = next(r for r in analysis.ratios if r.name == "hostsmc/uncertain/certain/rms_error_m")
     assert sorted(ratio.values) == [0]  # the diverged scenario has no ratio either

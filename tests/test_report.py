@@ -387,14 +387,14 @@ def test_findings_state_held_and_violated_from_the_numbers():
     assert findings_markdown(_metric_set()) == []  # no T₀ recorded: no findings
 
 
-def test_verdicts_with_missing_or_diverged_runs_are_not_evaluated():
+def test_verdicts_with_missing_runs_are_not_evaluated_and_a_diverged_run_ranks_last():
     missing_esmc = _metric_set()
     del missing_esmc["esmc"]
     assert outcomes(missing_esmc) == ["not evaluated", "reproduced", "not evaluated"]
-    diverged = {("hostsmc", "uncertain"): "status 'diverged'"}
+    # one rule: a diverged run is +∞ on every metric (worse than any finished run)
+    diverged = {("hostsmc", "uncertain"): "status 'diverged', stopped at t = 1.000 s"}
     result = evaluate_claims(_metric_set(), unavailable=diverged)
-    assert [v.outcome for v in result] == ["not evaluated"] * 3
-    assert "hostsmc/uncertain status 'diverged'" in result[1].details
+    assert [v.outcome for v in result] == ["not reproduced"] * 3
     # A failing sub-check refutes the claim even when another one cannot be evaluated.
     partly = _metric_set(rms={"tsmc": (0.08, 0.10), "esmc": (0.04, 0.05), "hostsmc": (0.05, 0.03)})
     assert outcomes(partly, unavailable={("tsmc", "uncertain"): "diverged"})[0] == "not reproduced"

@@ -7,14 +7,12 @@ mid-sweep and a damaged part, each one line saying how to go on."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -362,37 +360,6 @@ def test_a_sweep_that_cannot_start_keeps_the_parts_it_found(reference_table, par
                          "--connect-timeout", "1", timeout=60)  # no --resume: would start over
     assert done.returncode == 1, done.stderr
     assert part.is_file()  # the interrupted sweep can still be resumed
-
-
-@pytest.fixture
-def external_processes(tmp_path) -> Iterator[tuple[str, subprocess.Popen, subprocess.Popen]]:
-    """`dask scheduler` and one `dask worker` (a nanny and its worker process), each its own
-    process on localhost with an ephemeral port; yields (address, scheduler process, worker's
-    nanny process)."""
-    scheduler_file = tmp_path / "scheduler.json"
-    log = open(tmp_path / "dask.log", "w")  # noqa: SIM115 - closed below
-    common = dict(stdout=log, stderr=subprocess.STDOUT, cwd="/", start_new_session=True)
-    scheduler = subprocess.Popen([str(DASK), "scheduler", "--host", "127.0.0.1", "--port", "0",
-                                  "--no-dashboard", "--scheduler-file", str(scheduler_file)],
-                                 **common)
-    worker = None
-    try:
-        wait_until(scheduler_file.exists, 60, "the scheduler file")
-        wait_until(lambda: scheduler_file.stat().st_size > 0, 10, "the scheduler address")
-        address = json.loads(scheduler_file.read_text())["address"]
-        worker = subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads",
-                                   "1", "--no-dashboard", "--host", "127.0.0.1"], **common)
-        yield address, scheduler, worker
-    finally:
-        for process in (worker, scheduler):
-            if process is not None and process.poll() is None:
-                os.killpg(process.pid, signal.SIGTERM)
-                try:
-                    process.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    os.killpg(process.pid, signal.SIGKILL)
-                    process.wait(timeout=10)
-        log.close()
 
 
 @pytest.fixture

@@ -16,8 +16,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from stsmc.models.kernel_cache import use_source_keyed_cache
 from stsmc.models.rigid_body import dynamics_terms, inverse_dynamics_into, unpack_tree
 from stsmc.pipeline.controllers.laws import TORQUE_LIMIT, Z1, Z2, Z3, advance_state, control_law
+
+use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
 
 # channels of `record` (record[k, channel] is an n-vector)
 POSITION, VELOCITY, TORQUE, SLIDING, VELOCITY_ESTIMATE, RECORD_Z1, RECORD_Z2, RECORD_Z3 = range(8)

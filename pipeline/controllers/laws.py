@@ -34,6 +34,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from stsmc.models.kernel_cache import use_source_keyed_cache
+
+use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
+
 # controller kinds (the compiled kernels branch on them)
 TSMC, ESMC, HOSTSMC = 0, 1, 2
 

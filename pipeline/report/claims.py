@@ -99,6 +99,13 @@ class Check:
     controllers: tuple[str, ...] = RANKING_ORDER  # ranking: whose `values` they are
 
 
+DIVERGED_STATUS = "status 'diverged'"  # how `unavailable` words a diverged run
+UNUSABLE_RULE = ("A run that diverged counts as worse than any finished one (+∞ on every "
+                 "metric: it ranks last and is not insensitive); only a run that is missing, "
+                 "failed otherwise, or has a non-finite metric leaves a claim not evaluated — "
+                 "one rule for the single run, the sweep and the tuned claims.")
+
+
 def unavailable_runs(logs: Sequence[RunLog]) -> dict[RunKey, str]:
     """Runs whose `metadata["status"]` is not "ok" (e.g. diverged), each with why."""
     result = {}
@@ -120,9 +127,15 @@ def _usable_value(
     condition: str,
     metric: str,
 ) -> tuple[float | None, str | None]:
-    """(value, None) if usable for a verdict, else (None, why not)."""
+    """(value, None) if usable for a verdict, else (None, why not). One rule for every claim
+    (single run, sweep, tune): a run that diverged is worse than any finished one, +∞ on every
+    metric (so it ranks last and is not insensitive); only a run that is missing or failed
+    otherwise (or a non-finite value of a finished run) leaves a claim not evaluated."""
     if (controller, condition) in unavailable:
-        return None, f"{controller}/{condition} {unavailable[(controller, condition)]}"
+        why = unavailable[(controller, condition)]
+        if why.startswith(DIVERGED_STATUS):
+            return math.inf, None
+        return None, f"{controller}/{condition} {why}"
     if condition not in metrics.get(controller, {}):
         return None, f"{controller}/{condition} missing"
     value = run_value(metrics, controller, condition, metric)
@@ -164,6 +177,9 @@ def _insensitivity_checks(
             metrics, unavailable, "hostsmc", "uncertain", metric
         )
         change = paper.relative_change_percent(uncertain, certain)
+        if change is None and math.inf in (certain, uncertain):  # a diverged run (+∞)
+            checks.append(Check(metric, None, False, (certain, uncertain, math.inf), ()))
+            continue
         if change is None:
             missing = tuple(r for r in (why_certain, why_uncertain) if r) or ("zero certain error",)
             checks.append(Check(metric, None, None, (certain, uncertain, None), missing))

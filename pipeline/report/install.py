@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 
 OWNED_ENTRIES = ("metrics.json", "tables", "figures", "report.md")
 SWEEP_LINK = "sweep"  # the sweep folder as report.md links it (results/sweep beside report.md)
+TUNE_LINK = "tune"  # likewise the tune study's folder (results/tune)
 
 
 @contextmanager
@@ -82,13 +83,16 @@ def write_report(
     reaching_band: float,
     steady_state_from_s: float = 0.0,
     sweep: SweepAnalysis | None = None,
+    tuned: Any = None,
     progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Write metrics.json, tables/, figures/ and report.md into `out_dir` as a whole and
     return the all_metrics() dict. `chattering_cutoff_hz` [Hz], `reaching_band` [rad/s],
     `steady_state_from_s` [s] (T₀ of the "t ≥ T₀" columns, verdict lines and findings);
     `sweep`: a sweep's claims, for the "Over the scenario space" section (linking to its
-    folder `out_dir/sweep`, written by `studies.install.write_sweep_claims`); `progress(message)`
+    folder `out_dir/sweep`, written by `studies.install.write_sweep_claims`); `tuned`: a tune
+    study's `studies.tuned.TunedAnalysis`, for "Tuned with the same budget" (linking to
+    `out_dir/tune`); `progress(message)`
     is called before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
     out_dir = Path(out_dir)
 
@@ -128,10 +132,15 @@ def write_report(
         section = None
         if sweep is not None:
             section = sweep_section_markdown(sweep, metrics, unavailable, link_prefix=SWEEP_LINK)
+        tuned_section = None
+        if tuned is not None:
+            from stsmc.pipeline.studies.tuned import tuned_section_markdown
+
+            tuned_section = tuned_section_markdown(tuned, TUNE_LINK).splitlines()
         atomic_write_text(
             folder / "report.md",
             report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
-                            sweep_section=section),
+                            sweep_section=section, tuned_section=tuned_section),
         )
 
         step(f"install into {out_dir}")

@@ -10,7 +10,7 @@ from typing import Any
 
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES, RunLog
 from stsmc.pipeline.metrics import run_key
-from stsmc.pipeline.report.claims import Verdict
+from stsmc.pipeline.report.claims import UNUSABLE_RULE, Verdict
 from stsmc.pipeline.report.common import MISSING, RunKey, escape_cell, provenance_line
 from stsmc.pipeline.report.findings import findings_markdown
 from stsmc.pipeline.report.tables import Table
@@ -162,10 +162,12 @@ def report_markdown(
     unavailable: Mapping[RunKey, str],
     *,
     sweep_section: Sequence[str] | None = None,
+    tuned_section: Sequence[str] | None = None,
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
-    `studies.markdown.sweep_section_markdown`) right after the single-run verdicts."""
+    `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
+    `tuned_section` (lines of `studies.tuned.tuned_section_markdown`)."""
     provenance = metrics["provenance"]
     lines = [
         "# stsmc: reproduction of HOSTSMC vs ESMC vs TSMC (PUMA 560)",
@@ -193,9 +195,11 @@ def report_markdown(
     for verdict in verdicts:
         cells = [verdict.claim, f"**{verdict.outcome}**", verdict.details]
         lines.append("| " + " | ".join(escape_cell(cell) for cell in cells) + " |")
-    lines.append("")
+    lines += ["", UNUSABLE_RULE, ""]
     if sweep_section:
         lines += [*sweep_section, ""]
+    if tuned_section:
+        lines += [*tuned_section, ""]
     lines += findings_markdown(metrics, unavailable)
 
     for table in tables:

@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from stsmc.pipeline.report.claims import OUTCOMES, decide_claim
+from stsmc.pipeline.report.claims import OUTCOMES, UNUSABLE_RULE, decide_claim
 from stsmc.pipeline.report.common import RunKey, escape_cell, format_number, steady_state_start
 from stsmc.pipeline.studies.claims import (
     PAPER_CLAIMS,
@@ -115,8 +115,8 @@ def sweep_section_markdown(
         f"{by_status['diverged']} diverged, {by_status['error']} error "
         f"([runs by status]({link_prefix}/tables/runs.md)). Each claim is decided in each "
         "scenario by the same rule as the verdicts above; k/n counts the scenarios where it "
-        "holds among those whose runs it needs all finished (the rest are *not usable*, counted "
-        f"by reason). Intervals: exact Clopper–Pearson 95 %. T₀ = {t0} s.",
+        "holds among those where it could be decided (the rest are *not usable*, counted by "
+        f"reason). {UNUSABLE_RULE} Intervals: exact Clopper–Pearson 95 %. T₀ = {t0} s.",
         "",
         "A single-run verdict **survives** the sweep when the sweep's interval lies wholly on "
         "its side of ½ (reproduced: the claim holds in most setups; not reproduced: in few); "

@@ -330,7 +330,8 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
 def _checked(result: Mapping[str, Any], task: Task, store: PartStore) -> dict[str, Any]:
     """A task's result without its echoed design, which must be the design asked for: a kept
     part made from other proposals (another sampler) cannot be reused."""
-    result = dict(result)
+    # as a kept part reads it back (JSON, sorted keys): kept and computed give the same table
+    result = json.loads(json.dumps(result, sort_keys=True))
     design = result.pop("design", None)
     if json.loads(json.dumps(design)) != json.loads(json.dumps(task.args[4])):
         raise StudyError(f"{store.path(task.key)}: --resume: this trial was proposed with "

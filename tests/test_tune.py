@@ -1,0 +1,204 @@
+"""`stsmc tune` (SPEC §9): a tiny study (2 setups × 3 controllers × 4 trials × 1 s) on real
+Dask worker processes — the same trials.parquet bytes with 1 or 2 workers, after SIGINT and
+--resume, and after a scheduler killed mid-study and --resume; bad input is one line, exit 2,
+nothing written; the tuned claims on hand-made trials."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials
+
+REPO = Path(__file__).resolve().parents[1]
+STSMC = Path(sys.executable).with_name("stsmc")
+TRIALS, DURATION = 4, 1.0
+SETUPS = ("default", "3")
+
+
+def tune_args(out: Path, *extra: str | Path, params: Path = REPO / "params.yaml") -> list[str]:
+    args = [str(STSMC), "tune", "-p", str(params), "--trials", str(TRIALS), "--duration",
+            str(DURATION), "--out", str(out), "-q"]
+    for setup in SETUPS:
+        args += ["--scenario", setup]
+    return args + [str(x) for x in extra]
+
+
+def run_tune_cli(out: Path, *extra: str | Path, params: Path = REPO / "params.yaml",
+                 timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run(tune_args(out, *extra, params=params), capture_output=True, text=True,
+                          cwd="/", timeout=timeout, check=False)
+
+
+def parts(out: Path) -> list[Path]:
+    return sorted((out / "parts").glob("trial-*.json")) if (out / "parts").is_dir() else []
+
+
+def wait_for_parts(out: Path, count: int, timeout: float = 180) -> None:
+    deadline = time.monotonic() + timeout
+    while len(parts(out)) < count:
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {count} finished trials")
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The uninterrupted tiny study on a LocalCluster of 2 worker processes."""
+    out = tmp_path_factory.mktemp("tune") / "two-workers"
+    done = run_tune_cli(out, "--workers", "2")
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_tiny_tune_writes_every_trial_its_fronts_and_claims(reference) -> None:
+    frame, metadata = read_trials(reference / TRIALS_FILE)
+    uncertain = frame[frame.condition == "uncertain"]
+    # per setup and controller: the rule-designed point and T tuned trials, each exactly once
+    assert len(uncertain) == len(SETUPS) * 3 * (TRIALS + 1)
+    assert not frame.duplicated(["setup", "controller", "trial", "condition"]).any()
+    assert set(uncertain.trial) == {-1, *range(TRIALS)}
+    assert metadata["setups"] == list(SETUPS) and metadata["trials"] == TRIALS
+    # every front point (and every rule point) was run again certain
+    fronts = uncertain[uncertain.on_front]
+    certain = frame[frame.condition == "certain"]
+    assert len(certain) == len(fronts) + len(SETUPS) * 3
+    assert len(fronts) >= len(SETUPS) * 3  # every search has a front
+    for column in ("design_sliding_slope", "gain_alpha_j1", "rms_error_m",
+                   "torque_total_variation_nm_per_s", "status"):
+        assert column in frame.columns
+    # the design a trial ran with is the design its gains came from: α is the surface slope
+    ok = frame[frame.status == "ok"]
+    assert (ok.design_sliding_slope == ok.gain_alpha_j1).all()
+    import json
+
+    claims = json.loads((reference / "claims.json").read_text())["claims"]
+    for name in ("tuned/dominates/hostsmc>esmc", "tuned/ranking/rms_error_m/matched_tv",
+                 "tuned/insensitivity/hostsmc/rms_error_m"):
+        assert {"k", "n", "share", "ci95"} <= set(claims[name])
+    assert sorted(p.name for p in (reference / "figures").iterdir()) == [
+        f"front-{s}.png" for s in sorted(SETUPS)]
+    assert not (reference / "parts").exists()
+
+
+def test_one_worker_gives_the_same_bytes(reference, tmp_path) -> None:
+    done = run_tune_cli(tmp_path / "one", "--workers", "1")
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "one" / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
+
+
+def test_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen(tune_args(out, "--workers", "1"), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, cwd="/", start_new_session=True)
+    try:
+        wait_for_parts(out, 8)  # past the rule points, inside the first batch
+        os.killpg(process.pid, signal.SIGINT)  # as Ctrl-C: the whole process group
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    kept = len(parts(out))
+    assert not (out / TRIALS_FILE).exists()
+    resumed = run_tune_cli(out, "--workers", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{kept} kept" in resumed.stdout
+    assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
+
+
+def test_scheduler_killed_mid_tune_is_one_line_and_resume_goes_on(
+    reference, external_processes, tmp_path
+) -> None:
+    address, scheduler, _ = external_processes
+    out = tmp_path / "lost"
+    process = subprocess.Popen(tune_args(out, "--scheduler", address, "--connect-timeout", "60"),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
+    try:
+        wait_for_parts(out, 3)
+        os.killpg(scheduler.pid, signal.SIGKILL)
+        _, stderr = process.communicate(timeout=240)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=10)
+    assert process.returncode == 1, stderr
+    assert len(stderr.strip().splitlines()) == 1, stderr
+    assert stderr.startswith(f"error: scheduler {address}: lost mid-tune") and "--resume" in stderr
+    resumed = run_tune_cli(out, "--workers", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("edit", "extra", "message"),
+    [
+        ({"sweep.factors.alpha_slope": 2.0}, (), "unknown key 'sweep.factors.alpha_slope'"),
+        ({"sweep.factors.sliding_slope": {"distribution": "uniform", "low": 5.0, "high": 5.0}},
+         (), "empty or inverted"),
+        ({"sweep.factors.tsmc_gain_margin": {"distribution": "uniform", "low": 0.5, "high": 2.0}},
+         (), "≥ 1"),
+        ({}, ("--trials", "0"), "--trials must be a positive"),
+        ({}, ("--scenario", "100000"), "out of range"),
+        ({}, ("--scenario", "fifth"), "expected 'default' or a sweep scenario index"),
+    ],
+    ids=["unknown-factor", "empty-range", "margin-below-1", "trials-0", "scenario-out-of-range",
+         "scenario-not-a-number"],
+)
+def test_bad_input_is_one_line_exit_2_nothing_written(write_params, tmp_path, edit, extra,
+                                                      message) -> None:
+    path = write_params(edit) if edit else REPO / "params.yaml"
+    out = tmp_path / "out"
+    args = [str(STSMC), "tune", "-p", str(path), "--out", str(out), "-q", *extra]
+    done = subprocess.run(args, capture_output=True, text=True, cwd="/", timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and message in done.stderr, done.stderr
+    assert not out.exists()
+
+
+def test_tuned_claims_on_hand_made_trials() -> None:
+    """Two setups, made-up objectives: in 'a' HOSTSMC's front dominates and it ranks first at
+    the matched budget, and its point is insensitive; in 'b' HOSTSMC diverged everywhere (+∞):
+    dominated, last, and its ranking fails — never dropped."""
+    from stsmc.pipeline.studies.tuned import analyse
+
+    rows = []
+
+    def add(setup, controller, trial, rms, tv, status="ok", condition="uncertain", front=False):
+        rows.append({"setup": setup, "controller": controller, "trial": trial,
+                     "condition": condition, "status": status, "on_front": front,
+                     "rms_error_m": rms, "torque_total_variation_nm_per_s": tv})
+
+    for setup in ("a", "b"):
+        for c, scale in (("tsmc", 3.0), ("esmc", 2.0), ("hostsmc", 1.0)):
+            diverged = setup == "b" and c == "hostsmc"
+            for trial in range(4):
+                add(setup, c, trial, scale * (1 + trial), 100.0 * (4 - trial),
+                    status="diverged" if diverged else "ok", front=not diverged)
+                if not diverged:
+                    add(setup, c, trial, scale * (1 + trial) * 1.01, 0.0, condition="certain",
+                        front=True)
+            add(setup, c, -1, math.nan, math.nan)  # a rule point: never a tuned trial
+    frame = pd.DataFrame(rows)
+    analysis = analyse(frame, {"setups": ["a", "b"], "trials": 4, "duration_s": 1.0})
+    a, b = analysis.decisions
+    assert a.dominates["hostsmc>esmc"] and a.dominates["esmc>tsmc"] and not a.dominates["tsmc>esmc"]
+    assert a.ranking is True and a.insensitivity is True
+    assert a.hostsmc_ratio == pytest.approx(1 / 1.01, rel=1e-12)
+    assert b.dominates["esmc>hostsmc"] and not b.dominates["hostsmc>esmc"]
+    assert b.best["hostsmc"] == math.inf and b.ranking is False and b.insensitivity is None
+    claims = analysis.claims
+    assert (claims["tuned/ranking/rms_error_m/matched_tv"].k,
+            claims["tuned/ranking/rms_error_m/matched_tv"].n) == (1, 2)
+    assert (claims["tuned/insensitivity/hostsmc/rms_error_m"].k,
+            claims["tuned/insensitivity/hostsmc/rms_error_m"].n) == (1, 1)
