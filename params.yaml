@@ -116,7 +116,7 @@ sweep:
   # uncertain plant. A factor is a fixed value, {distribution: uniform | log_uniform, low, high}
   # or {distribution: choice, values: [...]}. Scales act on conditions.uncertain above.
   seed: 2018                # -, Sobol scrambling and the scenarios' SeedSequence
-  scenarios: 64             # -, N: ±13 % at 95 % for a share near ½ (exact: [37, 63] %); raise it on a cluster
+  scenarios: 128            # -, N: ±9 % at 95 % for a share near ½ (exact: [41, 59] %); raise it on a cluster
   duration: 10.0            # s, simulated time of every run
   controllers: [tsmc, esmc, hostsmc]
   conditions: [certain, uncertain]

@@ -151,6 +151,19 @@ def factor_effects(
     return effects
 
 
+def factor_kind(factor: str) -> str:
+    """"design" for the designer's choices (SPEC §9), "setup" for the paper's unknowns."""
+    from stsmc.pipeline.studies.scenarios import DESIGN_FACTORS
+
+    return "design" if factor in DESIGN_FACTORS else "setup"
+
+
+def deciding_factor(factors: ClaimFactors) -> FactorEffect | None:
+    """The factor with the largest PAWN index (None when no factor's bins differ)."""
+    order = ranked(factors.effects)
+    return order[0] if order and order[0].pawn_median else None
+
+
 def ranked(effects: Sequence[FactorEffect]) -> list[FactorEffect]:
     """Most influential first: PAWN median, then max, then name (deterministic ties)."""
     scored = [e for e in effects if e.pawn_median is not None]
@@ -181,7 +194,8 @@ def deciding_sentence(
     best = max(filled, key=lambda b: (b.share, b.n))
     worst = min(filled, key=lambda b: (b.share, -b.n))
     categorical = is_categorical(specs[top.factor])
-    text = (f"depends most on {top.factor} (PAWN median {top.pawn_median:.2f}, max "
+    text = (f"depends most on {top.factor}, a {factor_kind(top.factor)} factor (PAWN median "
+            f"{top.pawn_median:.2f}, max "
             f"{top.pawn_max:.2f}): holds in {_bin_text(top.factor, best, categorical)} vs "
             f"{_bin_text(top.factor, worst, categorical)}")
     if best.ci95[0] <= worst.ci95[1]:

@@ -90,6 +90,34 @@ def _claim_row(analysis: SweepAnalysis, result: ClaimResult) -> list[str]:
             not_usable_text(result.share), analysis.factors[result.claim.name].sentence]
 
 
+def _design_or_setup_table(analysis: SweepAnalysis) -> list[str]:
+    """Per paper claim (and each part of it): whether a design factor (SPEC §9: α, the margins,
+    μ, HOSTSMC's rule) or a setup factor (the paper's unknowns) decides it, and the strongest
+    of each kind."""
+    from stsmc.pipeline.studies.factors import deciding_factor, factor_kind, ranked
+
+    rows = []
+    names = [*PAPER_CLAIMS, *(r.claim.name for r in analysis.results if not r.claim.steady_state
+                              and r.claim.name.startswith(("pairwise/", "insensitivity/")))]
+    for name in names:
+        factors = analysis.factors[name]
+        top = deciding_factor(factors)
+        order = ranked(factors.effects)
+        strongest = {}
+        for effect in order:
+            if effect.pawn_median:
+                strongest.setdefault(factor_kind(effect.factor), effect)
+        cells = [f"{e.factor} ({e.pawn_median:.2f})" if (e := strongest.get(kind)) else "—"
+                 for kind in ("design", "setup")]
+        decided = "—" if top is None else f"**{factor_kind(top.factor)}** ({top.factor})"
+        rows.append([analysis.result(name).claim.text, decided, *cells])
+    header = ["claim", "decided by", "strongest design factor (PAWN median)",
+              "strongest setup factor (PAWN median)"]
+    return ["**Design or setup: which decides each claim** (the largest PAWN index, by kind; "
+            "a design factor is the designer's choice above the rules' bounds, SPEC §9)", "",
+            *_table(header, rows)]
+
+
 def sweep_section_markdown(
     analysis: SweepAnalysis,
     metrics: Mapping[str, Any] | None = None,
@@ -147,6 +175,7 @@ def sweep_section_markdown(
               "overall share; by chance alone a slice of m scenarios differs by ≈ "
               "sqrt(p(1 − p)/m), so at this N only large values mean much. Per factor and "
               f"claim: [sensitivity.md]({link_prefix}/tables/sensitivity.md).", ""]
+    lines += _design_or_setup_table(analysis) + [""]
     for key, window in (("sensitivity/whole_run", "whole run"), ("sensitivity/steady", "t ≥ T₀")):
         caption = f"PAWN median per claim and factor ({window})"
         name = figure_name(key).removeprefix("claim_")
