@@ -375,8 +375,10 @@ def test_signal_stops_all_workers_and_leaves_only_complete_logs(
     assert f"interrupted ({signal.Signals(signum).name})" in stderr
     assert "Traceback" not in stderr
     names = assert_only_complete_logs(out, duration_steps=10_000)
-    # two workers: at most the two runs in flight can have finished; the four queued never start
-    assert len(names) <= 2, names
+    # two workers: at most the two runs in flight and the one a worker took up the moment it
+    # finished its first (ProcessPoolExecutor hands out one call ahead; a run now takes ≈ 0.7 s,
+    # so that one can finish within the stop's 0.1 s check) — the other three never start
+    assert len(names) <= 3, names
     assert_process_group_gone(process.pid)
 
 
