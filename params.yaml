@@ -164,5 +164,5 @@ tune:
   batch: 8                # -, trials asked together and told in trial order (any number of workers)
   duration: 10.0          # s, simulated time of every run
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
-  scenarios: [0, 1, 2, 3, 4]  # -, sweep scenario indices: their setups (the sweep's nearest to the paper)
+  scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the committed sweep's five nearest to the paper
   controllers: [tsmc, esmc, hostsmc]
