@@ -22,6 +22,22 @@ ParamsOption = Annotated[
     Path, typer.Option("--params", "-p", help="Parameter file (YAML).", show_default=True)
 ]
 
+# The options of the studies on Dask (`stsmc sweep`, `stsmc tune`)
+WorkersOption = Annotated[int, typer.Option(
+    "--workers", "-w", help="Worker processes of the local Dask cluster (not used with "
+    "--scheduler).")]
+SchedulerOption = Annotated[str | None, typer.Option(
+    "--scheduler", envvar="DASK_SCHEDULER_ADDRESS", show_default=False,
+    help="Address of a running Dask scheduler (tcp://HOST:PORT); default: a local cluster.")]
+ConnectTimeoutOption = Annotated[float, typer.Option(
+    "--connect-timeout", help="Seconds to wait for --scheduler and its first worker.", min=0.1)]
+ProgressQuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+
+
+def check_workers_option(workers: int) -> None:
+    if workers < 1:
+        raise ParamsError(f"--workers must be at least 1, got {workers}")
+
 
 def fail(message: str, code: int = EXIT_BAD_INPUT) -> typer.Exit:
     """Print one line on stderr and return the Exit to raise."""

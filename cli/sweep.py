@@ -9,8 +9,13 @@ import typer
 
 from stsmc.cli.common import (
     EXIT_FAILED,
+    ConnectTimeoutOption,
     ParamsOption,
+    ProgressQuietOption,
+    SchedulerOption,
+    WorkersOption,
     check_duration_option,
+    check_workers_option,
     fail,
     handles_errors,
 )
@@ -22,8 +27,7 @@ def _check_options(scenarios: int | None, duration: float | None, workers: int) 
     if scenarios is not None and scenarios < 1:
         raise ParamsError(f"--scenarios must be a positive number of scenarios, got {scenarios}")
     check_duration_option(duration)
-    if workers < 1:
-        raise ParamsError(f"--workers must be at least 1, got {workers}")
+    check_workers_option(workers)
 
 
 def register(app: typer.Typer) -> None:
@@ -37,13 +41,8 @@ def register(app: typer.Typer) -> None:
         duration: Annotated[float | None, typer.Option(
             "--duration", "-d", help="Simulated seconds per run (overrides sweep.duration).",
             show_default=False)] = None,
-        workers: Annotated[int, typer.Option(
-            "--workers", "-w", help="Worker processes of the local Dask cluster (not used "
-            "with --scheduler).")] = default_jobs(),
-        scheduler: Annotated[str | None, typer.Option(
-            "--scheduler", envvar="DASK_SCHEDULER_ADDRESS", show_default=False,
-            help="Address of a running Dask scheduler (tcp://HOST:PORT); default: a local "
-            "cluster.")] = None,
+        workers: WorkersOption = default_jobs(),
+        scheduler: SchedulerOption = None,
         out: Annotated[Path, typer.Option("--out", "-o", help="Folder for runs.parquet.")] = Path(
             "results/sweep"),
         resume: Annotated[bool, typer.Option(
@@ -52,10 +51,8 @@ def register(app: typer.Typer) -> None:
         logs: Annotated[Path | None, typer.Option(
             "--logs", help="Also write every run's MCAP log (with the true λ) under this folder.",
             show_default=False)] = None,
-        connect_timeout: Annotated[float, typer.Option(
-            "--connect-timeout", help="Seconds to wait for --scheduler and its first worker.",
-            min=0.1)] = 10.0,
-        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+        connect_timeout: ConnectTimeoutOption = 10.0,
+        quiet: ProgressQuietOption = False,
     ) -> None:
         """Run N scenarios × controllers × conditions on Dask; write DIR/runs.parquet."""
         from stsmc.pipeline.studies.engine import StudyError, progress_bar

@@ -7,7 +7,18 @@ from typing import Annotated
 
 import typer
 
-from stsmc.cli.common import EXIT_FAILED, ParamsOption, check_duration_option, fail, handles_errors
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ConnectTimeoutOption,
+    ParamsOption,
+    ProgressQuietOption,
+    SchedulerOption,
+    WorkersOption,
+    check_duration_option,
+    check_workers_option,
+    fail,
+    handles_errors,
+)
 from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params, with_values
 
@@ -27,21 +38,14 @@ def register(app: typer.Typer) -> None:
         duration: Annotated[float | None, typer.Option(
             "--duration", "-d", help="Simulated seconds per run (overrides tune.duration).",
             show_default=False)] = None,
-        workers: Annotated[int, typer.Option(
-            "--workers", "-w", help="Worker processes of the local Dask cluster (not used "
-            "with --scheduler).")] = default_jobs(),
-        scheduler: Annotated[str | None, typer.Option(
-            "--scheduler", envvar="DASK_SCHEDULER_ADDRESS", show_default=False,
-            help="Address of a running Dask scheduler (tcp://HOST:PORT); default: a local "
-            "cluster.")] = None,
+        workers: WorkersOption = default_jobs(),
+        scheduler: SchedulerOption = None,
         out: Annotated[Path, typer.Option("--out", "-o", help="Folder for trials.parquet, "
                                           "claims.json and figures.")] = Path("results/tune"),
         resume: Annotated[bool, typer.Option(
             "--resume", help="Keep the trials of the same study in --out; run the rest.")] = False,
-        connect_timeout: Annotated[float, typer.Option(
-            "--connect-timeout", help="Seconds to wait for --scheduler and its first worker.",
-            min=0.1)] = 10.0,
-        quiet: Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")] = False,
+        connect_timeout: ConnectTimeoutOption = 10.0,
+        quiet: ProgressQuietOption = False,
     ) -> None:
         """Tune every controller's design on each setup with the same budget; write
         DIR/trials.parquet, DIR/claims.json and DIR/figures/."""
@@ -52,8 +56,7 @@ def register(app: typer.Typer) -> None:
         if trials is not None and trials < 1:
             raise ParamsError(f"--trials must be a positive number of trials, got {trials}")
         check_duration_option(duration)
-        if workers < 1:
-            raise ParamsError(f"--workers must be at least 1, got {workers}")
+        check_workers_option(workers)
         params_ = load_params(params)
         overrides = {}
         if trials is not None:

@@ -41,6 +41,8 @@ from stsmc.pipeline.controllers.compiled import (
     TORQUE,
     VELOCITY,
     VELOCITY_ESTIMATE,
+    measure,
+    within_bounds,
 )
 from stsmc.pipeline.interfaces import (
     Controller,
@@ -154,24 +156,22 @@ class Measurement:
     controllers' input changes; the divergence check and the log keep the true q."""
 
     def __init__(self, config: MeasurementConfig, *, steps: int, seed: int):
-        self.noise = None
+        # as the compiled step takes them: no noise = no rows, no encoder = a resolution of 0
+        self.noise = np.zeros((0, NUM_JOINTS))  # (steps, n) [rad]
         if config.noise_std > 0.0:
             rng = np.random.default_rng(np.random.SeedSequence(seed))
             self.noise = rng.normal(0.0, config.noise_std, size=(steps, NUM_JOINTS))
-        self.resolution = None
+        self.resolution = np.zeros(NUM_JOINTS)  # (n,) [rad]
         if config.quantization == "encoder":
             self.resolution = 2.0 * np.pi / (config.encoder_counts * np.abs(np.array(GEAR_RATIO)))
 
     @property
     def is_exact(self) -> bool:
-        return self.noise is None and self.resolution is None
+        return len(self.noise) == 0 and not self.resolution.any()
 
     def __call__(self, k: int, q: np.ndarray) -> np.ndarray:
-        if self.noise is not None:
-            q = q + self.noise[k]
-        if self.resolution is not None:
-            q = np.round(q / self.resolution) * self.resolution
-        return q
+        """q as measured at step k: the compiled step's own function (`compiled.measure`)."""
+        return measure(np.ascontiguousarray(q, dtype=float), k, self.noise, self.resolution)
 
 
 @dataclass
@@ -201,9 +201,8 @@ def python_step(controller: Controller, run: RunBuffers, measurement: Measuremen
         row[SLIDING], row[VELOCITY_ESTIMATE] = out.sliding, out.velocity_estimate
         if out.z1 is not None:
             row[RECORD_Z1], row[RECORD_Z2], row[RECORD_Z3] = out.z1, out.z2, out.z3
-        # NaN fails both comparisons, so a non-finite state or torque is caught here too
-        return bool(np.abs(q - ref.q).max() <= run.max_joint_error
-                    and np.abs(out.tau).max() <= run.max_torque)
+        return bool(within_bounds(q, ref.q, np.ascontiguousarray(out.tau, dtype=float),
+                                  run.max_joint_error, run.max_torque))
 
     return step
 
@@ -231,15 +230,12 @@ class ControllerAdapter(LeafSystem):
         self._max_torque = max_torque
         # q_d, q̇_d, q̈_d of every control instant, computed once (not per step)
         samples = reference(np.arange(steps) * control_period)
-        exact = measurement is None or measurement.is_exact
         self.run = RunBuffers(
             times=np.zeros(steps),
             record=np.full((steps, RECORD_CHANNELS, NUM_JOINTS), np.nan),
             reference=np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a])),
-            noise=(measurement.noise if not exact and measurement.noise is not None
-                   else np.zeros((0, NUM_JOINTS))),
-            resolution=(measurement.resolution if not exact and measurement.resolution is not None
-                        else np.zeros(NUM_JOINTS)),
+            noise=np.zeros((0, NUM_JOINTS)) if measurement is None else measurement.noise,
+            resolution=np.zeros(NUM_JOINTS) if measurement is None else measurement.resolution,
             max_joint_error=float(max_joint_error),
             max_torque=float(max_torque),
         )

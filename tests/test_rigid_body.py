@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stsmc.models.puma560 import DrakeDynamics, PlantVariation
+from stsmc.models.puma560 import GEAR_RATIO, DrakeDynamics, PlantVariation
 from stsmc.models.rigid_body import CompiledDynamics, KinematicTree
 from stsmc.pipeline.config import load_params, with_duration
 from stsmc.pipeline.controllers import make_controller
@@ -207,21 +207,25 @@ def test_compiled_code_comes_from_the_disk_cache_in_a_new_process():
     assert misses == 0 and hits >= 1, done.stdout
 
 
-def test_compiled_measurement_equals_the_python_one():
-    """Noise then encoder rounding, compiled (`measure`) and in numpy (`Measurement`): bit for
-    bit, with each alone and both."""
+def test_measurement_is_noise_then_encoder_rounding():
+    """What the controllers measure (`Measurement`, i.e. the compiled step's `measure`), against
+    the definition written here in numpy: q + noise_k, then rounded to the nearest multiple of
+    the encoder's resolution — bit for bit, with each alone and both, and the seeded noise."""
     from stsmc.pipeline.config import MeasurementConfig
-    from stsmc.pipeline.controllers.compiled import measure
     from stsmc.pipeline.simulate import Measurement
 
     q = np.random.default_rng(4).uniform(-2.0, 2.0, (50, 6))
+    resolution = 2.0 * np.pi / (1000 * np.abs(np.array(GEAR_RATIO)))
     for noise_std, quantization in ((1e-4, "none"), (0.0, "encoder"), (1e-4, "encoder")):
         config = MeasurementConfig(noise_std=noise_std, quantization=quantization, encoder_counts=1000)
-        python = Measurement(config, steps=50, seed=5)
-        noise = python.noise if python.noise is not None else np.zeros((0, 6))
-        resolution = python.resolution if python.resolution is not None else np.zeros(6)
+        measured = Measurement(config, steps=50, seed=5)
+        noise = (np.random.default_rng(np.random.SeedSequence(5)).normal(0.0, noise_std, (50, 6))
+                 if noise_std else np.zeros((50, 6)))
         for k in range(50):
-            np.testing.assert_array_equal(measure(q[k], k, noise, resolution), python(k, q[k]))
+            expected = q[k] + noise[k] if noise_std else q[k]
+            if quantization == "encoder":
+                expected = np.round(expected / resolution) * resolution
+            np.testing.assert_array_equal(measured(k, q[k]), expected)
 
 
 def test_state_read_from_the_plant_context_is_the_input_port_value(params, gains, monkeypatch):

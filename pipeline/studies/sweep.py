@@ -185,32 +185,40 @@ def rows_frame(rows: list[dict[str, Any]], factors: list[str]):
     return frame[_column_order(list(frame.columns), factors)].reset_index(drop=True)
 
 
-def _write_parquet(frame, stream: IO[bytes], metadata: Mapping[str, Any], *,
-                   checksums: bool = False) -> None:
-    """Write `frame` with the sweep's `metadata` (under PARQUET_METADATA_KEY) to `stream`;
-    `checksums`: a CRC per page, so damaged data is refused on reading, never read as values."""
+def write_parquet(frame, stream: IO[bytes], metadata: Mapping[str, Any], *,
+                  key: bytes = PARQUET_METADATA_KEY, checksums: bool = False) -> None:
+    """Write `frame` with a study's `metadata` (JSON under `key`: the sweep's by default) to
+    `stream`; `checksums`: a CRC per page, so damaged data is refused on reading, never read
+    as values."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     table = pa.Table.from_pandas(frame, preserve_index=False)
     table = table.replace_schema_metadata({
         **(table.schema.metadata or {}),
-        PARQUET_METADATA_KEY: json.dumps(metadata, sort_keys=True).encode(),
+        key: json.dumps(metadata, sort_keys=True).encode(),
     })
     pq.write_table(table, stream, compression="zstd", write_page_checksum=checksums)
 
 
-def read_sweep_metadata(path: Path) -> dict[str, Any]:
-    """The sweep's own metadata stored in a runs/part file (sweep section, factors, identity)."""
+def read_parquet_metadata(path: Path, *, key: bytes = PARQUET_METADATA_KEY,
+                          what: str = "sweep") -> dict[str, Any]:
+    """A study's own metadata (JSON under `key`) stored in one of its Parquet files; a file
+    that is not one is a StudyError (one line)."""
     import pyarrow.parquet as pq
 
     try:
         metadata = pq.read_schema(path).metadata or {}
     except Exception as exc:  # pyarrow raises ArrowInvalid / OSError for a broken file
         raise StudyError(f"{path}: not a readable Parquet file ({exc})") from None
-    if PARQUET_METADATA_KEY not in metadata:
-        raise StudyError(f"{path}: not a stsmc sweep table (no {PARQUET_METADATA_KEY.decode()} metadata)")
-    return json.loads(metadata[PARQUET_METADATA_KEY])
+    if key not in metadata:
+        raise StudyError(f"{path}: not a stsmc {what} table (no {key.decode()} metadata)")
+    return json.loads(metadata[key])
+
+
+def read_sweep_metadata(path: Path) -> dict[str, Any]:
+    """The sweep's own metadata stored in a runs/part file (sweep section, factors, identity)."""
+    return read_parquet_metadata(path)
 
 
 @dataclass(frozen=True)
@@ -223,7 +231,7 @@ class RowsParquet:
     suffix: str = ".parquet"
 
     def write(self, value: Any, stream: IO[bytes], stamp: Mapping[str, Any]) -> None:
-        _write_parquet(rows_frame(value, list(self.factors)), stream, stamp, checksums=True)
+        write_parquet(rows_frame(value, list(self.factors)), stream, stamp, checksums=True)
 
     def read_stamp(self, path: Path) -> Mapping[str, Any]:
         return read_sweep_metadata(path)
@@ -278,7 +286,7 @@ class SweepStore(PartStore):
         rows = pd.concat(frames, ignore_index=True).to_dict("records")
         path = self.out_dir / RUNS_FILE
         with atomic_file(path, "wb") as stream:
-            _write_parquet(rows_frame(rows, self.factors), stream, self.metadata)
+            write_parquet(rows_frame(rows, self.factors), stream, self.metadata)
         self.remove()
         return path
 

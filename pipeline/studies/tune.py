@@ -360,11 +360,10 @@ def _rows(params: Params, searches: Sequence[_Search], rules: Mapping[int, Any],
 def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups: Sequence[str]) -> Path:
     """rows → trials.parquet (sorted, atomic), with the study's provenance as metadata."""
     import pandas as pd
-    import pyarrow as pa
-    import pyarrow.parquet as pq
 
     from stsmc.pipeline.metrics import atomic_file
     from stsmc.pipeline.provenance import package_version, source_revision
+    from stsmc.pipeline.studies.sweep import write_parquet
 
     frame = pd.DataFrame(rows)
     order = {name: i for i, name in enumerate(setups)}
@@ -375,29 +374,25 @@ def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups:
     first = ["setup", "controller", "trial", "condition", "status", "message", "rule_designed",
              "on_front"]
     frame = frame[first + [c for c in frame.columns if c not in first]].reset_index(drop=True)
-    table = pa.Table.from_pandas(frame, preserve_index=False)
     metadata = {"tune_hash": tune_hash(params, setups), "package_version": package_version(),
                 "git_revision": source_revision(), "setups": list(setups),
                 "trials": params.tune.trials, "batch": params.tune.batch,
                 "seed": params.tune.seed, "duration_s": params.tune.duration,
                 "objectives": list(OBJECTIVES)}
-    table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                           PARQUET_METADATA_KEY: json.dumps(metadata, sort_keys=True)})
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(path, "wb") as stream:
-        pq.write_table(table, stream)
+        write_parquet(frame, stream, metadata, key=PARQUET_METADATA_KEY)
     return path
 
 
 def read_trials(path: Path):
     """(frame, metadata) of a trials.parquet; StudyError (one line) if it is not one."""
-    import pyarrow.parquet as pq
+    import pandas as pd
 
+    from stsmc.pipeline.studies.sweep import read_parquet_metadata
+
+    metadata = read_parquet_metadata(path, key=PARQUET_METADATA_KEY, what="tune")
     try:
-        table = pq.read_table(path)
+        return pd.read_parquet(path), metadata
     except (OSError, ValueError) as exc:
         raise StudyError(f"{path}: not a readable trials table ({type(exc).__name__})") from None
-    raw = (table.schema.metadata or {}).get(PARQUET_METADATA_KEY)
-    if raw is None:
-        raise StudyError(f"{path}: not a tune table (no {PARQUET_METADATA_KEY.decode()} metadata)")
-    return table.to_pandas(), json.loads(raw)
