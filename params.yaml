@@ -166,3 +166,16 @@ tune:
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
   scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the committed sweep's five nearest to the paper
   controllers: [tsmc, esmc, hostsmc]
+
+calibrate:
+  seed: 1729              # -, seeds the sampler (with the batch), the noise of every trial and the samples around the best
+  trials: 300             # -, T: setups the search evaluates (the warm start included); raise it on a cluster
+  batch: 12               # -, trials asked together, told in trial order (CMA-ES: its population)
+  sampler: tpe            # -, tpe or cmaes (Optuna); compared on the same budget in docs/method.md
+  duration: 10.0          # s, simulated time of every run (the sweep's)
+  warm_start: 12          # -, the committed sweep's setups nearest the paper, evaluated first (0: none)
+  cmaes_sigma: 0.1        # -, CMA-ES's initial step in the factors' unit cube, around the best warm start
+  fixed: {}               # factor: value held, not searched (e.g. control_period: 0.001)
+  near_distance: 0.4      # -, the claims near the paper: every evaluated setup within this distance (a typical cell within ×1.5)
+  around: 32              # -, setups sampled around the best (Sobol in a box), for the claims there
+  around_radius: 0.05     # -, the box's half-width in the unit cube of every searched factor

@@ -15,6 +15,7 @@ except ImportError:  # pragma: no cover - older typer on the real click
     from click.exceptions import NoArgsIsHelpError, UsageError
 
 from stsmc.cli import (
+    calibrate,
     check,
     claims,
     gains,
@@ -66,7 +67,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (reproduce, run, sweep, tune, claims, report, replay, check, inspect, gains, model):
+for module in (reproduce, run, sweep, tune, calibrate, claims, report, replay, check, inspect,
+               gains, model):
     module.register(app)
 
 

@@ -360,6 +360,33 @@ class TuneConfig:
 
 
 @dataclass(frozen=True)
+class CalibrateConfig:
+    """`stsmc calibrate` (SPEC §10): a seeded search over the sweep's factors (their ranges:
+    `sweep.factors`) and the initial error's direction for the setup nearest the paper's
+    Tables 1–2."""
+
+    seed: int = field(metadata={"min": 0})  # -, seeds the sampler (with the batch), the
+    # measurement noise of every trial (one realisation for all) and the samples around the best
+    trials: int = field(metadata={"min": 1, "max": 100_000})  # -, T: setups the search
+    # evaluates, the warm start included
+    batch: int = field(metadata={"min": 1, "max": 10_000})  # -, trials asked together, then
+    # told in trial order (CMA-ES: its population): the same trials for any number of workers
+    sampler: Literal["tpe", "cmaes"]  # -, Optuna's TPE or CMA-ES
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of every run
+    warm_start: int = field(metadata={"min": 0, "max": 10_000})  # -, the sweep's nearest
+    # setups to the paper, evaluated first (0: none; needs the sweep's runs.parquet)
+    cmaes_sigma: float = field(metadata=_positive(max=1.0))  # -, CMA-ES's initial step in
+    # the unit cube of the factors (around the best warm-start setup)
+    fixed: dict[str, Any]  # factor → value held, not searched (e.g. control_period: 0.001)
+    near_distance: float = field(metadata=_positive())  # -, the claims near the paper: over
+    # every evaluated setup within this distance of Tables 1–2
+    around: int = field(metadata={"min": 0, "max": 100_000})  # -, setups sampled around the
+    # best (a Sobol sample in a box of the unit cube), for the claims there
+    around_radius: float = field(metadata=_positive(max=0.5))  # -, the box's half-width in
+    # the unit cube of every searched factor
+
+
+@dataclass(frozen=True)
 class Params:
     run: RunConfig
     simulation: SimulationConfig
@@ -369,6 +396,7 @@ class Params:
     report: ReportConfig
     sweep: SweepConfig
     tune: TuneConfig
+    calibrate: CalibrateConfig
     source: str = field(default="", compare=False)  # the file it came from (for messages)
 
     def to_dict(self) -> dict[str, Any]:
@@ -446,6 +474,10 @@ def _convert(value: Any, tp: Any, key: str, meta: dict[str, Any], src: str) -> A
         return tp.from_params(value, key, meta, src)
     if dataclasses.is_dataclass(tp):
         return _build(tp, value, key, src)
+    if origin is dict:  # a mapping of names to plain values, checked by the section's user
+        if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+            raise ParamsError(f"{src}: {key} must be a mapping of names to values, got {value!r}")
+        return dict(value)
     if origin is list:
         (item,) = args
         if not isinstance(value, list):
@@ -595,3 +627,25 @@ def validate_sweep(params: Params) -> None:
     if not (tune.default_setup or tune.scenarios):
         raise ParamsError(f"{src}: tune: no setup to tune on (default_setup is false and "
                           "scenarios is empty)")
+    validate_calibrate(params)
+
+
+def validate_calibrate(params: Params) -> None:
+    """calibrate.fixed names factors that the sweep varies, each with a value in its range."""
+    src = params.source or "<params>"
+    factors = params.sweep.factors
+    names = [f.name for f in dataclasses.fields(factors)]
+    for name, value in params.calibrate.fixed.items():
+        where = f"{src}: calibrate.fixed.{name}"
+        if name not in names:
+            raise ParamsError(f"{where}: unknown factor (allowed: {', '.join(names)})")
+        spec = getattr(factors, name)
+        if not spec.varies:
+            raise ParamsError(f"{where}: the sweep holds this factor fixed already")
+        if spec.distribution == "choice":
+            if value not in spec.values:
+                raise ParamsError(f"{where}: {value!r} is not one of "
+                                  f"{', '.join(str(v) for v in spec.values)}")
+        elif (isinstance(value, bool) or not isinstance(value, int | float)
+              or not spec.low <= value <= spec.high):
+            raise ParamsError(f"{where}: {value!r} is not a number in [{spec.low:g}, {spec.high:g}]")

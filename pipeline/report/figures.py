@@ -149,7 +149,8 @@ def _figure_joint1_torque(runs, condition, path: Path) -> None:
     save_figure(figure, path)
 
 
-def _figure_position_error(runs, condition, path: Path) -> None:
+def position_error_figure(runs, condition: str, path: Path) -> None:
+    """e_p(t) of each run in `runs` ({controller: RunLog}); `condition` names them in the title."""
     figure, axis = _single_axes(f"Output-position error e_p(t) = ‖p_d − p‖ — {condition} condition")
     for controller, log in _ordered(runs):
         axis.plot(
@@ -292,7 +293,7 @@ def write_figures(
             (
                 "Output-position error e_p(t) (cf. Fig. 8/11)",
                 "position_error",
-                _figure_position_error,
+                position_error_figure,
                 (),
             ),
             (

@@ -241,7 +241,16 @@ def scenario(params: Params, index: int, point: np.ndarray | None = None) -> Sce
     seeds = np.random.SeedSequence(sweep.seed, spawn_key=(index,)).spawn(2)
     signs = np.where(np.random.default_rng(seeds[0]).random(6) < 0.5, -1.0, 1.0)
     noise_seed = int(seeds[1].generate_state(1)[0])
+    return setup_scenario(params, index, values, signs=signs, noise_seed=noise_seed)
 
+
+def setup_scenario(params: Params, index: int, values: dict[str, Any], *, signs: np.ndarray,
+                   noise_seed: int) -> Scenario:
+    """The scenario of given factor `values` (every factor's), initial-error `signs` (±1 per
+    joint, flipped where q(0) would leave the limits) and measurement-noise seed: what a
+    sweep draws from (seed, i), and what a calibration searches."""
+    sweep = params.sweep
+    signs = np.asarray(signs, dtype=float).copy()
     data = params.to_dict()
     reference = family_reference(
         params.reference, values["reference_family"], amplitude_scale=values["amplitude_scale"],

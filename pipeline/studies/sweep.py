@@ -114,14 +114,22 @@ def run_scenario(
 ) -> list[dict[str, Any]]:
     """The Dask task: every controller × condition of scenario `index`, as table rows."""
     from stsmc.pipeline.config import params_from_dict
-    from stsmc.pipeline.design import resolve_gains
-    from stsmc.pipeline.metrics import run_metrics
-    from stsmc.pipeline.simulate import simulate_run
     from stsmc.pipeline.studies.scenarios import scenario as make_scenario
 
     params = params_from_dict(params_data, source=source)
+    return scenario_rows(params, make_scenario(params, index), provenance, logs_dir)
+
+
+def scenario_rows(params: Params, scenario: Any, provenance: dict[str, str],
+                  logs_dir: str | None = None) -> list[dict[str, Any]]:
+    """Every controller × condition of one `scenarios.Scenario`, as table rows (its index in
+    the `scenario` column)."""
+    from stsmc.pipeline.design import resolve_gains
+    from stsmc.pipeline.metrics import run_metrics
+    from stsmc.pipeline.simulate import simulate_run
+
     sweep, report = params.sweep, params.report
-    scenario = make_scenario(params, index)
+    index = scenario.index
     common = {"scenario": index, **_scenario_columns(scenario, params), **provenance,
               "params_hash": scenario.params.hash()}
     runs = [(c, k) for c in CONTROLLER_NAMES if c in sweep.controllers

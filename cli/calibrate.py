@@ -1,0 +1,113 @@
+"""`stsmc calibrate`: the setup nearest the paper's Tables 1–2, searched on Dask (SPEC §10)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ConnectTimeoutOption,
+    ParamsOption,
+    ProgressQuietOption,
+    SchedulerOption,
+    WorkersOption,
+    check_duration_option,
+    check_workers_option,
+    fail,
+    handles_errors,
+)
+from stsmc.cli.run import default_jobs
+from stsmc.pipeline.config import ParamsError, load_params, with_values
+
+
+def parse_fixed(items: list[str]) -> dict[str, object]:
+    """--fix NAME=VALUE (repeatable) → {name: value}; the value read as YAML (0.001, eq27)."""
+    import yaml
+
+    fixed: dict[str, object] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip():
+            raise ParamsError(f"--fix {item!r}: expected NAME=VALUE (e.g. control_period=0.001)")
+        try:
+            fixed[name.strip()] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ParamsError(f"--fix {item!r}: the value is not a number or a name") from None
+    return fixed
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    @handles_errors
+    def calibrate(
+        params: ParamsOption = Path("params.yaml"),
+        trials: Annotated[int | None, typer.Option(
+            "--trials", "-t", help="Setups the search evaluates, the warm start included "
+            "(overrides calibrate.trials).", show_default=False)] = None,
+        duration: Annotated[float | None, typer.Option(
+            "--duration", "-d", help="Simulated seconds per run (overrides calibrate.duration).",
+            show_default=False)] = None,
+        sampler: Annotated[str | None, typer.Option(
+            "--sampler", help="tpe or cmaes (overrides calibrate.sampler).",
+            show_default=False)] = None,
+        fix: Annotated[list[str] | None, typer.Option(
+            "--fix", help="Hold a factor, NAME=VALUE (repeatable; adds to calibrate.fixed).",
+            show_default=False)] = None,
+        sweep: Annotated[Path, typer.Option(
+            "--sweep", "-s", help="The sweep whose nearest setups start the search "
+            "(calibrate.warm_start of them).")] = Path("results/sweep/runs.parquet"),
+        workers: WorkersOption = default_jobs(),
+        scheduler: SchedulerOption = None,
+        out: Annotated[Path, typer.Option(
+            "--out", "-o", help="Folder for trials.parquet, runs.parquet, best.yaml, "
+            "calibration.json, claims.json, tables/ and figures/.")] = Path("results/calibration"),
+        resume: Annotated[bool, typer.Option(
+            "--resume", help="Keep the setups of the same calibration in --out; run the rest.")] = False,
+        connect_timeout: ConnectTimeoutOption = 10.0,
+        quiet: ProgressQuietOption = False,
+    ) -> None:
+        """Search the scenario space for the setup nearest the paper's Tables 1–2; write its
+        parameter file (best.yaml), its cells beside the paper's and the claims near it."""
+        from stsmc.pipeline.studies.calibrate import run_calibration
+        from stsmc.pipeline.studies.calibrated import write_calibration
+        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+
+        if trials is not None and trials < 1:
+            raise ParamsError(f"--trials must be a positive number of setups, got {trials}")
+        check_duration_option(duration)
+        check_workers_option(workers)
+        params_ = load_params(params)
+        overrides: dict[str, object] = {}
+        if trials is not None:
+            overrides["calibrate.trials"] = trials
+        if duration is not None:
+            overrides["calibrate.duration"] = duration
+        if sampler is not None:
+            overrides["calibrate.sampler"] = sampler
+        if fix:
+            overrides["calibrate.fixed"] = {**params_.calibrate.fixed, **parse_fixed(fix)}
+        if overrides:
+            params_ = with_values(params_, overrides, "--trials/--duration/--sampler/--fix")
+        if out.exists() and not out.is_dir():
+            raise fail(f"{out}: --out must be a folder")
+        with progress_bar("setups", quiet=quiet) as progress:
+            try:
+                result = run_calibration(params_, out=out, sweep_runs=sweep, workers=workers,
+                                         scheduler=scheduler, connect_timeout_s=connect_timeout,
+                                         resume=resume, progress=progress)
+                document = write_calibration(out, params_)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+        best = document["best"]
+        typer.echo(f"{out}: {len(result.trials)} setups ({result.computed} computed now, "
+                   f"{result.kept} kept), {result.wall_s:.1f} s wall; nearest the paper: trial "
+                   f"{best['trial']} at {best['distance']:.3f} (worst cell ×"
+                   f"{best['worst_cell_factor']:.2f}) → {out}/best.yaml")
+        for name, shares in (document["claims"] or {}).items():
+            if shares:
+                text = ", ".join(f"{claim.split('/')[-1]} {s['k']}/{s['n']}"
+                                 for claim, s in shares.items())
+                typer.echo(f"  {name}: {text}")
