@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test check bench lint clean constraints results sweep tune screenshot
+.PHONY: reproduce test check bench lint clean constraints results sweep tune calibrate screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -31,6 +31,10 @@ sweep: $(BIN)/.stsmc-installed
 # Each controller tuned with the same budget on params.yaml's tune setups (results/tune/).
 tune: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc tune
+
+# The setup nearest the paper's Tables 1–2, searched from the committed sweep (results/calibration/).
+calibrate: $(BIN)/.stsmc-installed
+	$(BIN)/stsmc calibrate
 
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks

@@ -14,6 +14,9 @@
 #   settings) and `sweep`.
 # tune: each controller's design tuned with the same budget on the tune section's setups
 #   (SPEC §9); trials.parquet committed (cache: false), its claims and fronts' figures beside it.
+# calibrate: the setup nearest the paper's Tables 1–2, searched over the sweep's factors (SPEC §10),
+#   warm-started from the committed sweep's nearest setups; trials.parquet, runs.parquet and
+#   best.yaml committed (cache: false), its summary, claims, tables and figures beside them.
 # replay: per condition, a self-contained 3-D Meshcat replay (HTML) of the three controllers
 #   side by side; ≈ 4 MB each, so DVC outputs (git-ignored), like the logs.
 stages:
@@ -82,16 +85,55 @@ stages:
       - results/tune/figures:
           cache: false
 
+  calibrate:
+    cmd: stsmc calibrate --params params.yaml --sweep results/sweep/runs.parquet --out results/calibration --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+      - results/sweep/runs.parquet
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep.seed
+      - sweep.factors
+      - sweep.torque_limit_sets
+      - calibrate
+    metrics:
+      - results/calibration/calibration.json:
+          cache: false
+      - results/calibration/claims.json:
+          cache: false
+    outs:
+      - results/calibration/trials.parquet:
+          cache: false
+      - results/calibration/runs.parquet:
+          cache: false
+      - results/calibration/best.yaml:
+          cache: false
+      - results/calibration/tables:
+          cache: false
+    plots:
+      - results/calibration/figures:
+          cache: false
+
   report:
     cmd: >-
       stsmc report --params params.yaml --logs results/logs --out results
       --sweep results/sweep/runs.parquet --tune results/tune/trials.parquet
+      --calibration results/calibration/calibration.json
     deps:
       - cli
       - pipeline
       - constraints.txt
       - results/sweep/runs.parquet
       - results/tune/trials.parquet
+      - results/calibration/calibration.json
+      - results/calibration/claims.json
       - results/logs/tsmc-certain.mcap
       - results/logs/tsmc-uncertain.mcap
       - results/logs/esmc-certain.mcap

@@ -176,6 +176,6 @@ calibrate:
   warm_start: 12          # -, the committed sweep's setups nearest the paper, evaluated first (0: none)
   cmaes_sigma: 0.1        # -, CMA-ES's initial step in the factors' unit cube, around the best warm start
   fixed: {}               # factor: value held, not searched (e.g. control_period: 0.001)
-  near_distance: 0.4      # -, the claims near the paper: every evaluated setup within this distance (a typical cell within ×1.5)
+  near_distance: 0.5      # -, the claims near the paper: every evaluated setup within this distance (a typical cell within ×1.65)
   around: 32              # -, setups sampled around the best (Sobol in a box), for the claims there
   around_radius: 0.05     # -, the box's half-width in the unit cube of every searched factor

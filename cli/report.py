@@ -26,6 +26,30 @@ TuneOption = Annotated[Path | None, typer.Option(
     "claims.json and figures, from `stsmc tune`, are linked as OUT/tune/).")]
 
 
+CalibrationOption = Annotated[Path | None, typer.Option(
+    "--calibration", "-c", show_default=False,
+    help="A calibration's calibration.json: add the \"Nearest the paper\" section (its files, "
+    "from `stsmc calibrate`, are linked as OUT/calibration/).")]
+
+
+def load_calibration(params_path: Path, summary: Path) -> dict:
+    """calibration.json (with claims.json beside it), which must be a calibration of these
+    parameters (one line if not)."""
+    from stsmc.pipeline.studies.calibrated import params_identity, read_summary
+    from stsmc.pipeline.studies.engine import StudyError
+
+    try:
+        document = read_summary(summary)
+    except StudyError as exc:
+        raise ParamsError(str(exc)) from None
+    expected = params_identity(load_params(params_path))
+    found = document["provenance"].get("params_identity")
+    if found != expected:
+        raise ParamsError(f"{summary}: a calibration of other parameters (identity {found}, "
+                          f"these give {expected}): run `stsmc calibrate`")
+    return document
+
+
 def load_tuned_analysis(params_path: Path, trials: Path):
     """The tuned claims of `trials`, which must be a study of these parameters (one line if
     not)."""
@@ -45,7 +69,8 @@ def load_tuned_analysis(params_path: Path, trials: Path):
 
 
 def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False,
-                 sweep_runs: Path | None = None, tune_trials: Path | None = None) -> dict:
+                 sweep_runs: Path | None = None, tune_trials: Path | None = None,
+                 calibration: Path | None = None) -> dict:
     """Read every log in `logs_dir`, write the report into `out_dir` (atomically); with
     `sweep_runs`, the report includes that sweep's claims."""
     from stsmc.cli.claims import load_sweep_analysis
@@ -56,6 +81,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
     settings = load_params(params_path).report
     sweep = None if sweep_runs is None else load_sweep_analysis(params_path, sweep_runs)
     tuned = None if tune_trials is None else load_tuned_analysis(params_path, tune_trials)
+    calibrated = None if calibration is None else load_calibration(params_path, calibration)
     logs = read_run_logs(logs_dir)
     # A log can be readable yet unusable for metrics (e.g. a run that diverged at its first
     # step has one sample): refuse it here, naming the file, before anything is written.
@@ -74,6 +100,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
         steady_state_from_s=settings.steady_state_from_s,
         sweep=sweep,
         tuned=tuned,
+        calibration=calibrated,
     )
     if not quiet:
         typer.echo(f"report: {len(logs)} runs from {logs_dir} → {out_dir}/report.md, "
@@ -112,8 +139,10 @@ def register(app: typer.Typer) -> None:
         params: ParamsOption = Path("params.yaml"),
         sweep: SweepOption = None,
         tune: TuneOption = None,
+        calibration: CalibrationOption = None,
     ) -> None:
         """Compute metrics from the logs; write tables, figures and report.md."""
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
-        build_report(params, logs, out, sweep_runs=sweep, tune_trials=tune)
+        build_report(params, logs, out, sweep_runs=sweep, tune_trials=tune,
+                     calibration=calibration)

@@ -68,6 +68,23 @@ def committed_tune(params_path: Path, out_dir: Path) -> Path | None:
     return trials
 
 
+def committed_calibration(params_path: Path, out_dir: Path) -> Path | None:
+    """OUT/calibration/calibration.json when it is a calibration of these parameters (the
+    committed one, `make calibrate`), so report.md keeps "Nearest the paper"; else a note."""
+    from stsmc.cli.report import load_calibration
+    from stsmc.pipeline.config import ParamsError
+
+    summary = out_dir / "calibration" / "calibration.json"
+    if not summary.is_file():
+        return None
+    try:
+        load_calibration(params_path, summary)
+    except ParamsError as exc:
+        typer.echo(f"note: report without the calibration's section: {exc}", err=True)
+        return None
+    return summary
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     @handles_errors
@@ -85,6 +102,7 @@ def register(app: typer.Typer) -> None:
         summaries = execute(params_, runs, out / "logs", jobs)
         print_summary(summaries)
         build_report(params, out / "logs", out, sweep_runs=committed_sweep(params, out),
-                     tune_trials=committed_tune(params, out))
+                     tune_trials=committed_tune(params, out),
+                     calibration=committed_calibration(params, out))
         write_replays(summaries, out / "logs", out)
         report_failures(summaries)

@@ -149,9 +149,11 @@ def _figure_joint1_torque(runs, condition, path: Path) -> None:
     save_figure(figure, path)
 
 
-def position_error_figure(runs, condition: str, path: Path) -> None:
-    """e_p(t) of each run in `runs` ({controller: RunLog}); `condition` names them in the title."""
-    figure, axis = _single_axes(f"Output-position error e_p(t) = ‖p_d − p‖ — {condition} condition")
+def position_error_figure(runs, condition: str, path: Path, *, setup: str = "") -> None:
+    """e_p(t) of each run in `runs` ({controller: RunLog}); `condition` (and `setup`, e.g.
+    "calibrated setup") name them in the title."""
+    where = f"{condition} condition" + (f", {setup}" if setup else "")
+    figure, axis = _single_axes(f"Output-position error e_p(t) = ‖p_d − p‖ — {where}")
     for controller, log in _ordered(runs):
         axis.plot(
             log.t,

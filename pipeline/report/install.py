@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 OWNED_ENTRIES = ("metrics.json", "tables", "figures", "report.md")
 SWEEP_LINK = "sweep"  # the sweep folder as report.md links it (results/sweep beside report.md)
 TUNE_LINK = "tune"  # likewise the tune study's folder (results/tune)
+CALIBRATION_LINK = "calibration"  # and the calibration's (results/calibration)
 
 
 @contextmanager
@@ -84,6 +85,7 @@ def write_report(
     steady_state_from_s: float = 0.0,
     sweep: SweepAnalysis | None = None,
     tuned: Any = None,
+    calibration: Mapping[str, Any] | None = None,
     progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Write metrics.json, tables/, figures/ and report.md into `out_dir` as a whole and
@@ -92,7 +94,8 @@ def write_report(
     `sweep`: a sweep's claims, for the "Over the scenario space" section (linking to its
     folder `out_dir/sweep`, written by `studies.install.write_sweep_claims`); `tuned`: a tune
     study's `studies.tuned.TunedAnalysis`, for "Tuned with the same budget" (linking to
-    `out_dir/tune`); `progress(message)`
+    `out_dir/tune`); `calibration`: a calibration's calibration.json (`studies.calibrated.
+    read_summary`), for "Nearest the paper" (linking to `out_dir/calibration`); `progress(message)`
     is called before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
     out_dir = Path(out_dir)
 
@@ -137,10 +140,17 @@ def write_report(
             from stsmc.pipeline.studies.tuned import tuned_section_markdown
 
             tuned_section = tuned_section_markdown(tuned, TUNE_LINK).splitlines()
+        calibration_section = None
+        if calibration is not None:
+            from stsmc.pipeline.studies.calibrated import calibration_section_markdown
+
+            calibration_section = calibration_section_markdown(
+                calibration, CALIBRATION_LINK).splitlines()
         atomic_write_text(
             folder / "report.md",
             report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
-                            sweep_section=section, tuned_section=tuned_section),
+                            sweep_section=section, calibration_section=calibration_section,
+                            tuned_section=tuned_section),
         )
 
         step(f"install into {out_dir}")

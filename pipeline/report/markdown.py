@@ -162,11 +162,13 @@ def report_markdown(
     unavailable: Mapping[RunKey, str],
     *,
     sweep_section: Sequence[str] | None = None,
+    calibration_section: Sequence[str] | None = None,
     tuned_section: Sequence[str] | None = None,
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
+    `calibration_section` (`studies.calibrated.calibration_section_markdown`), then
     `tuned_section` (lines of `studies.tuned.tuned_section_markdown`)."""
     provenance = metrics["provenance"]
     lines = [
@@ -198,6 +200,8 @@ def report_markdown(
     lines += ["", UNUSABLE_RULE, ""]
     if sweep_section:
         lines += [*sweep_section, ""]
+    if calibration_section:
+        lines += [*calibration_section, ""]
     if tuned_section:
         lines += [*tuned_section, ""]
     lines += findings_markdown(metrics, unavailable)

@@ -207,7 +207,7 @@ def position_error_figures(logs: Mapping[str, Mapping[str, Any]], folder: Path) 
     for condition in ("certain", "uncertain"):
         runs = {c: by[condition] for c, by in logs.items() if condition in by}
         name = f"position_error_{condition}.png"
-        position_error_figure(runs, f"{condition} condition, calibrated setup", folder / name)
+        position_error_figure(runs, condition, folder / name, setup="calibrated setup")
         names.append(name)
     return names
 
@@ -249,6 +249,7 @@ def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any]
             "trial": int(row["trial"]), "origin": row["origin"], "distance": float(row["distance"]),
             "worst_cell_factor": float(row["worst_cell_factor"]), "cells": cells,
             "resisting_cells": resisting,
+            "error_shape": error_shape(cells),
             "factors": {name: _plain(row[name]) for name in metadata["factors"]},
             "initial_error_rad": [float(row[f"initial_error_j{j + 1}"]) for j in range(6)],
             "directions": {d: float(row[f"u_{d}"]) for d in DIRECTIONS},
@@ -267,6 +268,24 @@ def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any]
                        "setups": len(claims["near_paper"]["trials"])},
         "claims": paper_claim_shares(claims),
     }
+
+
+def error_shape(cells: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
+    """RMS/average of e_p per run, ours and the paper's, and the distance floor it implies.
+
+    A run's two cells move together when a setup scales its error; what no scale changes is
+    their ratio RMS/average (≈ 1 for an error constant over the run, ≫ 1 for a decaying
+    transient). With d = ln(ours' ratio / the paper's) for a run, the nearest its two cells can
+    both be is |ln| = |d|/2 each, so the distance is at least sqrt(mean over the runs of (d/2)²)."""
+    runs, gaps = {}, []
+    for controller in ("tsmc", "esmc", "hostsmc"):
+        for condition in ("certain", "uncertain"):
+            rms = cells[f"rms_error_m/{controller}/{condition}"]
+            average = cells[f"average_error_m/{controller}/{condition}"]
+            ours, published = rms["ours"] / average["ours"], rms["paper"] / average["paper"]
+            runs[f"{controller}/{condition}"] = {"paper": published, "ours": ours}
+            gaps.append(math.log(ours / published) / 2.0)
+    return {"rms_over_average": runs, "distance_floor": float(np.sqrt(np.mean(np.square(gaps))))}
 
 
 def _plain(value: Any) -> Any:
@@ -365,9 +384,9 @@ def calibration_section_markdown(document: Mapping[str, Any], link: str) -> str:
         f"cells of ln(ours/paper), SPEC §10). The nearest setup is at **{best['distance']:.3f}** "
         f"(a typical cell within ×{math.exp(best['distance']):.2f}, the worst ×"
         f"{best['worst_cell_factor']:.2f}){compared}. "
-        f"[calibration.json]({link}calibration.json), [best.yaml]({link}best.yaml) "
-        f"(`stsmc run --params {link}best.yaml` reruns it), "
-        f"[distance by trial]({link}figures/distance_by_trial.png).",
+        f"[calibration.json]({link}/calibration.json), [best.yaml]({link}/best.yaml) "
+        f"(`stsmc run --params results/{link}/best.yaml` reruns it), "
+        f"[distance by trial]({link}/figures/distance_by_trial.png).",
         "",
         f"The setup: {best['setup']}.",
         "",
@@ -383,22 +402,34 @@ def calibration_section_markdown(document: Mapping[str, Any], link: str) -> str:
                 f"| {CONTROLLER_LABELS[controller]} ({paper.PAPER_CONTROLLER_NAMES[controller]}) "
                 f"| {condition} | {rms['paper']:.5f} | {rms['ours']:.5f} | {rms['ratio']:.2f} "
                 f"| {avg['paper']:.5f} | {avg['ours']:.5f} | {avg['ratio']:.2f} |")
-    resisting = ", ".join(f"{c} (×{document['best']['cells'][c]['ratio']:.2f})"
+    resisting = ", ".join(f"{_cell_words(c)} (ours/paper {best['cells'][c]['ratio']:.2f})"
                           for c in best["resisting_cells"])
+    shape = best["error_shape"]
+    ratios = shape["rms_over_average"].values()
+    paper_shape = [r["paper"] for r in ratios]
+    our_shape = [r["ours"] for r in ratios]
     near, around = document["near_paper"], document["around"]
     claims = document["claims"]
     lines += [
         "",
         f"The cells that resist most: {resisting}. e_p(t) of the calibrated setup: "
-        f"[certain]({link}figures/position_error_certain.png), "
-        f"[uncertain]({link}figures/position_error_uncertain.png) (like the paper's Figures 8 "
+        f"[certain]({link}/figures/position_error_certain.png), "
+        f"[uncertain]({link}/figures/position_error_uncertain.png) (like the paper's Figures 8 "
         "and 11).",
+        "",
+        f"What resists is the error's shape, not its size: the paper's RMS/average of e_p is "
+        f"{min(paper_shape):.2f}–{max(paper_shape):.2f} per run — an error nearly constant over "
+        f"the run — while the calibrated setup's is {min(our_shape):.2f}–{max(our_shape):.2f}, "
+        "an error made in the reaching phase and decaying after it. No scale of the error moves "
+        "that ratio, and it alone keeps this setup at a distance of at least "
+        f"{shape['distance_floor']:.2f} (each run's two cells can at best split the gap; "
+        "calibration.json's `error_shape`).",
         "",
         f"The paper's claims near the paper — over the {near['setups']} evaluated setups within "
         f"{near['distance']:g} of Tables 1–2, and over {around['setups']} setups sampled round the "
         f"best (a box of half-width {around['radius']:g} in the factors' unit cube; their median "
         f"distance {_fmt(around['median_distance'])}) — k/n with exact 95 % intervals "
-        f"([claims.json]({link}claims.json)):",
+        f"([claims.json]({link}/claims.json)):",
         "",
         "| claim | within the distance | round the best |",
         "|---|---|---|",
@@ -409,6 +440,15 @@ def calibration_section_markdown(document: Mapping[str, Any], link: str) -> str:
     lines += ["", "Setups within the distance come mostly from the search's last batches, so they "
               "are not independent samples: the intervals say how many, not how typical."]
     return "\n".join(lines)
+
+
+def _cell_words(cell: str) -> str:
+    """"rms_error_m/hostsmc/uncertain" → "RMS e_p HOSTSMC uncertain"."""
+    from stsmc.pipeline.report.common import CONTROLLER_LABELS
+
+    metric, controller, condition = cell.split("/")
+    kind = {"rms_error_m": "RMS", "average_error_m": "average"}[metric]
+    return f"{kind} e_p {CONTROLLER_LABELS[controller]} {condition}"
 
 
 def _fmt(value: float | None) -> str:

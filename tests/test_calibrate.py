@@ -1,0 +1,247 @@
+"""`stsmc calibrate` (SPEC §10): a tiny calibration (8 setups × 1 s, 2 of them warm-started
+from the committed sweep, 2 sampled round the best) on real Dask worker processes — the same
+trials.parquet and runs.parquet bytes with 1 or 2 workers and after SIGINT and --resume, for
+TPE and CMA-ES; best.yaml reruns the best setup's cells through `stsmc run`; the distance
+against a hand computation; bad input is one line, exit 2, nothing written."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from stsmc.pipeline import paper
+from stsmc.pipeline.studies.calibrate import (
+    BEST_FILE,
+    RUNS_FILE,
+    SUMMARY_FILE,
+    TRIALS_FILE,
+    evaluated,
+    read_calibration_table,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+STSMC = Path(sys.executable).with_name("stsmc")
+SWEEP = REPO / "results" / "sweep" / "runs.parquet"
+TINY = {"trials": 8, "batch": 4, "duration": 1.0, "warm_start": 2, "around": 2}
+
+
+def tiny_params(folder: Path, **changes) -> Path:
+    data = yaml.safe_load((REPO / "params.yaml").read_text(encoding="utf-8"))
+    data["calibrate"].update({**TINY, **changes})
+    path = folder / "params.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+    return path
+
+
+def calibrate_args(params: Path, out: Path, *extra: str | Path) -> list[str]:
+    return [str(STSMC), "calibrate", "-p", str(params), "--sweep", str(SWEEP), "--out", str(out),
+            "-q", *[str(x) for x in extra]]
+
+
+def run_cli(*args: str | Path, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([str(a) for a in args], capture_output=True, text=True, cwd="/",
+                          timeout=timeout, check=False)
+
+
+def parts(out: Path) -> list[Path]:
+    return sorted((out / "parts").glob("trial-*.parquet")) if (out / "parts").is_dir() else []
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory) -> tuple[Path, Path]:
+    """(params, out) of the uninterrupted tiny TPE calibration on 2 worker processes."""
+    folder = tmp_path_factory.mktemp("calibrate")
+    params = tiny_params(folder)
+    out = folder / "two-workers"
+    done = run_cli(*calibrate_args(params, out, "--workers", "2"))
+    assert done.returncode == 0, done.stderr
+    return params, out
+
+
+def same_tables(a: Path, b: Path) -> None:
+    for name in (TRIALS_FILE, RUNS_FILE):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_tiny_calibration_writes_every_setup_and_its_summary(study) -> None:
+    _, out = study
+    trials, metadata = read_calibration_table(out / TRIALS_FILE)
+    runs, _ = read_calibration_table(out / RUNS_FILE)
+    assert list(trials.trial) == list(range(TINY["trials"] + TINY["around"]))
+    assert list(trials.origin) == ["warm_start"] * 2 + ["search"] * 6 + ["around"] * 2
+    # six paired runs per setup, in the sweep's columns, keyed by the trial number
+    assert len(runs) == 6 * len(trials) and not runs.duplicated(["scenario", "controller",
+                                                                  "condition"]).any()
+    from stsmc.pipeline.studies.claims import paper_distances, read_sweep_table, scenario_runs
+
+    nearest = paper_distances(scenario_runs(read_sweep_table(SWEEP)))[:2]
+    assert metadata["warm_start"] == [{"scenario": d.scenario, "sweep_distance": d.distance}
+                                      for d in nearest]  # the committed sweep's nearest two
+    summary = json.loads((out / SUMMARY_FILE).read_text())
+    search = trials[trials.origin != "around"]
+    assert summary["best"]["distance"] == pytest.approx(search.distance.min(), rel=0, abs=0)
+    assert summary["trials_used"] == TINY["trials"]
+    assert summary["best_so_far"][-1] == summary["best"]["distance"]
+    # the cells are the trial's, with the paper's beside them
+    row = trials[trials.trial == summary["best"]["trial"]].iloc[0]
+    cell = summary["best"]["cells"]["rms_error_m/hostsmc/uncertain"]
+    assert cell["ours"] == row["rms_error_m_hostsmc_uncertain"]
+    assert cell["paper"] == paper.PAPER_RMS_ERROR_M["hostsmc"]["uncertain"]
+    claims = json.loads((out / "claims.json").read_text())
+    assert claims["around_best"]["trials"] == [8, 9]
+    assert "paper/error_ranking" in claims["around_best"]["claims"]
+    assert sorted(p.name for p in (out / "figures").iterdir()) == [
+        "distance_by_trial.png", "position_error_certain.png", "position_error_uncertain.png"]
+    assert (out / "tables" / "table1_rms_error_calibrated.md").is_file()
+    assert not (out / "parts").exists()
+
+
+def test_one_worker_gives_the_same_bytes(study, tmp_path) -> None:
+    params, reference = study
+    done = run_cli(*calibrate_args(params, tmp_path / "one", "--workers", "1"))
+    assert done.returncode == 0, done.stderr
+    same_tables(tmp_path / "one", reference)
+
+
+def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
+    params, reference = study
+    out = tmp_path / "interrupted"
+    process = subprocess.Popen(calibrate_args(params, out, "--workers", "1"),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/",
+                               start_new_session=True)
+    try:
+        deadline = time.monotonic() + 180
+        while len(parts(out)) < 4:  # past the warm start, inside the first search batch
+            assert time.monotonic() < deadline, "timed out waiting for finished setups"
+            time.sleep(0.05)
+        os.killpg(process.pid, signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+    assert process.returncode == 130, stderr
+    assert "Traceback" not in stderr and not (out / TRIALS_FILE).exists()
+    kept = len(parts(out))
+    resumed = run_cli(*calibrate_args(params, out, "--workers", "2", "--resume"))
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{kept} kept" in resumed.stdout
+    same_tables(out, reference)
+
+
+def test_cmaes_is_the_same_for_one_and_two_workers(tmp_path) -> None:
+    params = tiny_params(tmp_path, sampler="cmaes", duration=0.5)
+    for workers in ("1", "2"):
+        done = run_cli(*calibrate_args(params, tmp_path / workers, "--workers", workers))
+        assert done.returncode == 0, done.stderr
+    same_tables(tmp_path / "1", tmp_path / "2")
+    trials, _ = read_calibration_table(tmp_path / "1" / TRIALS_FILE)
+    searched = trials[trials.origin == "search"].filter(like="u_").to_numpy()
+    assert len(np.unique(searched, axis=0)) == len(searched)  # CMA-ES proposed distinct setups
+
+
+def test_best_yaml_reruns_its_cells_through_stsmc_run(study, tmp_path) -> None:
+    from stsmc.pipeline.logs import read_run_logs
+    from stsmc.pipeline.metrics import run_metrics
+
+    _, out = study
+    summary = json.loads((out / SUMMARY_FILE).read_text())
+    logs = tmp_path / "logs"
+    done = run_cli(STSMC, "run", "--params", out / BEST_FILE, "--out", logs, "-q")
+    assert done.returncode == 0, done.stderr
+    params = yaml.safe_load((out / BEST_FILE).read_text())
+    found = 0
+    for log in read_run_logs(logs):
+        metrics = run_metrics(log, chattering_cutoff_hz=params["report"]["chattering_cutoff_hz"],
+                              reaching_band=params["report"]["reaching_band"],
+                              steady_state_from_s=params["report"]["steady_state_from_s"])
+        controller, condition = log.metadata["controller"], log.metadata["condition"]
+        for metric in ("rms_error_m", "average_error_m"):
+            cell = summary["best"]["cells"][f"{metric}/{controller}/{condition}"]
+            # the same runs (logged as JSON floats, read back exactly): equal to round-off
+            assert metrics[metric] == pytest.approx(cell["ours"], rel=1e-12, abs=0)
+            found += 1
+    assert found == 12
+
+
+def test_distance_against_a_hand_computation() -> None:
+    """Made-up cells: every cell ×2 of the paper's but HOSTSMC certain RMS ×0.5 → distance
+    ln 2 (all |ln ratio| = ln 2); one run diverged → +∞ and the trial's status."""
+    rows = []
+    for controller in ("tsmc", "esmc", "hostsmc"):
+        for condition in ("certain", "uncertain"):
+            factor = 0.5 if (controller, condition) == ("hostsmc", "certain") else 2.0
+            rows.append({
+                "scenario": 7, "controller": controller, "condition": condition, "status": "ok",
+                "message": None,
+                "rms_error_m": factor * paper.PAPER_RMS_ERROR_M[controller][condition],
+                "average_error_m": 2.0 * paper.PAPER_AVERAGE_ERROR_M[controller][condition],
+            })
+    found = evaluated(7, "search", {}, rows)
+    assert found.status == "ok"
+    assert found.distance == pytest.approx(math.log(2.0), rel=1e-15)  # round-off of 12 logs
+    assert found.worst_factor == pytest.approx(2.0, rel=1e-15)
+    # a tighter case: ln ratios (ln 3, 0 × 11) → sqrt(ln² 3 / 12)
+    rows_b = [dict(r) for r in rows]
+    for row in rows_b:
+        row["rms_error_m"] = paper.PAPER_RMS_ERROR_M[row["controller"]][row["condition"]]
+        row["average_error_m"] = paper.PAPER_AVERAGE_ERROR_M[row["controller"]][row["condition"]]
+    rows_b[0]["rms_error_m"] *= 3.0
+    assert evaluated(7, "search", {}, rows_b).distance == pytest.approx(
+        math.sqrt(math.log(3.0) ** 2 / 12), rel=1e-14)
+    rows_b[3]["status"], rows_b[3]["message"] = "diverged", "|q − q_d| > 3 rad at t = 0.4 s"
+    unusable = evaluated(7, "search", {}, rows_b)
+    assert unusable.status == "diverged" and math.isinf(unusable.distance)
+    assert unusable.message.startswith("|q − q_d|")
+
+
+@pytest.mark.parametrize(
+    ("changes", "extra", "message"),
+    [
+        ({}, ("--trials", "0"), "--trials must be a positive"),
+        ({}, ("--fix", "alpha=3"), "calibrate.fixed.alpha: unknown factor"),
+        ({"fixed": {"control_period": 0.003}}, (), "is not one of 0.0005, 0.001, 0.002"),
+        ({}, ("--fix", "payload_mass=9"), "is not a number in [0, 5]"),
+        ({}, ("--sampler", "nsga"), "calibrate.sampler must be one of: tpe, cmaes"),
+        ({}, ("--sweep", "/nonexistent/runs.parquet"), "no sweep table for the warm start"),
+    ],
+    ids=["trials-0", "unknown-factor", "fixed-not-a-choice", "fixed-out-of-range",
+         "unknown-sampler", "no-sweep-table"],
+)
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, changes, extra, message) -> None:
+    params = tiny_params(tmp_path, **changes)
+    out = tmp_path / "out"
+    done = run_cli(*calibrate_args(params, out, *extra))
+    assert done.returncode == 2, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and message in done.stderr, done.stderr
+    assert not out.exists()
+
+
+def test_report_has_nearest_the_paper_from_the_calibration(study, short_logs, tmp_path) -> None:
+    params, out = study
+    report = tmp_path / "report"
+    done = run_cli(STSMC, "report", "-p", params, "--logs", short_logs, "--out", report,
+                   "--calibration", out / SUMMARY_FILE)
+    assert done.returncode == 0, done.stderr
+    text = (report / "report.md").read_text()
+    section = text[text.index("## Nearest the paper"):]
+    summary = json.loads((out / SUMMARY_FILE).read_text())
+    assert f"**{summary['best']['distance']:.3f}**" in section
+    assert "| TSMC (SMC) | certain | 0.07653 |" in section  # the paper's cell beside ours
+    assert "(a) ranking HOSTSMC < ESMC < TSMC" in section
+    # made with other parameters (here: another calibrate seed): one line, exit 2
+    other = tiny_params(tmp_path, seed=7)
+    refused = run_cli(STSMC, "report", "-p", other, "--logs", short_logs, "--out",
+                      tmp_path / "other", "--calibration", out / SUMMARY_FILE)
+    assert refused.returncode == 2 and "a calibration of other parameters" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
