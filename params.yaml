@@ -171,7 +171,7 @@ calibrate:
   seed: 1729              # -, seeds the sampler (with the batch), the noise of every trial and the samples around the best
   trials: 300             # -, T: setups the search evaluates (the warm start included); raise it on a cluster
   batch: 12               # -, trials asked together, told in trial order (CMA-ES: its population)
-  sampler: tpe            # -, tpe or cmaes (Optuna); compared on the same budget in docs/method.md
+  sampler: cmaes          # -, tpe or cmaes (Optuna): CMA-ES found the lower distance on the same budget (docs/method.md)
   duration: 10.0          # s, simulated time of every run (the sweep's)
   warm_start: 12          # -, the committed sweep's setups nearest the paper, evaluated first (0: none)
   cmaes_sigma: 0.1        # -, CMA-ES's initial step in the factors' unit cube, around the best warm start
