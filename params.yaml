@@ -98,6 +98,22 @@ controllers:
     gain_margin: 1.0          # -, moreno_osorio: C = margin·(1 + k₃)L (≥ 1); eq27: on its strict inequalities (> 1)
     root_gain: null        # explicit K_C overrides the rule
     integral_gain: null       # explicit K overrides the rule
+  # The two textbook baselines (SPEC §11), beside the paper's three; no observer, x̂₂ the
+  # backward difference like TSMC. Not in the paper's tables (`stsmc reproduce` runs the three).
+  computed_torque:
+    # τ = M₀(q)(q̈_d − K_d(x̂₂ − q̇_d) − K_p e) + C₀x̂₂ + g₀ with K_p = ω², K_d = 2ζω, ζ = 1: on the
+    # exact model ë + 2ωė + ω²e = 0, a critically damped double pole at −ω. ω = 10 rad/s = α, the
+    # sliding surfaces' rate (on S = 0, ė = −αe): the same error bandwidth as the paper's three,
+    # so a difference is robustness, not a faster loop. ω is a design factor (sweep, tune).
+    bandwidth: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]   # rad/s, ω per joint
+  boundary_layer:
+    # τ = U_eq − M₀ K_ω sat(S/φ): TSMC with sgn S replaced by sat(S/φ) (Slotine & Li §7.2).
+    gain_margin: 1.1          # -, K_ω = 1.1 · Γ, TSMC's rule and margin (eq. 8: K_ω ≥ Γ)
+    # φ_i = layer_width · K_ω,i · Ts [rad/s]: in the layer S_{k+1} ≈ (1 − K_ω·Ts/φ) S_k, so
+    # layer_width ≥ 1 is the thinnest layer whose sampled loop does not overshoot (below ½ it is
+    # unstable and chatters like sgn). 2 places that loop's pole at ½; the layer's width in e is
+    # φ/α = 2·K_ω·Ts/α (e.g. 2·1.1·Γ·1 ms/10 ≈ 0.2 mrad per 1 rad/s² of Γ).
+    layer_width: 2.0          # -, φ = layer_width · K_ω · Ts
 
 report:
   # The task's own content is ≤ 1 Hz (reference 1/6 Hz, disturbance ≤ 1 Hz); 10 Hz keeps it out
@@ -153,6 +169,10 @@ sweep:
     observer_accuracy: {distribution: log_uniform, low: 1.0, high: 20.0}     # -, μ in δ = μ·L·Ts
     hostsmc_rule: {distribution: choice, values: [moreno_osorio, eq27]}      # eq27: see docs/method.md
     reaching_time: null                                                      # s, or null: the rules only
+    # the baselines' design factors (SPEC §11)
+    computed_torque_bandwidth: {distribution: log_uniform, low: 2.0, high: 50.0}   # rad/s, ω (α's range)
+    boundary_layer_gain_margin: {distribution: uniform, low: 1.0, high: 5.0}       # -, K_ω = m·Γ (TSMC's range)
+    boundary_layer_width: {distribution: log_uniform, low: 1.0, high: 100.0}       # -, φ = w·K_ω·Ts
 
 tune:
   # `stsmc tune` (SPEC §9): is it the controller or the tuning? For each setup, each controller's

@@ -16,14 +16,16 @@ from stsmc.cli.common import (
     handles_errors,
 )
 from stsmc.pipeline.config import Params, check_names, load_params, with_duration
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.controllers.registry import BUILTIN_NAMES, controller_names
+from stsmc.pipeline.interfaces import CONDITION_NAMES
 
 ControllerOption = Annotated[
     list[str] | None,
     typer.Option(
         "--controller",
         "-c",
-        help=f"Controller to run ({', '.join(CONTROLLER_NAMES)}); repeatable. Default: params run.controllers.",
+        help=f"Controller to run (built in: {', '.join(BUILTIN_NAMES)}; or any registered plugin, "
+        "see `stsmc controllers`); repeatable. Default: params run.controllers.",
         show_default=False,
     ),
 ]
@@ -57,10 +59,22 @@ def prepare(
     check_duration_option(duration)
     if duration is not None:
         params = with_duration(params, duration)
-    controllers = check_names("controller", controllers or params.run.controllers, CONTROLLER_NAMES, "--controller")
+    controllers = check_names("controller", controllers or params.run.controllers,
+                              controller_names(), "--controller")
+    check_plugin_configs(params, controllers)
     conditions = check_names("condition", conditions or params.run.conditions, CONDITION_NAMES, "--condition")
     runs = [(c, k) for c in controllers for k in conditions]
     return params, runs
+
+
+def check_plugin_configs(params: Params, controllers: list[str]) -> None:
+    """Every plugin asked for can be configured from the file (ParamsError, one line, if not)."""
+    from stsmc.pipeline.controllers.registry import is_plugin
+    from stsmc.pipeline.design import controller_config
+
+    for name in controllers:
+        if is_plugin(name):
+            controller_config(params, name)
 
 
 def default_jobs() -> int:

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 import yaml
 
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.interfaces import CONDITION_NAMES
 
 N = 6  # joints of the PUMA 560
 SIMULATION_SECTIONS = ("simulation", "reference", "conditions", "controllers")
@@ -164,6 +164,27 @@ class HostsmcConfig:
 
 
 @dataclass(frozen=True)
+class ComputedTorqueConfig:
+    """SPEC §11's computed torque: K_p = ω², K_d = 2ζω with ζ = 1 (critically damped)."""
+
+    bandwidth: list[float] = vec(_positive(max=1000.0))  # rad/s, ω per joint
+
+
+@dataclass(frozen=True)
+class BoundaryLayerConfig:
+    """SPEC §11's boundary-layer SMC: TSMC's law with sat(S/φ)."""
+
+    gain_margin: float = field(metadata={"min": 1.0})  # -, K_ω = margin · Γ (TSMC's rule, eq. 8)
+    layer_width: float = field(metadata=_positive(max=1.0e6))  # -, φ_i = layer_width · K_ω,i · Ts
+    # [rad/s]: in the layer S_{k+1} ≈ (1 − K_ω·Ts/φ) S_k, so ≥ 1 is a discrete loop without
+    # overshoot; the width in e is φ/α
+
+
+PLUGIN_SECTIONS = "plugins"  # the field of ControllersConfig holding registered plugins' sections
+PLUGIN_FACTORS = "plugin_factors"  # the field of FactorsConfig holding their design factors
+
+
+@dataclass(frozen=True)
 class ControllersConfig:
     sliding_slope: list[float] = vec(_positive())  # 1/s, α shared by all three controllers
     torque_limit: list[float] | None = vec(_positive())  # N·m, |τ| clip (null = off, as in the paper)
@@ -173,11 +194,16 @@ class ControllersConfig:
     observer: ObserverConfig
     esmc: EsmcConfig
     hostsmc: HostsmcConfig
+    computed_torque: ComputedTorqueConfig
+    boundary_layer: BoundaryLayerConfig
+    # controllers.<name> of registered plugins (their own config dataclasses), written in the
+    # file beside the built-ins' sections, not under this key
+    plugins: dict[str, Any] = field(default_factory=dict, metadata={"extra": "controllers"})
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    controllers: list[str]  # names from CONTROLLER_NAMES, the default set of `stsmc run`
+    controllers: list[str]  # registered controller names, the default set of `stsmc run`
     conditions: list[str]  # names from CONDITION_NAMES
 
 
@@ -322,6 +348,21 @@ class FactorsConfig:
     observer_accuracy: FactorSpec = factor(**_positive(max=1000.0))  # -, μ in δ = μ·L·Ts
     hostsmc_rule: FactorSpec = factor(choices=("eq27", "moreno_osorio"))  # (K_C, K) rule
     reaching_time: FactorSpec = factor(**_positive(max=3600.0), nullable=True)  # s, or null: none
+    computed_torque_bandwidth: FactorSpec = factor(**_positive(max=1000.0))  # rad/s, ω (SPEC §11)
+    boundary_layer_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_ω = m·Γ
+    boundary_layer_width: FactorSpec = factor(**_positive(max=1.0e6))  # -, φ = w·K_ω·Ts
+    # design factors of registered plugins (their spec's design_factors), written in the file
+    # beside these, not under this key
+    plugin_factors: dict[str, FactorSpec] = field(default_factory=dict,
+                                                  metadata={"extra": "factors"})
+
+    def names(self) -> list[str]:
+        """Every factor's name, the built-in ones in the file's order, then the plugins'."""
+        return [f.name for f in dataclasses.fields(self) if f.name != PLUGIN_FACTORS] + list(
+            self.plugin_factors)
+
+    def spec(self, name: str) -> FactorSpec:
+        return self.plugin_factors[name] if name in self.plugin_factors else getattr(self, name)
 
 
 @dataclass(frozen=True)
@@ -338,7 +379,7 @@ class SweepConfig:
     seed: int = field(metadata={"min": 0})  # -, scrambles the Sobol sequence; SeedSequence(seed, i)
     scenarios: int = field(metadata={"min": 1, "max": 1_000_000})  # -, N
     duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of each run
-    controllers: list[str]  # names from CONTROLLER_NAMES: each scenario runs all of them …
+    controllers: list[str]  # registered controller names: each scenario runs all of them …
     conditions: list[str]  # … in each of these conditions (paired)
     torque_limit_sets: list[TorqueLimitSet]  # named per-joint limits the torque_limit factor picks
     factors: FactorsConfig
@@ -356,7 +397,7 @@ class TuneConfig:
     duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of every run
     default_setup: bool  # -, tune on the parameter file's own setup too
     scenarios: list[int] = field(metadata={"min": 0})  # -, sweep scenario indices (their setups)
-    controllers: list[str]  # names from CONTROLLER_NAMES
+    controllers: list[str]  # registered controller names
 
 
 @dataclass(frozen=True)
@@ -376,9 +417,8 @@ class Params:
         data = dataclasses.asdict(self)
         data.pop("source")
         factors = self.sweep.factors
-        data["sweep"]["factors"] = {
-            f.name: getattr(factors, f.name).to_json() for f in dataclasses.fields(factors)
-        }
+        data["sweep"]["factors"] = {name: factors.spec(name).to_json() for name in factors.names()}
+        data["controllers"].update(data["controllers"].pop(PLUGIN_SECTIONS))
         return data
 
     def simulation_dict(self) -> dict[str, Any]:
@@ -469,24 +509,77 @@ def _convert(value: Any, tp: Any, key: str, meta: dict[str, Any], src: str) -> A
     raise TypeError(f"unsupported parameter type {tp!r} at {key}")  # a bug in this module
 
 
-def _build(cls: type, data: Any, prefix: str, src: str) -> Any:
+def _extra_sections(kind: str, data: dict[str, Any], known: set[str], prefix: str,
+                    src: str) -> tuple[dict[str, Any], list[str]]:
+    """The keys of `data` beyond the dataclass's own that belong to registered plugins — their
+    `controllers.<name>` sections (kind "controllers") or design factors (kind "factors") —
+    parsed, and the names a key there may take."""
+    from stsmc.pipeline.controllers import registry
+
+    extra: dict[str, Any] = {}
+    if kind == "controllers":
+        allowed = list(registry.plugin_names())
+        for name in allowed:
+            if name in data:
+                spec = registry.get_spec(name, f"{src}: {prefix}.{name}")
+                extra[name] = plugin_config(spec, data[name], f"{prefix}.{name}", src)
+        return extra, allowed
+    factors = registry.plugin_design_factors()
+    for name, (_, _, meta) in factors.items():
+        if name in data:
+            extra[name] = FactorSpec.from_params(data[name], f"{prefix}.{name}", meta, src)
+    return extra, list(factors)
+
+
+def plugin_config(spec: Any, data: Any, key: str, src: str) -> Any:
+    """A plugin's `controllers.<name>` section as its config dataclass, checked like every other
+    section (one-line ParamsError); a field with a default may be left out, and the section
+    itself (None) when every field has one."""
+    if spec.config is None:
+        if data not in (None, {}):
+            raise ParamsError(f"{src}: {key}: controller '{spec.name}' takes no parameters")
+        return None
+    return _build(spec.config, {} if data is None else data, key, src, defaults=True)
+
+
+def _build(cls: type, data: Any, prefix: str, src: str, *, defaults: bool = False) -> Any:
     where = prefix or "the top level"
     if not isinstance(data, dict):
         raise ParamsError(f"{src}: {where} must be a mapping of keys, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
-    unknown = sorted(set(data) - set(fields))
-    if unknown:
-        allowed = ", ".join(fields)
-        key = f"{prefix}.{unknown[0]}" if prefix else unknown[0]
-        raise ParamsError(f"{src}: unknown key '{key}' (allowed in {where}: {allowed})")
+    extra_field = next((f for f in fields.values() if "extra" in f.metadata), None)
     kwargs = {}
+    allowed = list(fields)
+    known = set(fields)
+    if extra_field is not None:
+        del fields[extra_field.name]
+        known.discard(extra_field.name)
+        kwargs[extra_field.name], more = _extra_sections(
+            extra_field.metadata["extra"], data, known, prefix, src)
+        allowed = [name for name in allowed if name != extra_field.name] + more
+        known |= set(kwargs[extra_field.name])
+    unknown = sorted(set(data) - known)
+    if unknown:
+        key = f"{prefix}.{unknown[0]}" if prefix else unknown[0]
+        raise ParamsError(f"{src}: unknown key '{key}' (allowed in {where}: {', '.join(allowed)})")
     for name, f in fields.items():
         key = f"{prefix}.{name}" if prefix else name
         if name not in data:
+            if defaults and f.default is not dataclasses.MISSING:
+                kwargs[name] = f.default
+                continue
+            if defaults and f.default_factory is not dataclasses.MISSING:
+                kwargs[name] = f.default_factory()
+                continue
             raise ParamsError(f"{src}: missing key '{key}'")
         kwargs[name] = _convert(data[name], hints[name], key, dict(f.metadata), src)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:  # a plugin config's own __post_init__ checks
+        if isinstance(exc, ParamsError):
+            raise
+        raise ParamsError(f"{src}: {where}: {exc}") from None
 
 
 def params_from_dict(data: Any, *, source: str = "<params>") -> Params:
@@ -537,19 +630,22 @@ def load_params(path: str | Path) -> Params:
 
 
 def check_names(kind: str, names: list[str], allowed: tuple[str, ...], src: str) -> list[str]:
+    word = "registered" if kind == "controller" else "allowed"
     if not names:
-        raise ParamsError(f"{src}: the {kind} list is empty (allowed: {', '.join(allowed)})")
+        raise ParamsError(f"{src}: the {kind} list is empty ({word}: {', '.join(allowed)})")
     for name in names:
         if name not in allowed:
-            raise ParamsError(f"{src}: unknown {kind} '{name}' (allowed: {', '.join(allowed)})")
+            raise ParamsError(f"{src}: unknown {kind} '{name}' ({word}: {', '.join(allowed)})")
     # keep the canonical order and drop repeats, so a run set does not depend on typing order
     return [a for a in allowed if a in names]
 
 
 def validate(params: Params) -> None:
     """Cross-field checks that a single field's type and range cannot express."""
+    from stsmc.pipeline.controllers.registry import controller_names
+
     src = params.source or "<params>"
-    check_names("controller", params.run.controllers, CONTROLLER_NAMES, src + ": run.controllers")
+    check_names("controller", params.run.controllers, controller_names(), src + ": run.controllers")
     check_names("condition", params.run.conditions, CONDITION_NAMES, src + ": run.conditions")
     sim = params.simulation
     if sim.error_control and sim.integrator == "runge_kutta2":
@@ -576,9 +672,11 @@ def validate(params: Params) -> None:
 def validate_sweep(params: Params) -> None:
     """The sweep section's cross-field checks; the scenario space's own (joint limits of every
     family at the largest amplitude and initial error) are in stsmc.pipeline.studies.scenarios."""
+    from stsmc.pipeline.controllers.registry import controller_names
+
     src = params.source or "<params>"
     sweep = params.sweep
-    check_names("controller", sweep.controllers, CONTROLLER_NAMES, src + ": sweep.controllers")
+    check_names("controller", sweep.controllers, controller_names(), src + ": sweep.controllers")
     check_names("condition", sweep.conditions, CONDITION_NAMES, src + ": sweep.conditions")
     names = [s.name for s in sweep.torque_limit_sets]
     if "none" in names or len(set(names)) != len(names):
@@ -591,7 +689,7 @@ def validate_sweep(params: Params) -> None:
 
     check_scenario_space(params, source=src)
     tune = params.tune
-    check_names("controller", tune.controllers, CONTROLLER_NAMES, src + ": tune.controllers")
+    check_names("controller", tune.controllers, controller_names(), src + ": tune.controllers")
     if not (tune.default_setup or tune.scenarios):
         raise ParamsError(f"{src}: tune: no setup to tune on (default_setup is false and "
                           "scenarios is empty)")

@@ -13,9 +13,46 @@ from typing import Any
 
 import numpy as np
 
-from stsmc.pipeline.config import Params, ParamsError
-from stsmc.pipeline.gains import UncertaintyBounds, design_gains, uncertainty_along_reference
+from stsmc.pipeline.config import Params, ParamsError, plugin_config
+from stsmc.pipeline.gains import (
+    UncertaintyBounds,
+    boundary_layer_width,
+    computed_torque_gains,
+    design_gains,
+    tsmc_switching_gain,
+    uncertainty_along_reference,
+)
 from stsmc.pipeline.reference import Reference
+
+
+def controller_config(params: Params, name: str) -> Any:
+    """A plugin's config (its controllers.<name> section, or its defaults when the file has no
+    section); ParamsError (one line) if it cannot be made."""
+    from stsmc.pipeline.controllers.registry import get_spec
+
+    spec = get_spec(name, f"{params.source or '<params>'}: controllers.{name}")
+    if name in params.controllers.plugins:
+        return params.controllers.plugins[name]
+    return plugin_config(spec, None, f"controllers.{name}", params.source or "<params>")
+
+
+def controllers_section(params: Params) -> dict[str, Any]:
+    """The `controllers` section as a dict, with every registered plugin's config (its
+    defaults where the file has none; plugins whose config cannot be made are left out)."""
+    import dataclasses
+
+    from stsmc.pipeline.controllers.registry import plugin_names
+
+    data = params.to_dict()["controllers"]
+    for name in plugin_names():
+        if name in data:
+            continue
+        try:
+            config = controller_config(params, name)
+        except ParamsError:
+            continue
+        data[name] = {} if config is None else dataclasses.asdict(config)
+    return data
 
 
 def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, np.ndarray]:
@@ -90,4 +127,48 @@ def resolve_gains(params: Params) -> dict[str, Any]:
             gains[controller][name] = [float(v) for v in value]
             explicit[f"{controller}.{name}"] = f"explicit controllers.{controller}.{name}"
     gains["rules"].update(explicit)
+    baseline_gains(params, bounds, initial_sliding, gains)
+    for name, section in controllers_section(params).items():
+        if name not in gains and name in _plugin_names():  # a plugin's gains: its config
+            gains[name] = section
+            gains["rules"][name] = f"controllers.{name} (the plugin's own parameters)"
     return gains
+
+
+def _plugin_names() -> tuple[str, ...]:
+    from stsmc.pipeline.controllers.registry import plugin_names
+
+    return plugin_names()
+
+
+def baseline_gains(params: Params, bounds: UncertaintyBounds, initial_sliding: np.ndarray,
+                   gains: dict[str, Any]) -> None:
+    """The two baselines' gains (SPEC §11) into `gains`, with their rules.
+
+    computed torque: K_p = ω², K_d = 2ζω, ζ = 1, ω = controllers.computed_torque.bandwidth;
+    boundary layer: K_ω = m·Γ as TSMC (raised like TSMC's for a reaching-time target), φ =
+    w·K_ω·Ts."""
+    ctl = params.controllers
+    Ts = params.simulation.control_period
+    try:
+        omega = np.asarray(ctl.computed_torque.bandwidth, dtype=float)
+        computed_torque_gains(omega)  # checks ω
+        margin = ctl.boundary_layer.gain_margin
+        switching = tsmc_switching_gain(bounds.gamma, margin)
+        rule = f"K_ω = {margin:g}·Γ (TSMC's rule, eq. 8/11, K_ω ≥ Γ)"
+        if ctl.reaching_time is not None:
+            switching = np.maximum(switching, bounds.gamma + initial_sliding / ctl.reaching_time)
+            rule = (f"K_ω = max({margin:g}·Γ, Γ + |S(0)|/t_r) (TSMC's rule; reach within "
+                    f"t_r = {ctl.reaching_time:g} s)")
+        width = boundary_layer_width(switching, Ts, ctl.boundary_layer.layer_width)
+    except ValueError as exc:
+        raise ParamsError(f"{params.source}: controllers: {exc}") from None
+    gains["computed_torque"] = {"bandwidth": omega.tolist()}
+    gains["boundary_layer"] = {"switching_gain": switching.tolist(), "layer_width": width.tolist()}
+    gains["rules"].update({
+        "computed_torque.bandwidth": "ω of K_p = ω², K_d = 2ζω, ζ = 1 (SPEC §11: critically "
+                                     "damped PD on the nominal model)",
+        "boundary_layer.switching_gain": rule,
+        "boundary_layer.layer_width": f"φ = {ctl.boundary_layer.layer_width:g}·K_ω·Ts (sampled "
+                                      "loop in the layer without overshoot; width in e: φ/α)",
+    })

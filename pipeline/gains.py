@@ -239,6 +239,33 @@ def moreno_osorio_gains(rate_bound: float | Sequence[float]) -> tuple[np.ndarray
     return 1.5 * np.sqrt(c), 1.1 * c
 
 
+# ----- the baselines' rules (SPEC §11) ---------------------------------------------------------
+
+
+def computed_torque_gains(bandwidth: float | Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """(K_p, K_d) = (ω², 2ζω) with ζ = 1: the error obeys ë + 2ωė + ω²e = 0 on the exact model,
+    a critically damped double pole at −ω (no overshoot from an initial offset)."""
+    omega = _non_negative(bandwidth, "bandwidth ω")
+    if np.any(omega <= 0.0):
+        raise ValueError(f"bandwidth ω must be > 0, got {omega.tolist()}")
+    return omega**2, 2.0 * omega
+
+
+def boundary_layer_width(switching_gain: float | Sequence[float], control_period: float,
+                         width_factor: float) -> np.ndarray:
+    """φ = w·K_ω·Ts [rad/s]. Inside the layer the switching term is the linear gain K_ω/φ on S,
+    so the sampled loop is S_{k+1} ≈ (1 − K_ω·Ts/φ) S_k: w ≥ 1 keeps it without overshoot (w < ½
+    would make it unstable, i.e. chatter again); the layer's width in e is φ/α."""
+    if not (np.isfinite(width_factor) and width_factor > 0.0):
+        raise ValueError(f"layer_width must be a positive number, got {width_factor}")
+    gain = _non_negative(switching_gain, "switching_gain K_ω")
+    width = float(width_factor) * gain * float(control_period)
+    if np.any(width <= 0.0):
+        raise ValueError(f"the boundary layer φ = w·K_ω·Ts is 0 on some joint (K_ω = "
+                         f"{gain.tolist()}): give the design condition some uncertainty")
+    return width
+
+
 # ----- 4. everything for the parameter file ----------------------------------------------------
 
 

@@ -16,7 +16,10 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6")
-CONTROLLER_NAMES = ("tsmc", "esmc", "hostsmc")
+# The paper's three controllers (its claims and tables are about these); every registered
+# controller, these, the baselines and plugins: `stsmc.pipeline.controllers.registry`.
+PAPER_CONTROLLER_NAMES = ("tsmc", "esmc", "hostsmc")
+CONTROLLER_NAMES = PAPER_CONTROLLER_NAMES
 CONDITION_NAMES = ("certain", "uncertain")
 
 
@@ -51,8 +54,10 @@ class ControlStep:
     """What a controller returns at one control instant t_k (all arrays shape (n,))."""
 
     tau: np.ndarray  # torque applied over [t_k, t_k + Ts) [N·m]
-    sliding: np.ndarray  # S = α e + (x̂₂ − q̇_d) [rad/s]
-    velocity_estimate: np.ndarray  # x̂₂ used in S and U_eq [rad/s]
+    # S = α e + (x̂₂ − q̇_d) [rad/s]; a controller without a sliding variable may give None
+    # (logged as NaN: no reaching time) or its own error variable
+    sliding: np.ndarray | None
+    velocity_estimate: np.ndarray | None  # x̂₂ used in S and U_eq [rad/s]; None: NaN in the log
     # Observer states at t_k (before this step's Euler update); None for controllers without one.
     z1: np.ndarray | None = None  # position estimate [rad]
     z2: np.ndarray | None = None  # velocity estimate [rad/s]
@@ -74,7 +79,10 @@ class RunBuffers:
 
 
 class Controller(Protocol):
-    """A discrete-time controller, stepped once per control period Ts."""
+    """A discrete-time controller, stepped once per control period Ts: the built-ins and any
+    plugin (`stsmc.pipeline.controllers.registry`). Optional attributes a run reads if present:
+    `has_observer` (bool: log ẑ₁ … ẑ₃ from `ControlStep`) and `compiled_step(run)` (the built-ins'
+    compiled per-step kernel, `CompiledController`)."""
 
     name: str
 
@@ -119,7 +127,8 @@ class RunLog:
     metadata: dict[str, Any] = field(default_factory=dict)
     # metadata keys: controller, condition, params (the resolved parameter dict), gains
     # (resolved per-controller gains), package_version, git_revision, params_hash,
-    # status ("ok" or "diverged"), message (why it stopped early, or "")
+    # status ("ok", "diverged", or "error": a plugin controller raised), message (why it
+    # stopped early, or "")
 
     @property
     def control_period(self) -> float:

@@ -27,7 +27,7 @@ class RunSummary:
 
     controller: str
     condition: str
-    status: str  # "ok" or "diverged"
+    status: str  # "ok", "diverged" or "error" (the controller raised)
     message: str
     log_path: str
     simulated_s: float  # s of simulated time actually covered

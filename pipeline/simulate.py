@@ -178,31 +178,48 @@ class Measurement:
 class RunOutcome:
     log: RunLog
     wall_time: float  # s, simulation + recording + λ (not the log write)
-    status: str  # "ok" or "diverged"
+    status: str  # "ok", "diverged" or "error" (the controller raised)
     message: str
     simulation_time: float = float("nan")  # s, Simulator.Initialize + AdvanceTo only
     lambda_time: float = 0.0  # s, the true λ after the run
 
 
-def python_step(controller: Controller, run: RunBuffers, measurement: Measurement | None):
+def python_step(controller: Controller, run: RunBuffers, measurement: Measurement | None,
+                errors: list[str] | None = None):
     """The per-step function for a controller with no compiled step (a plugin, or a built-in
-    on a Python-only model): the same contract as `compiled_step`, in Python."""
+    on a Python-only model): the same contract as `compiled_step`, in Python. A sliding
+    variable or velocity estimate of None is logged as NaN. Whatever the controller raises
+    stops the run: the message goes into `errors` and the step returns False (the run's status
+    is then "error", not "diverged"); nothing is raised through Drake."""
     n = run.record.shape[2]
     reference, record, times = run.reference, run.record, run.times
     measure = None if measurement is None or measurement.is_exact else measurement
+    name = getattr(controller, "name", type(controller).__name__)
 
     def step(k: int, t: float, x: np.ndarray) -> bool:
         q = x[:n]
         ref = ReferenceSample(reference[0, k], reference[1, k], reference[2, k])
-        out: ControlStep = controller.step(t, q if measure is None else measure(k, q), ref)
+        try:
+            out: ControlStep = controller.step(t, q if measure is None else measure(k, q), ref)
+            tau = np.ascontiguousarray(out.tau, dtype=float).reshape(n)
+        except Exception as exc:  # a plugin's bug must not take the other runs with it
+            if errors is None:
+                raise
+            errors.append(f"controller {name} raised at t = {t:.3f} s: "
+                          f"{type(exc).__name__}: {exc}")
+            times[k] = t
+            record[k, POSITION], record[k, VELOCITY] = q, x[n:]
+            return False
         times[k] = t
         row = record[k]
-        row[POSITION], row[VELOCITY], row[TORQUE] = q, x[n:], out.tau
-        row[SLIDING], row[VELOCITY_ESTIMATE] = out.sliding, out.velocity_estimate
+        row[POSITION], row[VELOCITY], row[TORQUE] = q, x[n:], tau
+        if out.sliding is not None:
+            row[SLIDING] = out.sliding
+        if out.velocity_estimate is not None:
+            row[VELOCITY_ESTIMATE] = out.velocity_estimate
         if out.z1 is not None:
             row[RECORD_Z1], row[RECORD_Z2], row[RECORD_Z3] = out.z1, out.z2, out.z3
-        return bool(within_bounds(q, ref.q, np.ascontiguousarray(out.tau, dtype=float),
-                                  run.max_joint_error, run.max_torque))
+        return bool(within_bounds(q, ref.q, tau, run.max_joint_error, run.max_torque))
 
     return step
 
@@ -242,8 +259,9 @@ class ControllerAdapter(LeafSystem):
         compiled = getattr(controller, "compiled_step", None)
         self._step = compiled(self.run) if compiled is not None else None
         self.compiled = self._step is not None
+        self.errors: list[str] = []  # what the controller raised (python_step), at most one
         if self._step is None:
-            self._step = python_step(controller, self.run, measurement)
+            self._step = python_step(controller, self.run, measurement, self.errors)
         self.has_observer = bool(getattr(controller, "has_observer", False))
         self._plant_state = None
         self.count = 0  # control steps taken
@@ -270,7 +288,7 @@ class ControllerAdapter(LeafSystem):
         ok = self._step(k, context.get_time(), x)
         self.count = k + 1
         if not ok:
-            self.failure = self._describe_failure(k)
+            self.failure = self.errors[0] if self.errors else self._describe_failure(k)
             return EventStatus.ReachedTermination(self, self.failure)
         discrete_state.set_value(self.run.record[k, TORQUE])  # the only discrete group
         return _SUCCEEDED
@@ -363,6 +381,17 @@ def simulate_floor(*, params: Params, condition_name: str) -> float:
     return time.perf_counter() - start
 
 
+def _empty_log(metadata: dict | None, controller: str, condition: str, duration: float,
+               message: str) -> RunLog:
+    """The log of a run that never stepped (its controller could not be built)."""
+    empty, positions = np.zeros((0, NUM_JOINTS)), np.zeros((0, 3))
+    return RunLog(
+        t=np.zeros(0), q=empty, q_d=empty, qdot=empty, qdot_d=empty, tau=empty, sliding=empty,
+        velocity_estimate=empty, lambda_true=empty, p=positions, p_d=positions,
+        metadata={**(metadata or {}), "controller": controller, "condition": condition,
+                  "duration_s": duration, "status": "error", "message": message})
+
+
 def simulate_run(
     *,
     params: Params,
@@ -394,14 +423,24 @@ def simulate_run(
     forces = JointForces(condition)
     variation = plant_variation(condition)
     lambda_unknown = not condition.is_nominal and not true_uncertainty
-    controller = make_controller(
-        controller_name,
-        nominal,
-        gains,
-        torque_limit=params.controllers.torque_limit,
-    )
     q0 = reference.initial_position()
-    controller.reset(q0)
+    try:
+        controller = make_controller(
+            controller_name,
+            nominal,
+            gains,
+            torque_limit=params.controllers.torque_limit,
+        )
+        controller.reset(q0)
+    except Exception as exc:
+        from stsmc.pipeline.controllers.registry import is_plugin
+
+        if not is_plugin(controller_name):
+            raise
+        message = f"controller {controller_name} raised when built: {type(exc).__name__}: {exc}"
+        log = _empty_log(metadata, controller_name, condition_name, duration, message)
+        return RunOutcome(log=log, wall_time=time.perf_counter() - start, status="error",
+                          message=message, simulation_time=0.0)
 
     builder = DiagramBuilder()
     adapter = ControllerAdapter(
@@ -439,9 +478,9 @@ def simulate_run(
         status, message = "diverged", f"integration failed at t = {context.get_time():.3f} s: {exc}"
     simulation_time = time.perf_counter() - simulation_start
     if adapter.failure is not None:
-        status, message = "diverged", adapter.failure
+        status, message = ("error" if adapter.errors else "diverged"), adapter.failure
 
-    n = adapter.count
+    n = adapter.count - (1 if adapter.errors else 0)  # the step that raised recorded no τ
     run = adapter.run
     record = run.record[:n]
     t = run.times[:n].copy()

@@ -1,8 +1,10 @@
-"""The three controllers of the paper (SPEC §4) and a factory that builds one from a gains dict.
+"""The three controllers of the paper (SPEC §4), the two baselines (SPEC §11) and a factory that
+builds any registered controller (`registry`) from a gains dict.
 
-`make_controller(name, model, gains)` takes the dict `stsmc.pipeline.gains.design_gains`
-returns (or the same structure from the parameter file): gains["alpha"], gains["control_period"]
-and gains[name] whose keys are the controller's constructor arguments.
+`make_controller(name, model, gains)` takes the dict `stsmc.pipeline.design.resolve_gains`
+returns: gains["alpha"], gains["control_period"] and gains[name] whose keys are the built-in
+controller's constructor arguments — or, for a plugin, its config (its controllers.<name>
+section), which its spec's `build` receives as its config dataclass.
 """
 
 from __future__ import annotations
@@ -10,13 +12,16 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from stsmc.pipeline.controllers.baselines import BoundaryLayerSMC, ComputedTorque
 from stsmc.pipeline.controllers.esmc import ESMC
 from stsmc.pipeline.controllers.hostsmc import HOSTSMC
 from stsmc.pipeline.controllers.observer import LEVANT_GAINS, SuperTwistingObserver
 from stsmc.pipeline.controllers.tsmc import TSMC
 from stsmc.pipeline.interfaces import Controller, DynamicsModel
 
-CONTROLLERS: dict[str, type] = {"tsmc": TSMC, "esmc": ESMC, "hostsmc": HOSTSMC}
+CONTROLLERS: dict[str, type] = {"tsmc": TSMC, "esmc": ESMC, "hostsmc": HOSTSMC,
+                                "computed_torque": ComputedTorque,
+                                "boundary_layer": BoundaryLayerSMC}
 
 
 def make_controller(
@@ -26,11 +31,14 @@ def make_controller(
     *,
     torque_limit: float | Sequence[float] | None = None,  # [N·m]; None = off (the paper's conditions)
 ) -> Controller:
-    """Build controller `name` ("tsmc", "esmc", "hostsmc") on the nominal `model`."""
+    """Build controller `name` (any registered one) on the nominal `model`."""
     if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}")
+        return _make_plugin(name, model, gains, torque_limit)
     if name not in gains:
         raise ValueError(f"gains has no entry for {name!r} (keys: {sorted(gains)})")
+    if name == "computed_torque":  # no sliding surface: ω is its own
+        return ComputedTorque(model, control_period=gains["control_period"],
+                              torque_limit=torque_limit, **gains[name])
     return CONTROLLERS[name](
         model,
         alpha=gains["alpha"],
@@ -40,7 +48,21 @@ def make_controller(
     )
 
 
+def _make_plugin(name, model, gains, torque_limit) -> Controller:
+    """A registered plugin built by its spec from its config (gains[name]: its section)."""
+    from stsmc.pipeline.config import plugin_config
+    from stsmc.pipeline.controllers.registry import get_spec
+
+    spec = get_spec(name)
+    config = plugin_config(spec, gains.get(name), f"controllers.{name}", "<gains>")
+    limit = None if torque_limit is None else [float(v) for v in torque_limit]
+    return spec.build(model, config, control_period=float(gains["control_period"]),
+                      torque_limit=limit)
+
+
 __all__ = [
+    "BoundaryLayerSMC",
+    "ComputedTorque",
     "CONTROLLERS",
     "ESMC",
     "HOSTSMC",

@@ -18,7 +18,16 @@ from numba import njit
 
 from stsmc.models.kernel_cache import use_source_keyed_cache
 from stsmc.models.rigid_body import dynamics_terms, inverse_dynamics_into, unpack_tree
-from stsmc.pipeline.controllers.laws import TORQUE_LIMIT, Z1, Z2, Z3, advance_state, control_law
+from stsmc.pipeline.controllers.laws import (
+    ESMC,
+    HOSTSMC,
+    TORQUE_LIMIT,
+    Z1,
+    Z2,
+    Z3,
+    advance_state,
+    control_law,
+)
 
 use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
 
@@ -78,7 +87,7 @@ def control_step(kind, k, x, times, t, record, reference, noise, resolution, gai
     q_true = x[:n]
     q_d, v_d, a_d = reference[0, k], reference[1, k], reference[2, k]
     q = measure(q_true, k, noise, resolution)
-    if kind != 0:  # observer states at t_k, before this step's update
+    if kind == ESMC or kind == HOSTSMC:  # observer states at t_k, before this step's update
         row[RECORD_Z1] = state[Z1]
         row[RECORD_Z2] = state[Z2]
         row[RECORD_Z3] = state[Z3]

@@ -15,6 +15,14 @@ so τ = U_eq + the corrective terms of each law (see `base.py`):
     HOSTSMC (eq. 26)  x̂₂ = ẑ₂                         a_cmd = q̈_d − α(x̂₂ − q̇_d) − ẑ₃ − K_C|S|^½ sgn S + Λ
                       Λ(k+1) = Λ(k) − Ts·K sgn S_k     (eq. 24, explicit Euler)
 
+and the two textbook baselines of SPEC §11 (no observer, x̂₂ the backward difference like TSMC):
+
+    boundary layer    x̂₂ = (q_k − q_{k−1})/Ts         a_cmd = q̈_d − α(x̂₂ − q̇_d) − K_ω sat(S/φ)
+                      (TSMC's law, `smc_acceleration`, with sgn S replaced by sat(S/φ))
+    computed torque   x̂₂ = (q_k − q_{k−1})/Ts         a_cmd = q̈_d − K_d(x̂₂ − q̇_d) − K_p e
+                      K_p = ω², K_d = 2ω (ζ = 1); its logged S = ω e + (x̂₂ − q̇_d), the error's
+                      first-order factor: with an exact model ë + 2ωė + ω²e = 0 is Ṡ = −ωS
+
 and the 3rd-order super-twisting observer (eq. 14–16 corrected, `observer.py`), explicit Euler,
 e₁ = q − ẑ₁, a₀ = M₀⁻¹(q)(τ − C₀(q, ẑ₂)ẑ₂ − g₀(q)) (= a_cmd unless a torque limit clipped τ):
 
@@ -38,8 +46,8 @@ from stsmc.models.kernel_cache import use_source_keyed_cache
 
 use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
 
-# controller kinds (the compiled kernels branch on them)
-TSMC, ESMC, HOSTSMC = 0, 1, 2
+# controller kinds (the compiled kernels branch on them); ESMC and HOSTSMC have the observer
+TSMC, ESMC, HOSTSMC, COMPUTED_TORQUE, BOUNDARY_LAYER = 0, 1, 2, 3, 4
 
 # rows of `gains` (n per row)
 ALPHA = 0  # α [1/s]
@@ -52,7 +60,10 @@ TS_OBSERVER_GAIN3 = 6  # Ts·k₃L
 CONTROL_PERIOD = 7  # Ts [s]
 INVERSE_PERIOD = 8  # 1/Ts [1/s]
 TORQUE_LIMIT = 9  # |τ_i| ≤ limit_i [N·m]; +inf = no limit
-GAIN_ROWS = 10
+PROPORTIONAL_GAIN = 10  # K_p = ω² (computed torque) [1/s²]
+DERIVATIVE_GAIN = 11  # K_d = 2ζω (computed torque) [1/s]
+LAYER_WIDTH = 12  # φ, the boundary layer's width in S [rad/s]
+GAIN_ROWS = 13
 
 # rows of `state`
 Z1, Z2, Z3 = 0, 1, 2  # observer: position, velocity, uncertainty estimates
@@ -71,9 +82,36 @@ def sliding_variable(e, velocity_error, alpha):
 
 
 @njit(cache=True, inline="always")
+def smc_acceleration(a_d, velocity_error, switch, alpha, switching_gain):
+    """eq. 8 with its switching function's value `switch` (sgn S, or sat(S/φ)):
+    q̈_d − α(x̂₂ − q̇_d) − K_ω·switch."""
+    return a_d - alpha * velocity_error - switching_gain * switch
+
+
+@njit(cache=True, inline="always")
 def tsmc_acceleration(a_d, velocity_error, sliding, alpha, switching_gain):
     """eq. 8: q̈_d − α(x̂₂ − q̇_d) − K_ω sgn S."""
-    return a_d - alpha * velocity_error - switching_gain * np.sign(sliding)
+    return smc_acceleration(a_d, velocity_error, np.sign(sliding), alpha, switching_gain)
+
+
+@njit(cache=True, inline="always")
+def saturation(x):
+    """sat(x) = x for |x| ≤ 1, sgn x beyond (and exactly ±1 there)."""
+    return min(1.0, max(-1.0, x))
+
+
+@njit(cache=True, inline="always")
+def boundary_layer_acceleration(a_d, velocity_error, sliding, alpha, switching_gain, width):
+    """SPEC §11: TSMC's law with sgn S replaced by sat(S/φ): q̈_d − α(x̂₂ − q̇_d) − K_ω sat(S/φ).
+    Outside the layer (|S| ≥ φ) sat(S/φ) = sgn S exactly, so it is TSMC's τ to the bit."""
+    return smc_acceleration(a_d, velocity_error, saturation(sliding / width), alpha,
+                            switching_gain)
+
+
+@njit(cache=True, inline="always")
+def computed_torque_acceleration(a_d, e, velocity_error, proportional_gain, derivative_gain):
+    """SPEC §11, PD on the nominal model: q̈_d − K_d(x̂₂ − q̇_d) − K_p e."""
+    return a_d - derivative_gain * velocity_error - proportional_gain * e
 
 
 @njit(cache=True, inline="always")
@@ -121,16 +159,24 @@ def control_law(kind, q, q_d, v_d, a_d, gains, state, sliding, velocity_estimate
     arrays (no allocation: this runs every control step)."""
     previous = state[PREVIOUS_POSITION]
     first_step = np.isnan(previous[0])
+    observer = kind == ESMC or kind == HOSTSMC
     for i in range(q.shape[0]):
-        if kind == TSMC:  # backward difference (q_k − q_{k−1})/Ts; 0 at the first step (at rest)
-            velocity = 0.0 if first_step else (q[i] - previous[i]) * gains[INVERSE_PERIOD, i]
-        else:
+        if observer:
             velocity = state[Z2, i]
+        else:  # backward difference (q_k − q_{k−1})/Ts; 0 at the first step (at rest)
+            velocity = 0.0 if first_step else (q[i] - previous[i]) * gains[INVERSE_PERIOD, i]
         velocity_error = velocity - v_d[i]
         alpha = gains[ALPHA, i]
-        s = sliding_variable(q[i] - q_d[i], velocity_error, alpha)
+        e = q[i] - q_d[i]
+        s = sliding_variable(e, velocity_error, alpha)
         if kind == TSMC:
             a = tsmc_acceleration(a_d[i], velocity_error, s, alpha, gains[SWITCHING_GAIN, i])
+        elif kind == BOUNDARY_LAYER:
+            a = boundary_layer_acceleration(a_d[i], velocity_error, s, alpha,
+                                            gains[SWITCHING_GAIN, i], gains[LAYER_WIDTH, i])
+        elif kind == COMPUTED_TORQUE:
+            a = computed_torque_acceleration(a_d[i], e, velocity_error,
+                                             gains[PROPORTIONAL_GAIN, i], gains[DERIVATIVE_GAIN, i])
         elif kind == ESMC:
             a = esmc_acceleration(a_d[i], velocity_error, s, state[Z3, i], alpha,
                                   gains[SWITCHING_GAIN, i])
@@ -151,9 +197,9 @@ def advance_observer(estimates, q, nominal_acceleration, ts, ts_gain1, ts_gain2,
 
 @njit(cache=True)
 def advance_state(kind, q, nominal_acceleration, sliding, gains, state):
-    """States at t_{k+1} from step k (in place): the last position (TSMC), the observer from q_k
-    and a₀ (ESMC, HOSTSMC), Λ (HOSTSMC)."""
-    if kind == TSMC:
+    """States at t_{k+1} from step k (in place): the last position (TSMC and the baselines), the
+    observer from q_k and a₀ (ESMC, HOSTSMC), Λ (HOSTSMC)."""
+    if not (kind == ESMC or kind == HOSTSMC):
         state[PREVIOUS_POSITION] = q
         return
     advance_observer(state[Z1:Z3 + 1], q, nominal_acceleration, gains[CONTROL_PERIOD],

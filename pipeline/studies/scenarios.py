@@ -60,12 +60,12 @@ STIFFNESS_SAMPLES = 50  # reference samples at which the friction stiffness is e
 
 
 def factor_names(factors: FactorsConfig) -> list[str]:
-    return [f.name for f in dataclasses.fields(factors)]
+    return factors.names()
 
 
 def varying_factors(factors: FactorsConfig) -> list[str]:
     """The factors that span the Sobol cube, in the file's order (its dimensions)."""
-    return [name for name in factor_names(factors) if getattr(factors, name).varies]
+    return [name for name in factor_names(factors) if factors.spec(name).varies]
 
 
 def _sobol(params: Params, dims: int):
@@ -92,7 +92,7 @@ def factor_values(params: Params, point: np.ndarray) -> dict[str, Any]:
     """Every factor's value at one point of the unit cube (fixed factors: their value)."""
     factors = params.sweep.factors
     coordinate = dict(zip(varying_factors(factors), point, strict=True))
-    return {name: getattr(factors, name).value_at(float(coordinate.get(name, 0.0)))
+    return {name: factors.spec(name).value_at(float(coordinate.get(name, 0.0)))
             for name in factor_names(factors)}
 
 
@@ -197,8 +197,9 @@ def friction_stiffness(params: Params) -> float:
     )
 
 
-# The design factors (SPEC §9) and the `controllers` keys they set; which of them each
-# controller has (what `stsmc tune` searches for it).
+# The design factors (SPEC §9, §11) and the `controllers` keys they set; which of them each
+# built-in controller has (what `stsmc tune` searches for it). A plugin's are its spec's
+# `design_factors` (`design_factor_paths`, `controller_design_factors`).
 DESIGN_FACTORS = {
     "sliding_slope": ("sliding_slope",),
     "gamma_margin": ("bounds", "gamma_margin"),
@@ -209,26 +210,51 @@ DESIGN_FACTORS = {
     "observer_accuracy": ("observer", "accuracy_factor"),
     "hostsmc_rule": ("hostsmc", "rule"),
     "reaching_time": ("reaching_time",),
+    "computed_torque_bandwidth": ("computed_torque", "bandwidth"),
+    "boundary_layer_gain_margin": ("boundary_layer", "gain_margin"),
+    "boundary_layer_width": ("boundary_layer", "layer_width"),
 }
+PER_JOINT_FACTORS = ("sliding_slope", "computed_torque_bandwidth")  # one value for every joint
 CONTROLLER_DESIGN_FACTORS = {
     "tsmc": ("sliding_slope", "gamma_margin", "tsmc_gain_margin"),
     "esmc": ("sliding_slope", "rate_margin", "observer_accuracy", "esmc_gain_margin"),
     "hostsmc": ("sliding_slope", "rate_margin", "observer_accuracy", "hostsmc_gain_margin",
                 "hostsmc_rule"),
+    "computed_torque": ("computed_torque_bandwidth",),
+    "boundary_layer": ("sliding_slope", "gamma_margin", "boundary_layer_gain_margin",
+                       "boundary_layer_width"),
 }
+
+
+def design_factor_paths() -> dict[str, tuple[str, ...]]:
+    """Every design factor (built-in and registered plugins') → the `controllers` keys it sets."""
+    from stsmc.pipeline.controllers.registry import plugin_design_factors
+
+    plugins = {name: (controller, key)
+               for name, (controller, key, _) in plugin_design_factors().items()}
+    return {**DESIGN_FACTORS, **plugins}
+
+
+def controller_design_factors(controller: str) -> tuple[str, ...]:
+    """The design factors of one controller (a plugin's: its spec's `design_factors`)."""
+    if controller in CONTROLLER_DESIGN_FACTORS:
+        return CONTROLLER_DESIGN_FACTORS[controller]
+    from stsmc.pipeline.controllers.registry import get_spec
+
+    return tuple(get_spec(controller).design_factors)
 
 
 def apply_design(controllers: dict[str, Any], values: dict[str, Any]) -> None:
     """Set the `controllers` keys (a parameter dict's section) of the design factors in `values`."""
-    for name, path in DESIGN_FACTORS.items():
+    for name, path in design_factor_paths().items():
         if name not in values:
             continue
         value = values[name]
-        if name == "sliding_slope":
+        if name in PER_JOINT_FACTORS:
             value = [float(value)] * 6
         section = controllers
         for key in path[:-1]:
-            section = section[key]
+            section = section.setdefault(key, {})  # a plugin's section may be absent
         section[path[-1]] = value
 
 

@@ -30,7 +30,8 @@ from pathlib import Path
 from typing import IO, Any
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.controllers.registry import controller_names
+from stsmc.pipeline.interfaces import CONDITION_NAMES
 from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
 
 RUNS_FILE = "runs.parquet"
@@ -78,6 +79,10 @@ def _per_joint(prefix: str, values: Any) -> dict[str, float]:
     return {f"{prefix}_j{j + 1}": float(v) for j, v in enumerate(values)}
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def gain_columns(gains: Mapping[str, Any]) -> dict[str, float]:
     """Every numeric gain and bound, `gain_<group>_<name>[_j<i>]` (rules are in the logs)."""
     columns: dict[str, float] = {}
@@ -88,8 +93,9 @@ def gain_columns(gains: Mapping[str, Any]) -> dict[str, float]:
         for name, value in sorted(items):
             key = "_".join(part for part in ("gain", group, name) if part)
             if isinstance(value, list | tuple):
-                columns.update(_per_joint(key, value))
-            else:
+                if all(_is_number(v) for v in value):
+                    columns.update(_per_joint(key, value))
+            elif _is_number(value):  # a plugin's config may hold strings or nested sections
                 columns[key] = float(value)
     return columns
 
@@ -124,7 +130,7 @@ def run_scenario(
     scenario = make_scenario(params, index)
     common = {"scenario": index, **_scenario_columns(scenario, params), **provenance,
               "params_hash": scenario.params.hash()}
-    runs = [(c, k) for c in CONTROLLER_NAMES if c in sweep.controllers
+    runs = [(c, k) for c in controller_names() if c in sweep.controllers
             for k in CONDITION_NAMES if k in sweep.conditions]
     try:
         gains = resolve_gains(scenario.params)
@@ -178,7 +184,7 @@ def rows_frame(rows: list[dict[str, Any]], factors: list[str]):
     import pandas as pd
 
     frame = pd.DataFrame(rows)
-    order = {name: i for i, name in enumerate(CONTROLLER_NAMES)}
+    order = {name: i for i, name in enumerate(controller_names())}
     conditions = {name: i for i, name in enumerate(CONDITION_NAMES)}
     frame = frame.assign(_c=frame["controller"].map(order), _k=frame["condition"].map(conditions))
     frame = frame.sort_values(["scenario", "_c", "_k"], kind="stable").drop(columns=["_c", "_k"])

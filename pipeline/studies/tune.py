@@ -40,7 +40,7 @@ from pathlib import Path
 from typing import Any
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
-from stsmc.pipeline.interfaces import CONTROLLER_NAMES
+from stsmc.pipeline.controllers.registry import controller_names
 from stsmc.pipeline.studies.engine import (
     JsonFormat,
     PartStore,
@@ -110,11 +110,15 @@ def search_space(params: Params, controller: str) -> tuple[dict[str, Any], dict[
     """(Optuna distributions of the controller's varying design factors, its fixed ones)."""
     from optuna.distributions import CategoricalDistribution, FloatDistribution
 
-    from stsmc.pipeline.studies.scenarios import CONTROLLER_DESIGN_FACTORS
+    from stsmc.pipeline.studies.scenarios import controller_design_factors
 
     varying, fixed = {}, {}
-    for name in CONTROLLER_DESIGN_FACTORS[controller]:
-        spec = getattr(params.sweep.factors, name)
+    factors = params.sweep.factors
+    names = controller_design_factors(controller)
+    for name in names:
+        if name not in factors.names():  # a plugin's factor left out of the file: its config's
+            continue
+        spec = factors.spec(name)
         if spec.distribution == "fixed":
             fixed[name] = spec.values[0]
         elif spec.distribution == "choice":
@@ -124,21 +128,27 @@ def search_space(params: Params, controller: str) -> tuple[dict[str, Any], dict[
                                               log=spec.distribution == "log_uniform")
     if not varying:
         raise ParamsError(f"{params.source}: tune: {controller} has no varying design factor in "
-                          f"sweep.factors ({', '.join(CONTROLLER_DESIGN_FACTORS[controller])})")
+                          f"sweep.factors ({', '.join(names) or 'it declares none'})")
     return varying, fixed
 
 
 def rule_design(params: Params, controller: str) -> dict[str, Any]:
     """The controller's design factors as the parameter file sets them (its rule point)."""
-    from stsmc.pipeline.studies.scenarios import CONTROLLER_DESIGN_FACTORS, DESIGN_FACTORS
+    from stsmc.pipeline.design import controllers_section
+    from stsmc.pipeline.studies.scenarios import (
+        PER_JOINT_FACTORS,
+        controller_design_factors,
+        design_factor_paths,
+    )
 
-    data = params.to_dict()["controllers"]
+    data = controllers_section(params)
+    paths = design_factor_paths()
     values = {}
-    for name in CONTROLLER_DESIGN_FACTORS[controller]:
+    for name in controller_design_factors(controller):
         section = data
-        for key in DESIGN_FACTORS[name]:
+        for key in paths[name]:
             section = section[key]
-        values[name] = section[0] if name == "sliding_slope" else section
+        values[name] = section[0] if name in PER_JOINT_FACTORS else section
     return values
 
 
@@ -216,7 +226,7 @@ def store_identity(params: Params, setups: Sequence[str]) -> dict[str, Any]:
 def trial_key(slot: int, controller: int, trial: int, certain: bool, trials: int) -> int:
     """A trial's task key (and part file): setup slot, controller, trial (−1: the rule point),
     condition — distinct for every evaluated run of the study."""
-    return ((slot * len(CONTROLLER_NAMES) + controller) * (trials + 1) + trial + 1) * 2 + int(certain)
+    return ((slot * len(controller_names()) + controller) * (trials + 1) + trial + 1) * 2 + int(certain)
 
 
 # --------------------------------------------------------------------------------- the study
@@ -261,7 +271,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     start = time.perf_counter()
     tune = params.tune
     out = Path(out)
-    controllers = [c for c in CONTROLLER_NAMES if c in tune.controllers]
+    controllers = [c for c in controller_names() if c in tune.controllers]
     spaces = {c: search_space(params, c) for c in controllers}
     data, source = params.to_dict(), params.source or "<params>"
     store = PartStore(out / PARTS_DIR, store_identity(params, setups), format=JsonFormat(),
@@ -272,7 +282,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                 spaces[c][0], spaces[c][1], [])
         for slot, setup in enumerate(setups) for c in controllers
     ]
-    index = {c: CONTROLLER_NAMES.index(c) for c in controllers}
+    index = {c: controller_names().index(c) for c in controllers}
 
     def task(search: _Search, trial: int, design: dict[str, Any], condition: str) -> Task:
         key = trial_key(search.slot, index[search.controller], trial, condition == "certain",
@@ -368,7 +378,7 @@ def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups:
     frame = pd.DataFrame(rows)
     order = {name: i for i, name in enumerate(setups)}
     frame["_setup_order"] = frame["setup"].map(order)
-    frame["_controller_order"] = frame["controller"].map(CONTROLLER_NAMES.index)
+    frame["_controller_order"] = frame["controller"].map(controller_names().index)
     frame = frame.sort_values(["_setup_order", "_controller_order", "trial", "condition"],
                               kind="mergesort").drop(columns=["_setup_order", "_controller_order"])
     first = ["setup", "controller", "trial", "condition", "status", "message", "rule_designed",
