@@ -95,7 +95,10 @@ def run_one(
         progress=progress,
     )
     path = out_dir / log_file_name(controller, condition)
-    write_run_log(path, outcome.log)
+    if len(outcome.log.t):
+        write_run_log(path, outcome.log)
+    else:  # no step was taken (a plugin that raised when built): no log, and no stale one
+        path.unlink(missing_ok=True)
     wall = time.perf_counter() - start
     return _summarise(outcome.log, path, wall, outcome.status, outcome.message)
 

@@ -335,6 +335,8 @@ GAINS_2DOF_FIXED = {  # hand-picked, for structural tests only (not for tracking
     "tsmc": {"switching_gain": [2.0, 3.0]},
     "esmc": {"switching_gain": [0.5, 0.7], "observer_lipschitz": [30.0, 40.0]},
     "hostsmc": {"root_gain": [2.0, 2.5], "integral_gain": [5.0, 6.0], "observer_lipschitz": [30.0, 40.0]},
+    "computed_torque": {"bandwidth": [3.0, 4.0]},
+    "boundary_layer": {"switching_gain": [2.0, 3.0], "layer_width": [0.05, 0.05]},
 }
 
 
@@ -410,7 +412,7 @@ def test_torque_limit_clips_and_observer_sees_applied_torque(name):
     free = unlimited.step(0.0, q0, reference(0.0))
     assert np.all(np.abs(free.tau) > limit)  # premise: this step does saturate
     np.testing.assert_array_equal(out.tau, np.clip(free.tau, -limit, limit))  # clipping is exact
-    if name != "tsmc":
+    if controller.has_observer:
         standalone = SuperTwistingObserver(model, lipschitz=GAINS_2DOF_FIXED[name]["observer_lipschitz"], control_period=TS)
         standalone.reset(q0)
         standalone.update(q0, out.tau)
@@ -499,9 +501,9 @@ def matched_disturbance_2dof(t, v):
 
 
 def test_registry_and_factory():
-    from stsmc.pipeline.interfaces import CONTROLLER_NAMES
+    from stsmc.pipeline.controllers.registry import BUILTIN_NAMES
 
-    assert tuple(sorted(CONTROLLERS)) == tuple(sorted(CONTROLLER_NAMES))
+    assert tuple(sorted(CONTROLLERS)) == tuple(sorted(BUILTIN_NAMES))
     assert {name: cls.name for name, cls in CONTROLLERS.items()} == {name: name for name in CONTROLLERS}
     assert isinstance(make_controller("esmc", TwoLinkArm(), GAINS_2DOF_FIXED), ESMC)
     with pytest.raises(ValueError, match="unknown controller"):

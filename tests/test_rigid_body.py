@@ -21,8 +21,9 @@ from stsmc.pipeline.controllers.compiled import (
     TORQUE,
     VELOCITY_ESTIMATE,
 )
+from stsmc.pipeline.controllers.registry import BUILTIN_NAMES
 from stsmc.pipeline.design import resolve_gains
-from stsmc.pipeline.interfaces import CONTROLLER_NAMES, ReferenceSample, RunBuffers
+from stsmc.pipeline.interfaces import ReferenceSample, RunBuffers
 from stsmc.pipeline.simulate import simulate_run
 
 REPO = Path(__file__).resolve().parents[1]
@@ -102,7 +103,7 @@ def gains(params):
 
 
 @pytest.mark.parametrize("limited", [False, True], ids=["free", "torque-limited"])
-@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+@pytest.mark.parametrize("name", BUILTIN_NAMES)
 def test_compiled_step_equals_python_step(gains, name, limited):
     """The same inputs through `step()` (Python, M·a + bias from the model's terms) and through
     the compiled per-step kernel (inverse dynamics): the laws are the same functions, so S and
@@ -141,14 +142,21 @@ def spec_torque(name: str, log, a_d: np.ndarray, gains, model: DrakeDynamics) ->
     """τ_k rebuilt from the log's own signals by SPEC §4, with Drake's M₀, C₀·v, g₀: the
     test's oracle, written from the SPEC, not from the package's code."""
     alpha = np.asarray(gains["alpha"])
+    g = gains[name]
+    if name == "computed_torque":  # its logged S has slope ω (SPEC §11 baselines)
+        alpha = np.asarray(g["bandwidth"])
     Ts = log.control_period
     velocity = log.velocity_estimate
     e = log.q - log.q_d
     S = alpha * e + (velocity - log.qdot_d)
     assert np.allclose(S, log.sliding, rtol=0, atol=1e-13)
     acceleration = a_d - alpha * (velocity - log.qdot_d)
-    g = gains[name]
-    if name == "tsmc":
+    if name == "computed_torque":  # q̈_d − K_d(x̂₂ − q̇_d) − K_p e, K_p = ω², K_d = 2ω
+        acceleration = a_d - 2.0 * alpha * (velocity - log.qdot_d) - alpha**2 * e
+    elif name == "boundary_layer":  # TSMC with sat(S/φ)
+        switch = np.clip(log.sliding / np.asarray(g["layer_width"]), -1.0, 1.0)
+        acceleration = acceleration - np.asarray(g["switching_gain"]) * switch
+    elif name == "tsmc":
         acceleration = acceleration - np.asarray(g["switching_gain"]) * np.sign(log.sliding)
     elif name == "esmc":
         acceleration = acceleration - log.z3 - np.asarray(g["switching_gain"]) * np.sign(log.sliding)
@@ -166,9 +174,10 @@ def spec_torque(name: str, log, a_d: np.ndarray, gains, model: DrakeDynamics) ->
     return tau
 
 
-@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+@pytest.mark.parametrize("name", BUILTIN_NAMES)
 def test_logged_torque_is_spec_law_with_drake_terms(params, gains, name):
-    """A compiled run (uncertain, 0.5 s, reaching phase included): every τ_k is the SPEC §4 law
+    """A compiled run (uncertain, 0.5 s, reaching phase included): every τ_k is the SPEC §4 (§11)
+    law
     of the logged (q, q_d, q̇_d, x̂₂, ẑ₃, S) on Drake's own model terms, to RELATIVE of |τ|."""
     from stsmc.pipeline.reference import Reference
 

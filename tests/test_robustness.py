@@ -25,7 +25,7 @@ from stsmc.cli.main import app
 from stsmc.pipeline.logs import read_run_log
 
 FINAL_LOG_NAME = re.compile(r"^(tsmc|esmc|hostsmc)-(certain|uncertain)\.mcap$")
-ALLOWED_CONTROLLERS = "tsmc, esmc, hostsmc"
+ALLOWED_CONTROLLERS = "tsmc, esmc, hostsmc, computed_torque, boundary_layer"
 
 
 @pytest.fixture(scope="module")
