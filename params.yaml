@@ -5,7 +5,9 @@
 # below are this project's choices (SPEC §3), and every gain comes from a rule (SPEC §4).
 
 run:
-  controllers: [tsmc, esmc, hostsmc]   # default set of `stsmc run`
+  # default set of `stsmc run`: the paper's three (its tables); add computed_torque,
+  # boundary_layer (SPEC §11) or any registered plugin (README "Add your controller")
+  controllers: [tsmc, esmc, hostsmc]
   conditions: [certain, uncertain]
 
 simulation:
@@ -134,7 +136,10 @@ sweep:
   seed: 2018                # -, Sobol scrambling and the scenarios' SeedSequence
   scenarios: 128            # -, N: ±9 % at 95 % for a share near ½ (exact: [41, 59] %); raise it on a cluster
   duration: 10.0            # s, simulated time of every run
-  controllers: [tsmc, esmc, hostsmc]
+  # the paper's three and the two textbook baselines (SPEC §11; any registered controller may be
+  # added). The baselines' design factors span a second Sobol sequence (pipeline/studies/
+  # scenarios.py), so the scenarios, and the paper's three's rows, are those of a sweep without them.
+  controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]
   conditions: [certain, uncertain]
   torque_limit_sets:
     - name: script_400
@@ -185,4 +190,4 @@ tune:
   duration: 10.0          # s, simulated time of every run
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
   scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the committed sweep's five nearest to the paper
-  controllers: [tsmc, esmc, hostsmc]
+  controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]  # the baselines too (SPEC §11)

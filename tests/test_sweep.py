@@ -12,6 +12,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -19,9 +20,10 @@ import numpy as np
 import pandas as pd
 import psutil
 import pytest
+import yaml
 
 from stsmc.pipeline.config import ParamsError, load_params, params_from_dict
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES
 from stsmc.pipeline.reference import Reference, urdf_joint_limits
 from stsmc.pipeline.simulate import Measurement
 from stsmc.pipeline.studies.scenarios import (
@@ -33,21 +35,28 @@ from stsmc.pipeline.studies.scenarios import (
     unit_points,
 )
 from stsmc.pipeline.studies.sweep import RUNS_FILE, read_sweep_metadata
+from tests.conftest import edited_params
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 STSMC, DASK = BIN / "stsmc", BIN / "dask"
 SCENARIOS, DURATION = 4, 1.5  # 4 scenarios × 6 runs of 1.5 s (0.5 s past T₀ = 1 s); every factor varies
-RUNS = [(c, k) for c in CONTROLLER_NAMES for k in CONDITION_NAMES]
+# params.yaml with the sweep of the paper's three only (the committed sweep adds the two
+# baselines): the engine's tests do not need five controllers, and the suite stays fast; the
+# baselines and a plugin in a sweep are test_example_plugin.py's
+RUNS = [(c, k) for c in PAPER_CONTROLLER_NAMES for k in CONDITION_NAMES]
+PARAMS_FILE = Path(tempfile.mkdtemp(prefix="stsmc-test-sweep-")) / "params.yaml"
+PARAMS_FILE.write_text(yaml.safe_dump(edited_params(
+    {"sweep.controllers": list(PAPER_CONTROLLER_NAMES)}), sort_keys=False), encoding="utf-8")
 
 
 @pytest.fixture(scope="module")
 def params():
-    return load_params(REPO / "params.yaml")
+    return load_params(PARAMS_FILE)
 
 
 def sweep_args(out: Path, *extra: str | Path) -> list[str]:
-    return [str(STSMC), "sweep", "-p", str(REPO / "params.yaml"), "--scenarios", str(SCENARIOS),
+    return [str(STSMC), "sweep", "-p", str(PARAMS_FILE), "--scenarios", str(SCENARIOS),
             "--duration", str(DURATION), "--out", str(out), "-q", *map(str, extra)]
 
 
@@ -217,7 +226,7 @@ def test_bad_scenario_space_is_one_line_and_exit_2(write_params, tmp_path, facto
 
 @pytest.mark.parametrize("args", [["--scenarios", "0"], ["--duration", "-1"], ["--workers", "0"]])
 def test_bad_options_are_one_line_and_exit_2(tmp_path, args) -> None:
-    done = subprocess.run([str(STSMC), "sweep", "-p", str(REPO / "params.yaml"), "--out",
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(PARAMS_FILE), "--out",
                            str(tmp_path / "out"), *args], capture_output=True, text=True,
                           timeout=60, cwd="/", check=False)
     assert done.returncode == 2, done.stderr
@@ -338,7 +347,7 @@ def test_resume_replaces_another_sweeps_table_with_a_note(reference_table, tmp_p
     out = tmp_path / "other"
     out.mkdir()
     (out / RUNS_FILE).write_bytes(reference_table.read_bytes())
-    changed = write_params({"sweep.seed": 7})
+    changed = write_params({"sweep.seed": 7, "sweep.controllers": list(PAPER_CONTROLLER_NAMES)})
     done = subprocess.run([str(STSMC), "sweep", "-p", str(changed), "--scenarios", "1",
                            "--duration", "0.3", "--out", str(out), "--resume", "-q"],
                           capture_output=True, text=True, timeout=120, cwd="/", check=False)
@@ -474,7 +483,7 @@ def test_logs_option_writes_every_run_with_its_true_lambda(tmp_path) -> None:
     from stsmc.pipeline.logs import read_run_log
 
     out, logs = tmp_path / "out", tmp_path / "logs"
-    done = subprocess.run([str(STSMC), "sweep", "-p", str(REPO / "params.yaml"), "--scenarios",
+    done = subprocess.run([str(STSMC), "sweep", "-p", str(PARAMS_FILE), "--scenarios",
                            "1", "--duration", "0.3", "--workers", "1", "--out", str(out),
                            "--logs", str(logs), "-q"], capture_output=True, text=True,
                           timeout=120, cwd="/", check=False)

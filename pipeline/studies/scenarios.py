@@ -68,24 +68,53 @@ def varying_factors(factors: FactorsConfig) -> list[str]:
     return [name for name in factor_names(factors) if factors.spec(name).varies]
 
 
-def _sobol(params: Params, dims: int):
+# The design factors of the controllers added beside the paper's three (the SPEC §11 baselines;
+# a plugin's are added to these): they span a second Sobol sequence of their own, so that adding
+# a controller to a sweep leaves every scenario of the paper's three as it was (the first
+# sequence's dimensions, and so its points, do not change).
+ADDED_CONTROLLER_FACTORS = ("computed_torque_bandwidth", "boundary_layer_gain_margin",
+                            "boundary_layer_width")
+ADDED_SEQUENCE_KEY = 11  # SeedSequence(sweep.seed, spawn_key=(-, 11)): the second sequence's seed
+
+
+def _added(factors: FactorsConfig) -> set[str]:
+    return set(ADDED_CONTROLLER_FACTORS) | set(factors.plugin_factors)
+
+
+def _sobol(params: Params, dims: int, seed=None):
     from scipy.stats import qmc
 
-    return qmc.Sobol(d=dims, scramble=True, rng=np.random.default_rng(params.sweep.seed))
+    rng = np.random.default_rng(params.sweep.seed if seed is None else seed)
+    return qmc.Sobol(d=dims, scramble=True, rng=rng)
 
 
-def unit_points(params: Params, count: int, start: int = 0) -> np.ndarray:
-    """Points start … start+count−1 of the sweep's scrambled Sobol sequence, shape (count, d);
-    the sequence is skipped to `start` (fast_forward), not generated up to it."""
-    dims = len(varying_factors(params.sweep.factors))
+def _sequence(params: Params, dims: int, count: int, start: int, seed=None) -> np.ndarray:
     if dims == 0:
         return np.zeros((count, 0))
-    sobol = _sobol(params, dims)
+    sobol = _sobol(params, dims, seed)
     if start:
         sobol.fast_forward(start)
     with warnings.catch_warnings():  # N need not be a power of 2: balance is not claimed
         warnings.simplefilter("ignore", UserWarning)
         return sobol.random(count)
+
+
+def unit_points(params: Params, count: int, start: int = 0) -> np.ndarray:
+    """Points start … start+count−1 of the sweep's scrambled Sobol sequence, shape (count, d), in
+    `varying_factors` order; the sequence is skipped to `start` (fast_forward), not generated up
+    to it. The added controllers' design factors (ADDED_CONTROLLER_FACTORS, plugins') come from a
+    second scrambled Sobol sequence of their own, seeded from (sweep.seed, ADDED_SEQUENCE_KEY)."""
+    factors = params.sweep.factors
+    names = varying_factors(factors)
+    added = _added(factors)
+    first = [n for n in names if n not in added]
+    second = [n for n in names if n in added]
+    seed = np.random.SeedSequence(params.sweep.seed, spawn_key=(0, ADDED_SEQUENCE_KEY))
+    columns = dict(zip(first, _sequence(params, len(first), count, start).T, strict=True))
+    columns |= dict(zip(second, _sequence(params, len(second), count, start, seed).T, strict=True))
+    if not names:
+        return np.zeros((count, 0))
+    return np.stack([columns[n] for n in names], axis=1)
 
 
 def factor_values(params: Params, point: np.ndarray) -> dict[str, Any]:
