@@ -1,6 +1,7 @@
 # `dvc repro` rebuilds the whole reproduction from params.yaml, offline, with no remote.
 # simulate: one stage per controller × condition (matrix), each writing one MCAP log (a DVC
-#   output, git-ignored). Every run reads the same parameter sections: the gains of the three
+#   output, git-ignored): the paper's three and the two textbook baselines (SPEC §11), whose
+#   logs give report.md's single-run verdicts "Against the textbook baselines". Every run reads the same parameter sections: the gains of the three
 #   controllers are designed jointly from shared bounds (pipeline/design.py), and each log
 #   records them all, so the stage declares exactly simulation, reference, conditions and
 #   controllers — not `run` (which runs a bare `stsmc run` starts) nor `report`.
@@ -19,7 +20,7 @@
 stages:
   simulate:
     matrix:
-      controller: [tsmc, esmc, hostsmc]
+      controller: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]
       condition: [certain, uncertain]
     cmd: >-
       stsmc run --params params.yaml --controller ${item.controller}
@@ -98,6 +99,10 @@ stages:
       - results/logs/esmc-uncertain.mcap
       - results/logs/hostsmc-certain.mcap
       - results/logs/hostsmc-uncertain.mcap
+      - results/logs/computed_torque-certain.mcap
+      - results/logs/computed_torque-uncertain.mcap
+      - results/logs/boundary_layer-certain.mcap
+      - results/logs/boundary_layer-uncertain.mcap
     params:
       - report
     metrics:

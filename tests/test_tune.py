@@ -10,21 +10,29 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
+import yaml
 
 from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials
+from tests.conftest import edited_params
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
 TRIALS, DURATION = 4, 1.0
 SETUPS = ("default", "3")
+# params.yaml with the tune of the paper's three only (the committed tune adds the two
+# baselines, whose claims are tested on hand-made trials below): the suite stays fast
+PARAMS_FILE = Path(tempfile.mkdtemp(prefix="stsmc-test-tune-")) / "params.yaml"
+PARAMS_FILE.write_text(yaml.safe_dump(edited_params(
+    {"tune.controllers": ["tsmc", "esmc", "hostsmc"]}), sort_keys=False), encoding="utf-8")
 
 
-def tune_args(out: Path, *extra: str | Path, params: Path = REPO / "params.yaml") -> list[str]:
+def tune_args(out: Path, *extra: str | Path, params: Path = PARAMS_FILE) -> list[str]:
     args = [str(STSMC), "tune", "-p", str(params), "--trials", str(TRIALS), "--duration",
             str(DURATION), "--out", str(out), "-q"]
     for setup in SETUPS:
@@ -32,7 +40,7 @@ def tune_args(out: Path, *extra: str | Path, params: Path = REPO / "params.yaml"
     return args + [str(x) for x in extra]
 
 
-def run_tune_cli(out: Path, *extra: str | Path, params: Path = REPO / "params.yaml",
+def run_tune_cli(out: Path, *extra: str | Path, params: Path = PARAMS_FILE,
                  timeout: float = 300) -> subprocess.CompletedProcess:
     return subprocess.run(tune_args(out, *extra, params=params), capture_output=True, text=True,
                           cwd="/", timeout=timeout, check=False)

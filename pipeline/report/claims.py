@@ -331,3 +331,36 @@ def evaluate_claims(
         for text, claim in zip(steady_texts, claims, strict=True)
     ]
     return [verdict for pair in zip(verdicts, steady, strict=True) for verdict in pair]
+
+
+def added_in(metrics: Mapping[str, Any]) -> list[str]:
+    """The controllers of an all_metrics() dict beside the paper's three (the SPEC §11
+    baselines, plugins), in the registry's order."""
+    from stsmc.pipeline.studies.claims import added_controllers
+
+    return added_controllers([key for key in metrics if key != "provenance"])
+
+
+def versus_verdicts(
+    metrics: Mapping[str, Any],
+    *,
+    unavailable: Mapping[RunKey, str] | None = None,
+) -> list[Verdict]:
+    """HOSTSMC < each controller beside the paper's three (SPEC §11), from the single run: on
+    RMS and average error and on chattering (τ total variation, HF share), both conditions —
+    the same rule as the paper's claims; then the same on t ≥ T₀ when the metrics record T₀."""
+    unavailable = dict(unavailable or {})
+    t0 = steady_state_start(metrics)
+    verdicts = []
+    for other in added_in(metrics):
+        name = CONTROLLER_LABELS[other]
+        for metric_set, text in ((ERROR_METRICS, "RMS and average error"),
+                                 (CHATTERING_METRICS, "torque total variation and HF power share")):
+            claim = Claim("ranking", tuple(metric_set), order=("hostsmc", other))
+            verdicts.append(_verdict(f"HOSTSMC < {name}: {text}, both conditions", claim,
+                                     metrics, unavailable, NEARLY_INSENSITIVE_THRESHOLD_PCT))
+            if t0 is not None:
+                verdicts.append(_verdict(
+                    f"HOSTSMC < {name}: {text}, {window_text(t0)} only", claim.over_steady_state(),
+                    metrics, unavailable, NEARLY_INSENSITIVE_THRESHOLD_PCT, steady_state=True))
+    return verdicts

@@ -8,7 +8,19 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 MISSING = "—"  # a run or value that is not there
-CONTROLLER_LABELS = {"tsmc": "TSMC", "esmc": "ESMC", "hostsmc": "HOSTSMC"}
+
+
+class _Labels(dict):
+    """The paper's three's labels; any other controller's from the registry (a baseline's,
+    a plugin's: its spec's label, else its name)."""
+
+    def __missing__(self, name: str) -> str:
+        from stsmc.pipeline.controllers.registry import label
+
+        return label(name)
+
+
+CONTROLLER_LABELS = _Labels(tsmc="TSMC", esmc="ESMC", hostsmc="HOSTSMC")
 ERROR_METRICS = {"rms_error_m": "RMS error", "average_error_m": "average error"}
 CHATTERING_METRICS = {
     "torque_total_variation_nm_per_s": "torque total variation",

@@ -20,7 +20,8 @@ from stsmc.pipeline.report.common import CONTROLLER_LABELS, ProgressCallback
 
 FIGURE_DPI = 110
 ZOOM_WINDOW_S = 0.1  # s, the zoomed tail of the joint-1 torque and S₁ figures
-CONTROLLER_COLOURS = {"tsmc": "tab:red", "esmc": "tab:blue", "hostsmc": "tab:green"}
+CONTROLLER_COLOURS = {"tsmc": "tab:red", "esmc": "tab:blue", "hostsmc": "tab:green",
+                      "computed_torque": "tab:purple", "boundary_layer": "tab:orange"}
 
 
 def runs_by_condition(logs: Sequence[RunLog]) -> dict[str, dict[str, RunLog]]:
@@ -64,7 +65,7 @@ def _ordered(runs: Mapping[str, RunLog]) -> list[tuple[str, RunLog]]:
 
 
 def _label(controller: str) -> str:
-    return CONTROLLER_LABELS.get(controller, controller)
+    return CONTROLLER_LABELS[controller]
 
 
 def _colour(controller: str) -> str | None:

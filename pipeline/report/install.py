@@ -137,10 +137,15 @@ def write_report(
             from stsmc.pipeline.studies.tuned import tuned_section_markdown
 
             tuned_section = tuned_section_markdown(tuned, TUNE_LINK).splitlines()
+        from stsmc.pipeline.report.baselines import baselines_section_markdown
+
+        baselines = baselines_section_markdown(metrics, unavailable, sweep=sweep, tuned=tuned,
+                                               sweep_link=SWEEP_LINK, tune_link=TUNE_LINK)
         atomic_write_text(
             folder / "report.md",
             report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
-                            sweep_section=section, tuned_section=tuned_section),
+                            sweep_section=section, tuned_section=tuned_section,
+                            baselines_section=baselines),
         )
 
         step(f"install into {out_dir}")

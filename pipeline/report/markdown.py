@@ -163,11 +163,13 @@ def report_markdown(
     *,
     sweep_section: Sequence[str] | None = None,
     tuned_section: Sequence[str] | None = None,
+    baselines_section: Sequence[str] | None = None,
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
-    `tuned_section` (lines of `studies.tuned.tuned_section_markdown`)."""
+    `tuned_section` (lines of `studies.tuned.tuned_section_markdown`), then `baselines_section`
+    ("Against the textbook baselines", `report.baselines.baselines_section_markdown`)."""
     provenance = metrics["provenance"]
     lines = [
         "# stsmc: reproduction of HOSTSMC vs ESMC vs TSMC (PUMA 560)",
@@ -200,6 +202,8 @@ def report_markdown(
         lines += [*sweep_section, ""]
     if tuned_section:
         lines += [*tuned_section, ""]
+    if baselines_section:
+        lines += [*baselines_section, ""]
     lines += findings_markdown(metrics, unavailable)
 
     for table in tables:

@@ -236,8 +236,59 @@ def _order_text(order: Sequence[str]) -> str:
     return " < ".join(CONTROLLER_LABELS[c] for c in order)
 
 
-def claim_catalogue() -> list[SweepClaim]:
-    """Every claim decided over the sweep, whole run then t ≥ T₀, in report order."""
+VERSUS_PREFIX = "versus/"  # the claims of HOSTSMC against an added controller (SPEC §11)
+PROPOSED = "hostsmc"
+
+
+def added_controllers(controllers: Sequence[str]) -> list[str]:
+    """The controllers beside the paper's three among `controllers` — the SPEC §11 baselines and
+    any plugin — in the registry's order."""
+    from stsmc.pipeline.controllers.registry import controller_names
+
+    present = set(controllers)
+    known = [c for c in controller_names() if c in present]
+    unknown = sorted(present - set(known))  # a table of a plugin not installed here
+    return [c for c in known + unknown if c not in RANKING_ORDER]
+
+
+def versus_claims(added: Sequence[str]) -> list[SweepClaim]:
+    """HOSTSMC < each added controller (SPEC §11): on the errors (RMS and average, both
+    conditions), on chattering (τ total variation and HF share, both conditions), and each of
+    those on one metric in one condition; whole run then t ≥ T₀."""
+    from stsmc.pipeline.controllers.registry import label
+
+    result = []
+    for steady in (False, True):
+        suffix = "/steady" if steady else ""
+        for other in added:
+            name, words = f"{VERSUS_PREFIX}{other}", f"HOSTSMC < {label(other)}"
+            for group, metrics, text in (
+                ("errors", ERROR_METRICS, "RMS and average error, both conditions"),
+                ("chattering", CHATTERING_METRICS, "torque total variation and HF power share, "
+                                                   "both conditions"),
+            ):
+                claim = Claim("ranking", tuple(metrics), order=(PROPOSED, other))
+                claim = claim.over_steady_state() if steady else claim
+                window = " (t ≥ T₀)" if steady else ""
+                result.append(SweepClaim(f"{name}/{group}{suffix}", claim,
+                                         f"{words}: {text}{window}", steady))
+                for metric in claim.metrics:
+                    for condition in CONDITION_NAMES:
+                        result.append(SweepClaim(
+                            f"{name}/{metric}/{condition}",
+                            claim.on_metric(metric).in_condition(condition),
+                            f"{words}: {metric_label(metric)}, {condition}", steady))
+    return result
+
+
+def claim_catalogue(added: Sequence[str] = ()) -> list[SweepClaim]:
+    """Every claim decided over the sweep, whole run then t ≥ T₀, in report order; then, for
+    each controller `added` beside the paper's three, HOSTSMC against it (`versus_claims`)."""
+    return paper_claim_catalogue() + versus_claims(added)
+
+
+def paper_claim_catalogue() -> list[SweepClaim]:
+    """The paper's claims and their parts, whole run then t ≥ T₀."""
     result = []
     for steady in (False, True):
         suffix = "/steady" if steady else ""
@@ -386,8 +437,19 @@ class Ratio:
         return f"{CONTROLLER_LABELS[a]}/{CONTROLLER_LABELS[b]}: {label}, {ka}"
 
 
-def ratio_catalogue() -> list[tuple[str, str, RunKey, RunKey]]:
-    """(name, metric, numerator run, denominator run) of every paired ratio reported."""
+def ratio_catalogue(added: Sequence[str] = ()) -> list[tuple[str, str, RunKey, RunKey]]:
+    """(name, metric, numerator run, denominator run) of every paired ratio reported: the
+    paper's three's, then HOSTSMC over each `added` controller."""
+    result = []
+    for other in added:
+        for metric in (m for base in ERROR_METRICS for m in (base, STEADY_METRIC_OF[base])):
+            for condition in CONDITION_NAMES:
+                result.append((f"{PROPOSED}/{other}/{metric}/{condition}", metric,
+                               (PROPOSED, condition), (other, condition)))
+    return paper_ratio_catalogue() + result
+
+
+def paper_ratio_catalogue() -> list[tuple[str, str, RunKey, RunKey]]:
     result = []
     for metric in (m for base in ERROR_METRICS for m in (base, STEADY_METRIC_OF[base])):
         for a, b in PAIRS:
@@ -406,12 +468,13 @@ def _run_value(runs: ScenarioRuns, key: RunKey, metric: str) -> float | None:
     return value if value is not None and math.isfinite(value) else None
 
 
-def paired_ratios(runs_by_scenario: Mapping[int, ScenarioRuns], seed: int) -> list[Ratio]:
-    """Every ratio of `ratio_catalogue` over the scenarios where both runs finished with
+def paired_ratios(runs_by_scenario: Mapping[int, ScenarioRuns], seed: int,
+                  added: Sequence[str] = ()) -> list[Ratio]:
+    """Every ratio of `ratio_catalogue(added)` over the scenarios where both runs finished with
     finite values and a non-zero denominator; median and bootstrap interval (seed: the
     sweep's)."""
     ratios = []
-    for name, metric, numerator, denominator in ratio_catalogue():
+    for name, metric, numerator, denominator in ratio_catalogue(added):
         values = {}
         for index, runs in runs_by_scenario.items():
             top, bottom = _run_value(runs, numerator, metric), _run_value(runs, denominator, metric)

@@ -32,6 +32,7 @@ from stsmc.pipeline.studies.claims import (
     PaperDistance,
     Ratio,
     SweepTable,
+    added_controllers,
     claim_catalogue,
     clopper_pearson,
     decide_over_sweep,
@@ -231,7 +232,7 @@ class SweepAnalysis:
 
     table: SweepTable
     steady_state_from_s: float | None  # T₀ of the `_steady` metrics [s]
-    results: list[ClaimResult]  # claim_catalogue() order
+    results: list[ClaimResult]  # claim_catalogue(added) order
     factors: dict[str, ClaimFactors]  # claim name → what decides it
     ratios: list[Ratio]
     distances: list[PaperDistance]  # scenarios with all 12 cells, nearest first
@@ -245,13 +246,14 @@ def analyse_sweep(table: SweepTable, *, steady_state_from_s: float | None) -> Sw
     """Decide every claim in every scenario and summarise (deterministic: seeded by the
     sweep's own seed)."""
     runs = scenario_runs(table)
-    results = decide_over_sweep(runs, claim_catalogue())
+    added = added_controllers(table.frame["controller"].unique())
+    results = decide_over_sweep(runs, claim_catalogue(added))
     return SweepAnalysis(
         table=table,
         steady_state_from_s=steady_state_from_s,
         results=results,
         factors=claims_factors(table, results),
-        ratios=paired_ratios(runs, table.seed),
+        ratios=paired_ratios(runs, table.seed, added),
         distances=paper_distances(runs),
         statuses=run_status_counts(runs),
     )

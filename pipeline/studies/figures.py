@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from stsmc.pipeline.report.common import ProgressCallback
 from stsmc.pipeline.report.figures import save_figure
-from stsmc.pipeline.studies.claims import ClaimResult
+from stsmc.pipeline.studies.claims import VERSUS_PREFIX, ClaimResult
 from stsmc.pipeline.studies.factors import ClaimFactors, SweepAnalysis
 
 FACTOR_COLUMNS = 5  # subplots per row of a claim's factor figure
@@ -102,7 +102,9 @@ def write_sweep_figures(analysis: SweepAnalysis, figures_dir: Path, *,
             _claim_figure(result, analysis.factors[result.claim.name], figures_dir / name)
             written[result.claim.name] = name
         for steady, window in ((False, "whole run"), (True, "t ≥ T₀")):
-            chosen = [r for r in analysis.results if r.claim.steady_state == steady]
+            # the paper's claims (HOSTSMC against the baselines: report.md's own section)
+            chosen = [r for r in analysis.results if r.claim.steady_state == steady
+                      and not r.claim.name.startswith(VERSUS_PREFIX)]
             key = "sensitivity/steady" if steady else "sensitivity/whole_run"
             name = figure_name(key).removeprefix("claim_")
             _sensitivity_map(chosen, analysis, f"What decides each claim ({window}): PAWN "

@@ -162,7 +162,8 @@ def sweep_section_markdown(
               "The ranking on one error in one condition, and each of its pairs: a full ranking "
               "can fail on one pair only. What decides it: the factor with the largest PAWN "
               "index (below) and the claim's share in its best and worst bin.", ""]
-    parts = [r for r in analysis.results if not r.claim.name.startswith("paper/")]
+    parts = [r for r in analysis.results  # the baselines' claims: "Against the textbook baselines"
+             if not r.claim.name.startswith(("paper/", "versus/"))]
     header = ["claim", "in words", "k/n = share [95 % CI]", "not usable", "what decides it"]
     lines += _table(header, [_claim_row(analysis, r) for r in parts]) + [""]
     lines += [f"Table: [claims.md]({link_prefix}/tables/claims.md) "

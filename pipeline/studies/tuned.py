@@ -33,9 +33,29 @@ from stsmc.pipeline.studies.fronts import best_within, front_dominates, front_ma
 from stsmc.pipeline.studies.tune import OBJECTIVES, RULE_TRIAL
 
 ORDER = ("hostsmc", "esmc", "tsmc")  # the paper's ranking, best first
+PAPER = ("tsmc", "esmc", "hostsmc")
 THRESHOLD = 0.05  # nearly insensitive: |uncertain/certain − 1| < 5 % (as the single run's claim)
-LABELS = {"tsmc": "TSMC", "esmc": "ESMC", "hostsmc": "HOSTSMC"}
-COLORS = {"tsmc": "tab:red", "esmc": "tab:blue", "hostsmc": "tab:green"}
+
+
+class _Lookup(dict):
+    def __init__(self, values, fallback):
+        super().__init__(values)
+        self.fallback = fallback
+
+    def __missing__(self, name):
+        return self.fallback(name)
+
+
+def _label(name: str) -> str:
+    from stsmc.pipeline.controllers.registry import label
+
+    return label(name)
+
+
+LABELS = _Lookup({"tsmc": "TSMC", "esmc": "ESMC", "hostsmc": "HOSTSMC"}, _label)
+COLORS = _Lookup({"tsmc": "tab:red", "esmc": "tab:blue", "hostsmc": "tab:green",
+                  "computed_torque": "tab:purple", "boundary_layer": "tab:orange"},
+                 lambda name: "tab:gray")
 
 
 def _points(frame, controller: str) -> tuple[np.ndarray, Any]:
@@ -57,15 +77,23 @@ class SetupDecision:
     ranking: bool | None
     insensitivity: bool | None
     hostsmc_ratio: float | None  # RMS uncertain / certain at HOSTSMC's matched point
+    versus: dict[str, bool | None] = None  # added controller → HOSTSMC's best < its best (budget)
 
 
 def decide_setup(frame, setup: str, controllers: Sequence[str]) -> SetupDecision:
+    """The paper's claims among its three (`controllers` ∩ PAPER; the budget is theirs), and
+    HOSTSMC against each added controller: its front dominates theirs, and its lowest RMS at
+    the same budget is lower."""
     rows = frame[frame.setup == setup]
     points = {c: _points(rows, c) for c in controllers}
     fronts = {c: p[front_mask(p)] if len(p) else p for c, (p, _) in points.items()}
+    paper = [c for c in controllers if c in PAPER]
+    added = [c for c in controllers if c not in PAPER]
     dominance = {f"{a}>{b}": front_dominates(fronts[a], fronts[b])
-                 for a in controllers for b in controllers if a != b}
-    tv = np.concatenate([p[:, 1] for p, _ in points.values()]) if points else np.zeros(0)
+                 for a in paper for b in paper if a != b}
+    if "hostsmc" in points:
+        dominance |= {f"hostsmc>{b}": front_dominates(fronts["hostsmc"], fronts[b]) for b in added}
+    tv = (np.concatenate([points[c][0][:, 1] for c in paper]) if paper else np.zeros(0))
     tv = tv[np.isfinite(tv)]
     budget = float(np.median(tv)) if tv.size else None
     best, best_trial = {}, {}
@@ -93,7 +121,10 @@ def decide_setup(frame, setup: str, controllers: Sequence[str]) -> SetupDecision
                 if math.isfinite(value) and value > 0:
                     ratio = float(uncertain.rms_error_m.iloc[0]) / value
                     insensitivity = abs(ratio - 1.0) < THRESHOLD
-    return SetupDecision(setup, dominance, budget, best, best_trial, ranking, insensitivity, ratio)
+    versus = {b: (None if budget is None or "hostsmc" not in best
+                  else bool(best["hostsmc"] < best[b])) for b in added}
+    return SetupDecision(setup, dominance, budget, best, best_trial, ranking, insensitivity, ratio,
+                         versus)
 
 
 @dataclass
@@ -106,22 +137,44 @@ class TunedAnalysis:
 
 
 def claim_texts(controllers: Sequence[str]) -> dict[str, str]:
+    paper = [c for c in controllers if c in PAPER]
     texts = {f"tuned/dominates/{a}>{b}": f"{LABELS[a]}'s front dominates {LABELS[b]}'s"
-             for a in controllers for b in controllers if a != b}
+             for a in paper for b in paper if a != b}
     texts["tuned/ranking/rms_error_m/matched_tv"] = (
         "HOSTSMC < ESMC < TSMC on RMS e_p at a matched chattering budget")
     texts["tuned/insensitivity/hostsmc/rms_error_m"] = (
         "HOSTSMC nearly insensitive (±5 %) at that point, RMS e_p")
+    texts.update(versus_texts(controllers))
+    return texts
+
+
+def versus_texts(controllers: Sequence[str]) -> dict[str, str]:
+    """HOSTSMC against each controller beside the paper's three (SPEC §11)."""
+    texts = {}
+    for b in (c for c in controllers if c not in PAPER):
+        texts[f"tuned/versus/hostsmc>{b}/dominates"] = f"HOSTSMC's front dominates {LABELS[b]}'s"
+        texts[f"tuned/versus/hostsmc<{b}/rms_error_m/matched_tv"] = (
+            f"HOSTSMC < {LABELS[b]} on RMS e_p at the matched chattering budget")
     return texts
 
 
 def analyse(frame, metadata: Mapping[str, Any]) -> TunedAnalysis:
+    from stsmc.pipeline.studies.claims import added_controllers
+
     setups = list(metadata["setups"])
-    controllers = [c for c in ("tsmc", "esmc", "hostsmc") if c in set(frame.controller)]
+    present = set(frame.controller)
+    controllers = [c for c in PAPER if c in present] + added_controllers(present)
     decisions = [decide_setup(frame, setup, controllers) for setup in setups]
     claims: dict[str, Share] = {}
     for name in claim_texts(controllers):
-        if name.startswith("tuned/dominates/"):
+        if name.startswith("tuned/versus/"):
+            other = name.split("/")[2].split(">")[-1].split("<")[-1]
+            if name.endswith("/dominates"):
+                per = {i: d.dominates.get(f"hostsmc>{other}") for i, d in enumerate(decisions)}
+            else:
+                per = {i: d.versus.get(other) for i, d in enumerate(decisions)}
+            missing = sum(v is None for v in per.values())
+        elif name.startswith("tuned/dominates/"):
             per = {i: d.dominates[name.removeprefix("tuned/dominates/")] for i, d in enumerate(decisions)}
             missing = 0
         elif name.startswith("tuned/ranking/"):
@@ -147,6 +200,7 @@ def claims_document(analysis: TunedAnalysis) -> dict[str, Any]:
         "setups": {d.setup: {"dominates": d.dominates, "matched_tv_budget": _number(d.budget),
                              "best_rms_within_budget_m": {c: _number(v) for c, v in d.best.items()},
                              "best_trial": d.best_trial, "ranking": d.ranking,
+                             "hostsmc_better_at_budget": d.versus,
                              "insensitivity": d.insensitivity,
                              "hostsmc_uncertain_over_certain": _number(d.hostsmc_ratio)}
                    for d in analysis.decisions},
@@ -232,6 +286,8 @@ def tuned_section_markdown(analysis: TunedAnalysis, link: str) -> str:
         "|---|---|",
     ]
     for name, share in analysis.claims.items():
+        if name.startswith("tuned/versus/"):  # report.md's "Against the textbook baselines"
+            continue
         lines.append(f"| {texts[name]} | {_share_text(share)} |")
     lines += ["", "| setup | matched budget [N·m/s] | best RMS within it, TSMC / ESMC / HOSTSMC [mm] "
               "| ranking | HOSTSMC unc./cert. |", "|---|---|---|---|---|"]
