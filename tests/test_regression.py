@@ -65,10 +65,22 @@ SWEEP_BASELINE = REPO / "results" / "baselines" / "sweep-tiny" / "claims.json"
 COMMITTED_SWEEP = REPO / "results" / "sweep"
 
 
-def test_tiny_sweep_claims_match_the_committed_baseline() -> None:
+def test_tiny_sweep_claims_match_the_committed_baseline(tmp_path: Path) -> None:
     # a fresh sweep of the baseline's size (3 scenarios × 1.5 s): any change to a controller,
-    # the model, a metric or a claim moves a count, ratio or distance
-    result = check("--sweep-baseline", SWEEP_BASELINE, "--tolerances", TOLERANCES)
+    # the model, a metric or a claim moves a count, ratio or distance. It runs the controllers
+    # the baseline has (its "runs"): a baseline made before the SPEC §11 baselines joined the
+    # sweep has the paper's three, whose scenarios and rows those do not change.
+    import yaml
+
+    from stsmc.pipeline.controllers.registry import controller_names
+    from tests.conftest import edited_params
+
+    present = {key.split("/")[0] for key in json.loads(SWEEP_BASELINE.read_text())["runs"]}
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump(edited_params(
+        {"sweep.controllers": [c for c in controller_names() if c in present]}), sort_keys=False))
+    result = CliRunner().invoke(app, ["check", "--params", str(params), "--sweep-baseline",
+                                      str(SWEEP_BASELINE), "--tolerances", str(TOLERANCES)])
     assert result.exit_code == 0, result.output
     assert "check passed" in result.output
 
