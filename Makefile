@@ -33,7 +33,7 @@ tune: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc tune
 
 test: $(BIN)/.stsmc-installed
-	$(BIN)/ruff check cli pipeline models tests benchmarks
+	$(BIN)/ruff check cli pipeline models tests benchmarks examples
 	$(BIN)/python -m pytest -q
 
 # After any change to the source: rebuild the committed results (dvc repro: logs, metrics,
@@ -57,7 +57,7 @@ screenshot: $(BIN)/.stsmc-installed
 	STSMC=$(BIN)/stsmc bash scripts/screenshot_replay.sh docs/replay.png
 
 lint: $(BIN)/.stsmc-installed
-	$(BIN)/ruff check cli pipeline models tests benchmarks
+	$(BIN)/ruff check cli pipeline models tests benchmarks examples
 
 clean:
 	rm -rf $(VENV) build *.egg-info

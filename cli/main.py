@@ -17,6 +17,7 @@ except ImportError:  # pragma: no cover - older typer on the real click
 from stsmc.cli import (
     check,
     claims,
+    controllers,
     gains,
     inspect,
     model,
@@ -66,7 +67,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (reproduce, run, sweep, tune, claims, report, replay, check, inspect, gains, model):
+for module in (reproduce, run, sweep, tune, claims, report, replay, check, inspect, gains, model,
+               controllers):
     module.register(app)
 
 
