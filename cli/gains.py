@@ -50,3 +50,9 @@ def register(app: typer.Typer) -> None:
         typer.echo("hostsmc:")
         row("K_C", resolved["hostsmc"]["root_gain"], "hostsmc.root_gain")
         row("K [rad/s³]", resolved["hostsmc"]["integral_gain"], "hostsmc.integral_gain")
+        typer.echo("computed_torque (K_p = ω², K_d = 2ω):")
+        row("ω [rad/s]", resolved["computed_torque"]["bandwidth"], "computed_torque.bandwidth")
+        typer.echo("boundary_layer:")
+        row("K_ω [rad/s²]", resolved["boundary_layer"]["switching_gain"],
+            "boundary_layer.switching_gain")
+        row("φ [rad/s]", resolved["boundary_layer"]["layer_width"], "boundary_layer.layer_width")

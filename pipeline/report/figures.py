@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES, RunLog
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES, RunLog
 from stsmc.pipeline.metrics import position_error_m, run_key, torque_amplitude_spectrum
 from stsmc.pipeline.report.common import CONTROLLER_LABELS, ProgressCallback
 
@@ -59,8 +59,8 @@ def _single_axes(title: str) -> tuple[Figure, Any]:
 
 
 def _ordered(runs: Mapping[str, RunLog]) -> list[tuple[str, RunLog]]:
-    return [(c, runs[c]) for c in CONTROLLER_NAMES if c in runs] + [
-        (c, log) for c, log in runs.items() if c not in CONTROLLER_NAMES
+    return [(c, runs[c]) for c in PAPER_CONTROLLER_NAMES if c in runs] + [
+        (c, log) for c, log in runs.items() if c not in PAPER_CONTROLLER_NAMES
     ]
 
 

@@ -8,7 +8,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES
 from stsmc.pipeline.report.common import (
     CONTROLLER_LABELS,
     MISSING,
@@ -86,7 +86,7 @@ def findings_markdown(
         return []
     window = window_text(t0)
     shares = []
-    for controller in CONTROLLER_NAMES:
+    for controller in PAPER_CONTROLLER_NAMES:
         by_condition = metrics.get(controller, {})
         cells = []
         for condition in CONDITION_NAMES:

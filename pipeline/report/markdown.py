@@ -8,7 +8,7 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES, RunLog
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES, RunLog
 from stsmc.pipeline.metrics import run_key
 from stsmc.pipeline.report.claims import UNUSABLE_RULE, Verdict
 from stsmc.pipeline.report.common import MISSING, RunKey, escape_cell, provenance_line
@@ -179,9 +179,9 @@ def report_markdown(
     ]
     for (controller, condition), why in unavailable.items():
         lines.append(f"> **⚠ {controller}/{condition} {why}** — excluded from the verdicts.")
-    present = {(c, k) for c in CONTROLLER_NAMES for k in metrics.get(c, {})}
+    present = {(c, k) for c in PAPER_CONTROLLER_NAMES for k in metrics.get(c, {})}
     missing = [
-        f"{c}/{k}" for k in CONDITION_NAMES for c in CONTROLLER_NAMES if (c, k) not in present
+        f"{c}/{k}" for k in CONDITION_NAMES for c in PAPER_CONTROLLER_NAMES if (c, k) not in present
     ]
     if missing:
         lines.append(f"> **Missing runs:** {', '.join(missing)} (shown as {MISSING}).")

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from stsmc.pipeline import paper
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES
 from stsmc.pipeline.metrics import atomic_write_text
 from stsmc.pipeline.report.common import (
     CONTROLLER_LABELS,
@@ -122,7 +122,7 @@ def paper_comparison_table(
         header.append(f"{condition}: ours (whole run)/paper")
         csv_header.append(f"{condition}_ratio")
     rows, csv_rows = [], []
-    for controller in CONTROLLER_NAMES:
+    for controller in PAPER_CONTROLLER_NAMES:
         row = [f"{CONTROLLER_LABELS[controller]} ({paper.PAPER_CONTROLLER_NAMES[controller]})"]
         csv_row = [controller, paper.PAPER_CONTROLLER_NAMES[controller]]
         for condition in CONDITION_NAMES:
@@ -159,7 +159,7 @@ def improvements_table(metrics: Mapping[str, Any]) -> Table:
                 condition: run_value(metrics, controller, condition, metric)
                 for condition in CONDITION_NAMES
             }
-            for controller in CONTROLLER_NAMES
+            for controller in PAPER_CONTROLLER_NAMES
         }
         for metric in ERROR_METRICS
     }
@@ -226,7 +226,7 @@ def beyond_paper_table(
     csv_header = ["controller", "condition"] + list(columns)
     rows, csv_rows = [], []
     for condition in CONDITION_NAMES:
-        for controller in CONTROLLER_NAMES:
+        for controller in PAPER_CONTROLLER_NAMES:
             present = condition in metrics.get(controller, {})
             flag = unavailable_flag(unavailable, controller, condition)
             row = [CONTROLLER_LABELS[controller] + flag, condition]
