@@ -20,8 +20,14 @@ def register(app: typer.Typer) -> None:
         )
         from stsmc.pipeline.studies.scenarios import controller_design_factors
 
+        from stsmc.pipeline.config import ParamsError
+
         for name in controller_names():
-            spec = get_spec(name)
+            try:
+                spec = get_spec(name)
+            except ParamsError as exc:  # a broken plugin: listed with why, the others still
+                typer.echo(f"{name:<16} {'plugin, not loadable':<30} {exc}")
+                continue
             kind = "built in" if spec.builtin else f"plugin ({ENTRY_POINT_GROUP})"
             factors = ", ".join(controller_design_factors(name)) or "none"
             typer.echo(f"{name:<16} {kind:<30} {spec.description or spec.label}; "

@@ -690,6 +690,12 @@ def validate_sweep(params: Params) -> None:
     check_scenario_space(params, source=src)
     tune = params.tune
     check_names("controller", tune.controllers, controller_names(), src + ": tune.controllers")
+    from stsmc.pipeline.controllers.registry import is_plugin
+    from stsmc.pipeline.design import controller_config
+
+    for name in dict.fromkeys([*params.run.controllers, *sweep.controllers, *tune.controllers]):
+        if is_plugin(name):  # its section (or its defaults) must make a config: one line if not
+            controller_config(params, name)
     if not (tune.default_setup or tune.scenarios):
         raise ParamsError(f"{src}: tune: no setup to tune on (default_setup is false and "
                           "scenarios is empty)")

@@ -177,10 +177,17 @@ def label(name: str) -> str:
 
 
 def plugin_design_factors() -> dict[str, tuple[str, str, dict[str, Any]]]:
-    """Every registered plugin's design factors: {factor: (controller, key, allowed values)}."""
+    """Every registered plugin's design factors: {factor: (controller, key, allowed values)}.
+    A plugin that fails to load is left out here (so it cannot break the others' parameter
+    files); naming it (`get_spec`) gives its one-line error."""
+    from stsmc.pipeline.config import ParamsError
+
     result = {}
     for name in plugin_names():
-        spec = get_spec(name)
+        try:
+            spec = get_spec(name)
+        except ParamsError:
+            continue
         for factor, key in spec.design_factors.items():
             result[factor] = (name, key, spec.factor_meta(factor))
     return result

@@ -154,9 +154,36 @@ def factor_effects(
 
 def factor_kind(factor: str) -> str:
     """"design" for the designer's choices (SPEC §9), "setup" for the paper's unknowns."""
-    from stsmc.pipeline.studies.scenarios import DESIGN_FACTORS
+    from stsmc.pipeline.studies.scenarios import design_factor_paths
 
-    return "design" if factor in DESIGN_FACTORS else "setup"
+    return "design" if factor in design_factor_paths() else "setup"
+
+
+def added_only_factors(controllers: Sequence[str]) -> dict[str, set[str]]:
+    """The design factors owned only by controllers beside the paper's three (the baselines',
+    plugins'), each with its owners: they cannot change a run of anyone else."""
+    from stsmc.pipeline.report.claims import RANKING_ORDER
+    from stsmc.pipeline.studies.scenarios import controller_design_factors
+
+    owners: dict[str, set[str]] = {}
+    for controller in {*RANKING_ORDER, *controllers}:
+        try:
+            names = controller_design_factors(controller)
+        except Exception:  # a plugin not installed here: its factors are its own anyway
+            names = ()
+        for name in names:
+            owners.setdefault(name, set()).add(controller)
+    return {name: who for name, who in owners.items() if not who & set(RANKING_ORDER)}
+
+
+def relevant_specs(result: ClaimResult, specs: Mapping[str, Any],
+                   added_only: Mapping[str, set[str]]) -> dict[str, Any]:
+    """The factors that can change a claim's runs: all but the design factors of added
+    controllers the claim does not involve (so the paper's claims are analysed on the factors
+    they always were)."""
+    involved = {controller for controller, _ in result.claim.claim.runs()}
+    return {name: spec for name, spec in specs.items()
+            if name not in added_only or added_only[name] & involved}
 
 
 def deciding_factor(factors: ClaimFactors) -> FactorEffect | None:
@@ -218,9 +245,10 @@ def claims_factors(
     """Per claim name: its factor effects and the sentence saying what decides it."""
     specs = varying_factor_specs(table)
     columns = factor_columns(table)
+    added_only = added_only_factors(list(table.frame["controller"].unique()))
     found = {}
     for result in results:
-        effects = factor_effects(result, columns, specs)
+        effects = factor_effects(result, columns, relevant_specs(result, specs, added_only))
         found[result.claim.name] = ClaimFactors(effects, deciding_sentence(result, effects, specs))
     return found
 
