@@ -13,14 +13,13 @@ def register(app: typer.Typer) -> None:
     @handles_errors
     def controllers() -> None:
         """List the registered controllers (built in, and plugins' entry points)."""
+        from stsmc.pipeline.config import ParamsError
         from stsmc.pipeline.controllers.registry import (
             ENTRY_POINT_GROUP,
             controller_names,
             get_spec,
         )
         from stsmc.pipeline.studies.scenarios import controller_design_factors
-
-        from stsmc.pipeline.config import ParamsError
 
         for name in controller_names():
             try:
