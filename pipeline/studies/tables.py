@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from stsmc.pipeline import paper
-from stsmc.pipeline.report.common import CONTROLLER_LABELS, format_number
+from stsmc.pipeline.report.common import CONTROLLER_LABELS, MISSING, format_number
 from stsmc.pipeline.report.tables import Table
 from stsmc.pipeline.studies.claims import (
     BOOTSTRAP_RESAMPLES,
@@ -172,10 +172,12 @@ def sensitivity_table(analysis: SweepAnalysis) -> Table:
     header = ["claim", *factors]
     rows, csv_rows = [], []
     for r in analysis.results:
-        effects = {e.factor: e for e in analysis.factors[r.claim.name].effects}
-        rows.append([f"`{r.claim.name}`", *(format_number(effects[f].pawn_median, 2)
-                                              for f in factors)])
-        csv_rows.append([r.claim.name, *(_csv(effects[f].pawn_median) for f in factors)])
+        # a factor that cannot change the claim's runs (an added controller's design factor,
+        # `factors.relevant_specs`) is not analysed for it: "—" / empty
+        effects = {e.factor: e.pawn_median for e in analysis.factors[r.claim.name].effects}
+        rows.append([f"`{r.claim.name}`", *(format_number(effects[f], 2) if f in effects
+                                              else MISSING for f in factors)])
+        csv_rows.append([r.claim.name, *(_csv(effects.get(f)) for f in factors)])
     return Table("sensitivity", "What decides each claim: PAWN median per factor", header, rows,
                  header, csv_rows, f"{METHODS['sensitivity']}. 0: no slice of the factor "
                  "changes the share; compare with the chance level ≈ sqrt(p(1 − p)/m) of a "
