@@ -5,7 +5,9 @@
 # below are this project's choices (SPEC §3), and every gain comes from a rule (SPEC §4).
 
 run:
-  controllers: [tsmc, esmc, hostsmc]   # default set of `stsmc run`
+  # default set of `stsmc run`: the paper's three (its tables); add computed_torque,
+  # boundary_layer (SPEC §11) or any registered plugin (README "Add your controller")
+  controllers: [tsmc, esmc, hostsmc]
   conditions: [certain, uncertain]
 
 simulation:
@@ -98,6 +100,22 @@ controllers:
     gain_margin: 1.0          # -, moreno_osorio: C = margin·(1 + k₃)L (≥ 1); eq27: on its strict inequalities (> 1)
     root_gain: null        # explicit K_C overrides the rule
     integral_gain: null       # explicit K overrides the rule
+  # The two textbook baselines (SPEC §11), beside the paper's three; no observer, x̂₂ the
+  # backward difference like TSMC. Not in the paper's tables (`stsmc reproduce` runs the three).
+  computed_torque:
+    # τ = M₀(q)(q̈_d − K_d(x̂₂ − q̇_d) − K_p e) + C₀x̂₂ + g₀ with K_p = ω², K_d = 2ζω, ζ = 1: on the
+    # exact model ë + 2ωė + ω²e = 0, a critically damped double pole at −ω. ω = 10 rad/s = α, the
+    # sliding surfaces' rate (on S = 0, ė = −αe): the same error bandwidth as the paper's three,
+    # so a difference is robustness, not a faster loop. ω is a design factor (sweep, tune).
+    bandwidth: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]   # rad/s, ω per joint
+  boundary_layer:
+    # τ = U_eq − M₀ K_ω sat(S/φ): TSMC with sgn S replaced by sat(S/φ) (Slotine & Li §7.2).
+    gain_margin: 1.1          # -, K_ω = 1.1 · Γ, TSMC's rule and margin (eq. 8: K_ω ≥ Γ)
+    # φ_i = layer_width · K_ω,i · Ts [rad/s]: in the layer S_{k+1} ≈ (1 − K_ω·Ts/φ) S_k, so
+    # layer_width ≥ 1 is the thinnest layer whose sampled loop does not overshoot (below ½ it is
+    # unstable and chatters like sgn). 2 places that loop's pole at ½; the layer's width in e is
+    # φ/α = 2·K_ω·Ts/α (e.g. 2·1.1·Γ·1 ms/10 ≈ 0.2 mrad per 1 rad/s² of Γ).
+    layer_width: 2.0          # -, φ = layer_width · K_ω · Ts
 
 report:
   # The task's own content is ≤ 1 Hz (reference 1/6 Hz, disturbance ≤ 1 Hz); 10 Hz keeps it out
@@ -118,7 +136,10 @@ sweep:
   seed: 2018                # -, Sobol scrambling and the scenarios' SeedSequence
   scenarios: 128            # -, N: ±9 % at 95 % for a share near ½ (exact: [41, 59] %); raise it on a cluster
   duration: 10.0            # s, simulated time of every run
-  controllers: [tsmc, esmc, hostsmc]
+  # the paper's three and the two textbook baselines (SPEC §11; any registered controller may be
+  # added). The baselines' design factors span a second Sobol sequence (pipeline/studies/
+  # scenarios.py), so the scenarios, and the paper's three's rows, are those of a sweep without them.
+  controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]
   conditions: [certain, uncertain]
   torque_limit_sets:
     - name: script_400
@@ -153,6 +174,10 @@ sweep:
     observer_accuracy: {distribution: log_uniform, low: 1.0, high: 20.0}     # -, μ in δ = μ·L·Ts
     hostsmc_rule: {distribution: choice, values: [moreno_osorio, eq27]}      # eq27: see docs/method.md
     reaching_time: null                                                      # s, or null: the rules only
+    # the baselines' design factors (SPEC §11)
+    computed_torque_bandwidth: {distribution: log_uniform, low: 2.0, high: 50.0}   # rad/s, ω (α's range)
+    boundary_layer_gain_margin: {distribution: uniform, low: 1.0, high: 5.0}       # -, K_ω = m·Γ (TSMC's range)
+    boundary_layer_width: {distribution: log_uniform, low: 1.0, high: 100.0}       # -, φ = w·K_ω·Ts
 
 tune:
   # `stsmc tune` (SPEC §9): is it the controller or the tuning? For each setup, each controller's
@@ -165,7 +190,7 @@ tune:
   duration: 10.0          # s, simulated time of every run
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
   scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the committed sweep's five nearest to the paper
-  controllers: [tsmc, esmc, hostsmc]
+  controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]  # the baselines too (SPEC §11)
 
 calibrate:
   seed: 1729              # -, seeds the sampler (with the batch), the noise of every trial and the samples around the best

@@ -18,6 +18,7 @@ from stsmc.cli import (
     calibrate,
     check,
     claims,
+    controllers,
     gains,
     inspect,
     model,
@@ -68,7 +69,7 @@ app = typer.Typer(
 )
 
 for module in (reproduce, run, sweep, tune, calibrate, claims, report, replay, check, inspect,
-               gains, model):
+               gains, model, controllers):
     module.register(app)
 
 

@@ -27,7 +27,7 @@ class RunSummary:
 
     controller: str
     condition: str
-    status: str  # "ok" or "diverged"
+    status: str  # "ok", "diverged" or "error" (the controller raised)
     message: str
     log_path: str
     simulated_s: float  # s of simulated time actually covered
@@ -95,7 +95,10 @@ def run_one(
         progress=progress,
     )
     path = out_dir / log_file_name(controller, condition)
-    write_run_log(path, outcome.log)
+    if len(outcome.log.t):
+        write_run_log(path, outcome.log)
+    else:  # no step was taken (a plugin that raised when built): no log, and no stale one
+        path.unlink(missing_ok=True)
     wall = time.perf_counter() - start
     return _summarise(outcome.log, path, wall, outcome.status, outcome.message)
 

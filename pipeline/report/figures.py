@@ -14,13 +14,14 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES, RunLog
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES, RunLog
 from stsmc.pipeline.metrics import position_error_m, run_key, torque_amplitude_spectrum
 from stsmc.pipeline.report.common import CONTROLLER_LABELS, ProgressCallback
 
 FIGURE_DPI = 110
 ZOOM_WINDOW_S = 0.1  # s, the zoomed tail of the joint-1 torque and S₁ figures
-CONTROLLER_COLOURS = {"tsmc": "tab:red", "esmc": "tab:blue", "hostsmc": "tab:green"}
+CONTROLLER_COLOURS = {"tsmc": "tab:red", "esmc": "tab:blue", "hostsmc": "tab:green",
+                      "computed_torque": "tab:purple", "boundary_layer": "tab:orange"}
 
 
 def runs_by_condition(logs: Sequence[RunLog]) -> dict[str, dict[str, RunLog]]:
@@ -58,13 +59,13 @@ def _single_axes(title: str) -> tuple[Figure, Any]:
 
 
 def _ordered(runs: Mapping[str, RunLog]) -> list[tuple[str, RunLog]]:
-    return [(c, runs[c]) for c in CONTROLLER_NAMES if c in runs] + [
-        (c, log) for c, log in runs.items() if c not in CONTROLLER_NAMES
+    return [(c, runs[c]) for c in PAPER_CONTROLLER_NAMES if c in runs] + [
+        (c, log) for c, log in runs.items() if c not in PAPER_CONTROLLER_NAMES
     ]
 
 
 def _label(controller: str) -> str:
-    return CONTROLLER_LABELS.get(controller, controller)
+    return CONTROLLER_LABELS[controller]
 
 
 def _colour(controller: str) -> str | None:

@@ -8,7 +8,7 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES, RunLog
+from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES, RunLog
 from stsmc.pipeline.metrics import run_key
 from stsmc.pipeline.report.claims import UNUSABLE_RULE, Verdict
 from stsmc.pipeline.report.common import MISSING, RunKey, escape_cell, provenance_line
@@ -164,12 +164,14 @@ def report_markdown(
     sweep_section: Sequence[str] | None = None,
     calibration_section: Sequence[str] | None = None,
     tuned_section: Sequence[str] | None = None,
+    baselines_section: Sequence[str] | None = None,
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
     `calibration_section` (`studies.calibrated.calibration_section_markdown`), then
-    `tuned_section` (lines of `studies.tuned.tuned_section_markdown`)."""
+    `tuned_section` (lines of `studies.tuned.tuned_section_markdown`), then `baselines_section`
+    ("Against the textbook baselines", `report.baselines.baselines_section_markdown`)."""
     provenance = metrics["provenance"]
     lines = [
         "# stsmc: reproduction of HOSTSMC vs ESMC vs TSMC (PUMA 560)",
@@ -179,9 +181,9 @@ def report_markdown(
     ]
     for (controller, condition), why in unavailable.items():
         lines.append(f"> **⚠ {controller}/{condition} {why}** — excluded from the verdicts.")
-    present = {(c, k) for c in CONTROLLER_NAMES for k in metrics.get(c, {})}
+    present = {(c, k) for c in PAPER_CONTROLLER_NAMES for k in metrics.get(c, {})}
     missing = [
-        f"{c}/{k}" for k in CONDITION_NAMES for c in CONTROLLER_NAMES if (c, k) not in present
+        f"{c}/{k}" for k in CONDITION_NAMES for c in PAPER_CONTROLLER_NAMES if (c, k) not in present
     ]
     if missing:
         lines.append(f"> **Missing runs:** {', '.join(missing)} (shown as {MISSING}).")
@@ -204,6 +206,8 @@ def report_markdown(
         lines += [*calibration_section, ""]
     if tuned_section:
         lines += [*tuned_section, ""]
+    if baselines_section:
+        lines += [*baselines_section, ""]
     lines += findings_markdown(metrics, unavailable)
 
     for table in tables:

@@ -68,11 +68,14 @@ PARQUET_METADATA_KEY = b"stsmc.calibrate"
 
 
 def searched_factors(params: Params) -> list[str]:
-    """The sweep's varying factors the search moves (those not in calibrate.fixed), in the
-    file's order."""
-    from stsmc.pipeline.studies.scenarios import varying_factors
+    """The sweep's varying factors the search moves, in the file's order: not those in
+    calibrate.fixed, nor the design factors of controllers beside the paper's three (the
+    baselines', plugins': a calibration runs the paper's three only)."""
+    from stsmc.pipeline.studies.scenarios import added_controller_factors, varying_factors
 
-    return [n for n in varying_factors(params.sweep.factors) if n not in params.calibrate.fixed]
+    factors = params.sweep.factors
+    held = set(params.calibrate.fixed) | added_controller_factors(factors)
+    return [n for n in varying_factors(factors) if n not in held]
 
 
 def dimensions(params: Params) -> list[str]:
@@ -81,11 +84,15 @@ def dimensions(params: Params) -> list[str]:
 
 
 def study_params(params: Params) -> Params:
-    """`params` with sweep.duration = calibrate.duration: every trial's runs read it."""
+    """`params` with sweep.duration = calibrate.duration and sweep.controllers = the paper's
+    three (the 12 cells are theirs), both conditions: what every trial's runs read."""
     from stsmc.pipeline.config import with_values
+    from stsmc.pipeline.interfaces import CONDITION_NAMES
+    from stsmc.pipeline.paper import PAPER_CONTROLLER_NAMES
 
-    return with_values(params, {"sweep.duration": params.calibrate.duration},
-                       "calibrate.duration")
+    return with_values(params, {"sweep.duration": params.calibrate.duration,
+                                "sweep.controllers": list(PAPER_CONTROLLER_NAMES),
+                                "sweep.conditions": list(CONDITION_NAMES)}, "calibrate")
 
 
 def noise_seed(params: Params) -> int:
@@ -100,7 +107,7 @@ def setup_values(params: Params, coordinates: Mapping[str, float]) -> tuple[dict
     factors, fixed = params.sweep.factors, params.calibrate.fixed
     values = {}
     for name in factor_names(factors):
-        spec = getattr(factors, name)
+        spec = factors.spec(name)
         values[name] = fixed[name] if name in fixed else spec.value_at(float(coordinates.get(name, 0.0)))
     signs = np.array([1.0 if coordinates[d] >= 0.5 else -1.0 for d in DIRECTIONS])
     return values, signs
