@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -36,12 +37,16 @@ def plugin_env(tmp_path_factory) -> dict[str, str]:
     """The example pip-installed into a folder of its own (no dependencies, no build isolation:
     offline, seconds) and put on the path: its entry point is then visible to `stsmc` and to
     the sweep's Dask workers, which inherit the environment."""
-    target = tmp_path_factory.mktemp("plugin") / "site"
+    folder = tmp_path_factory.mktemp("plugin")
+    target = folder / "site"
+    # built from a copy: a setuptools build writes build/ and *.egg-info beside its sources
+    source = folder / "src"
+    shutil.copytree(EXAMPLE, source, ignore=shutil.ignore_patterns("build", "*.egg-info"))
     # without build isolation when this environment can build a wheel itself (setuptools ≥ 70.1
     # has bdist_wheel; older ones need `wheel`), else pip fetches setuptools from its index
     isolation = ["--no-build-isolation"] if _can_build_wheels() else []
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps",
-                           *isolation, "--target", str(target), str(EXAMPLE)],
+                           *isolation, "--target", str(target), str(source)],
                           capture_output=True, text=True, timeout=180, check=False)
     assert done.returncode == 0, done.stderr
     assert list(target.glob("stsmc_example_controller-*.dist-info/entry_points.txt"))
