@@ -34,8 +34,10 @@ def test_short_regression_matches_the_committed_baseline() -> None:
 
 @pytest.fixture(scope="module")
 def fresh_full(tmp_path_factory) -> Path:
-    """The default full-length metrics, simulated afresh."""
+    """The default full-length metrics of every run the committed metrics.json has (the
+    paper's three and the baselines: DVC simulates all five), simulated afresh."""
     path = tmp_path_factory.mktemp("fresh") / "metrics.json"
+    path.write_bytes(FULL_BASELINE.read_bytes())  # the template: which runs to simulate
     result = check("--baseline", path, "--tolerances", TOLERANCES, "--write-baseline")
     assert result.exit_code == 0, result.output
     return path
