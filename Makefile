@@ -36,9 +36,11 @@ tune: $(BIN)/.stsmc-installed
 calibrate: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc calibrate
 
+# On every core (at most 4 test processes: the study tests start Dask workers of their own);
+# a module's tests stay in one process, so its module-scoped studies are computed once.
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks examples
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --maxprocesses 4 --dist loadscope
 
 # After any change to the source: rebuild the committed results (dvc repro: logs, metrics,
 # tables, figures, report, dvc.lock) and the short CI baseline, then commit them.

@@ -29,60 +29,45 @@ def write_replays(summaries, logs_dir: Path, out_dir: Path) -> None:
                    f"{result.bytes / 1e6:.1f} MB)")
 
 
-def committed_sweep(params_path: Path, out_dir: Path) -> Path | None:
-    """OUT/sweep/runs.parquet when it is a sweep of these parameters (the committed default
-    sweep, `make sweep`), so report.md keeps its "Over the scenario space" section; a table of
-    other parameters is left out with a note, not an error (the sweep is not re-run here)."""
+def committed_study(path: Path, check, section: str) -> Path | None:
+    """`path` when it is a committed study of these parameters (`check(path)` passes), so
+    report.md keeps its `section`; a file of other parameters is left out with a note, not an
+    error (no study is re-run here); None when there is no file."""
+    from stsmc.pipeline.config import ParamsError
+    from stsmc.pipeline.studies.claims import SweepTableError
+
+    if not path.is_file():
+        return None
+    try:
+        check(path)
+    except (ParamsError, SweepTableError) as exc:
+        typer.echo(f"note: report without {section}: {exc}", err=True)
+        return None
+    return path
+
+
+def committed_studies(params_path: Path, out_dir: Path) -> dict[str, Path | None]:
+    """The committed sweep (OUT/sweep/runs.parquet, `make sweep`: "Over the scenario space"),
+    tune study (OUT/tune/trials.parquet, `make tune`: "Tuned with the same budget") and
+    calibration (OUT/calibration/calibration.json, `make calibrate`: "Nearest the paper") of
+    these parameters, as `build_report`'s keywords."""
+    from stsmc.cli.report import load_calibration, load_tuned_analysis
     from stsmc.pipeline.config import load_params
-    from stsmc.pipeline.studies.claims import (
-        SweepTableError,
-        check_made_with,
-        read_sweep_table,
-    )
+    from stsmc.pipeline.studies.claims import check_made_with, read_sweep_table
 
-    runs = out_dir / "sweep" / "runs.parquet"
-    if not runs.is_file():
-        return None
-    try:
+    def check_sweep(runs: Path) -> None:
         check_made_with(read_sweep_table(runs), load_params(params_path))
-    except SweepTableError as exc:
-        typer.echo(f"note: report without the sweep's section: {exc}", err=True)
-        return None
-    return runs
 
-
-def committed_tune(params_path: Path, out_dir: Path) -> Path | None:
-    """OUT/tune/trials.parquet when it is a tune study of these parameters (the committed one,
-    `make tune`), so report.md keeps "Tuned with the same budget"; else a note, not an error."""
-    from stsmc.cli.report import load_tuned_analysis
-    from stsmc.pipeline.config import ParamsError
-
-    trials = out_dir / "tune" / "trials.parquet"
-    if not trials.is_file():
-        return None
-    try:
-        load_tuned_analysis(params_path, trials)
-    except ParamsError as exc:
-        typer.echo(f"note: report without the tuned section: {exc}", err=True)
-        return None
-    return trials
-
-
-def committed_calibration(params_path: Path, out_dir: Path) -> Path | None:
-    """OUT/calibration/calibration.json when it is a calibration of these parameters (the
-    committed one, `make calibrate`), so report.md keeps "Nearest the paper"; else a note."""
-    from stsmc.cli.report import load_calibration
-    from stsmc.pipeline.config import ParamsError
-
-    summary = out_dir / "calibration" / "calibration.json"
-    if not summary.is_file():
-        return None
-    try:
-        load_calibration(params_path, summary)
-    except ParamsError as exc:
-        typer.echo(f"note: report without the calibration's section: {exc}", err=True)
-        return None
-    return summary
+    return {
+        "sweep_runs": committed_study(out_dir / "sweep" / "runs.parquet", check_sweep,
+                                      "the sweep's section"),
+        "tune_trials": committed_study(out_dir / "tune" / "trials.parquet",
+                                       lambda trials: load_tuned_analysis(params_path, trials),
+                                       "the tuned section"),
+        "calibration": committed_study(out_dir / "calibration" / "calibration.json",
+                                       lambda summary: load_calibration(params_path, summary),
+                                       "the calibration's section"),
+    }
 
 
 def register(app: typer.Typer) -> None:
@@ -101,8 +86,6 @@ def register(app: typer.Typer) -> None:
         params_, runs = prepare(params, None, None, None)
         summaries = execute(params_, runs, out / "logs", jobs)
         print_summary(summaries)
-        build_report(params, out / "logs", out, sweep_runs=committed_sweep(params, out),
-                     tune_trials=committed_tune(params, out),
-                     calibration=committed_calibration(params, out))
+        build_report(params, out / "logs", out, **committed_studies(params, out))
         write_replays(summaries, out / "logs", out)
         report_failures(summaries)

@@ -65,7 +65,7 @@ def register(app: typer.Typer) -> None:
             overrides["tune.duration"] = duration
         if overrides:
             params_ = with_values(params_, overrides, "--trials/--duration")
-        setups = [parse_setup(name, params_) for name in scenario] if scenario else setup_names(params_)
+        setups = [parse_setup(name) for name in scenario] if scenario else setup_names(params_)
         if len(set(setups)) != len(setups):
             raise ParamsError(f"--scenario: a setup is named twice ({', '.join(setups)})")
         for name in setups:

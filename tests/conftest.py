@@ -8,13 +8,14 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
+
+from tests.process_control import wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "params.yaml"
@@ -132,12 +133,6 @@ def tree_bytes() -> Callable[[Path], dict[str, bytes]]:
 DASK = Path(sys.executable).with_name("dask")
 
 
-def _wait_until(condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.05)
 
 
 @pytest.fixture
@@ -153,8 +148,8 @@ def external_processes(tmp_path) -> Iterator[tuple[str, subprocess.Popen, subpro
                                  **common)
     worker = None
     try:
-        _wait_until(scheduler_file.exists, 60, "the scheduler file")
-        _wait_until(lambda: scheduler_file.stat().st_size > 0, 10, "the scheduler address")
+        wait_until(scheduler_file.exists, 60, "the scheduler file")
+        wait_until(lambda: scheduler_file.stat().st_size > 0, 10, "the scheduler address")
         address = json.loads(scheduler_file.read_text())["address"]
         worker = subprocess.Popen([str(DASK), "worker", address, "--nworkers", "1", "--nthreads",
                                    "1", "--no-dashboard", "--host", "127.0.0.1"], **common)

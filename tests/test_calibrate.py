@@ -8,11 +8,8 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +25,7 @@ from stsmc.pipeline.studies.calibrate import (
     evaluated,
     read_calibration_table,
 )
+from tests.process_control import signal_when, start
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
@@ -116,20 +114,9 @@ def test_one_worker_gives_the_same_bytes(study, tmp_path) -> None:
 def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
     params, reference = study
     out = tmp_path / "interrupted"
-    process = subprocess.Popen(calibrate_args(params, out, "--workers", "1"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/",
-                               start_new_session=True)
-    try:
-        deadline = time.monotonic() + 180
-        while len(parts(out)) < 4:  # past the warm start, inside the first search batch
-            assert time.monotonic() < deadline, "timed out waiting for finished setups"
-            time.sleep(0.05)
-        os.killpg(process.pid, signal.SIGINT)
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+    process = start(calibrate_args(params, out, "--workers", "1"), cwd="/")
+    # past the warm start, inside the first search batch
+    stderr = signal_when(process, lambda: len(parts(out)) >= 4, "4 finished setups")
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr and not (out / TRIALS_FILE).exists()
     kept = len(parts(out))

@@ -12,8 +12,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -23,6 +21,7 @@ from typer.testing import CliRunner
 
 from stsmc.cli.main import app
 from stsmc.pipeline.logs import read_run_log
+from tests.process_control import signal_when, start, wait_until
 
 FINAL_LOG_NAME = re.compile(r"^(tsmc|esmc|hostsmc)-(certain|uncertain)\.mcap$")
 ALLOWED_CONTROLLERS = "tsmc, esmc, hostsmc, computed_torque, boundary_layer"
@@ -51,14 +50,6 @@ def assert_refused(result, code: int, *mentions: str) -> str:
     for text in mentions:
         assert text in line, line
     return line
-
-
-def wait_until(condition: Callable[[], bool], timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.02)
 
 
 # ------------------------------------------------------------------ 1. parameter errors
@@ -319,14 +310,8 @@ def start_run(out: Path, params: Path, jobs: int) -> subprocess.Popen:
     """`stsmc run` of all six runs at the full 10 s (≈ 1 s of wall time each), in its own
     process group so a signal can go to the whole group as Ctrl-C in a terminal does."""
     stsmc = Path(sys.executable).with_name("stsmc")
-    return subprocess.Popen(
-        [str(stsmc), "run", "-p", str(params), "--out", str(out), "-j", str(jobs), "--duration", "10"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-        cwd="/",
-    )
+    return start([str(stsmc), "run", "-p", str(params), "--out", str(out), "-j", str(jobs),
+                  "--duration", "10"], cwd="/")
 
 
 def assert_only_complete_logs(out: Path, duration_steps: int) -> list[str]:
@@ -359,18 +344,9 @@ def test_signal_stops_all_workers_and_leaves_only_complete_logs(
 ):
     out = tmp_path / "logs"
     process = start_run(out, repo_params, jobs=2)
-    try:
-        # the first entry is the temporary file of the first finished simulation, being written
-        wait_until(lambda: out.is_dir() and any(out.iterdir()), 60, "the first log file")
-        if to_group:
-            os.killpg(process.pid, signum)
-        else:
-            process.send_signal(signum)
-        _, stderr = process.communicate(timeout=30)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+    # the first entry is the temporary file of the first finished simulation, being written
+    stderr = signal_when(process, lambda: out.is_dir() and any(out.iterdir()), "the first log file",
+                         signum=signum, to_group=to_group, timeout=60, exit_timeout=30)
     assert process.returncode == exit_code, stderr
     assert f"interrupted ({signal.Signals(signum).name})" in stderr
     assert "Traceback" not in stderr
@@ -386,14 +362,8 @@ def test_sigterm_between_serial_runs_keeps_the_finished_log(repo_params, tmp_pat
     out = tmp_path / "logs"
     process = start_run(out, repo_params, jobs=1)
     first = out / "tsmc-certain.mcap"
-    try:
-        wait_until(first.exists, 60, "the first complete log")
-        process.send_signal(signal.SIGTERM)
-        _, stderr = process.communicate(timeout=30)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+    stderr = signal_when(process, first.exists, "the first complete log", signum=signal.SIGTERM,
+                         to_group=False, timeout=60, exit_timeout=30)
     assert process.returncode == 143, stderr
     names = assert_only_complete_logs(out, duration_steps=10_000)
     # runs go in order; the one in progress may just have finished, no later one started
@@ -407,14 +377,7 @@ def test_signal_while_workers_start_is_not_lost(repo_params, tmp_path):
     swallowed, and the run went on to exit 0)."""
     out = tmp_path / "logs"
     process = start_run(out, repo_params, jobs=2)
-    try:
-        wait_until(out.is_dir, 60, "the log folder")
-        os.killpg(process.pid, signal.SIGINT)
-        _, stderr = process.communicate(timeout=30)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+    stderr = signal_when(process, out.is_dir, "the log folder", timeout=60, exit_timeout=30)
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert sorted(p.name for p in out.iterdir()) == []  # no run had time to finish

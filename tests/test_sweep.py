@@ -36,6 +36,7 @@ from stsmc.pipeline.studies.scenarios import (
 )
 from stsmc.pipeline.studies.sweep import RUNS_FILE, read_sweep_metadata
 from tests.conftest import edited_params
+from tests.process_control import signal_when, start, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -63,14 +64,6 @@ def sweep_args(out: Path, *extra: str | Path) -> list[str]:
 def run_sweep_cli(out: Path, *extra: str | Path, timeout: float = 240) -> subprocess.CompletedProcess:
     return subprocess.run(sweep_args(out, *extra), capture_output=True, text=True, cwd="/",
                           timeout=timeout, check=False)
-
-
-def wait_until(condition, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.05)
 
 
 def parts(out: Path) -> list[Path]:
@@ -286,20 +279,10 @@ def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
     reference_table, tmp_path, signum, exit_code, to_group
 ) -> None:
     out = tmp_path / "interrupted"
-    process = subprocess.Popen(sweep_args(out, "--workers", "1"), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, cwd="/",
-                               start_new_session=True)
-    try:
-        wait_until(lambda: len(parts(out)) >= 1, 120, "the first finished scenario")
-        if to_group:
-            os.killpg(process.pid, signum)  # as Ctrl-C in a terminal: every process of the group
-        else:
-            process.send_signal(signum)
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+    process = start(sweep_args(out, "--workers", "1"), cwd="/")
+    # to the group as Ctrl-C in a terminal: every process of the group
+    stderr = signal_when(process, lambda: len(parts(out)) >= 1, "the first finished scenario",
+                         signum=signum, to_group=to_group, timeout=120)
     assert process.returncode == exit_code, stderr
     assert "Traceback" not in stderr and "interrupted" in stderr
     finished = parts(out)

@@ -20,6 +20,7 @@ import yaml
 
 from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials
 from tests.conftest import edited_params
+from tests.process_control import signal_when, start
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
@@ -105,16 +106,9 @@ def test_one_worker_gives_the_same_bytes(reference, tmp_path) -> None:
 
 def test_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
     out = tmp_path / "interrupted"
-    process = subprocess.Popen(tune_args(out, "--workers", "1"), stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True, cwd="/", start_new_session=True)
-    try:
-        wait_for_parts(out, 8)  # past the rule points, inside the first batch
-        os.killpg(process.pid, signal.SIGINT)  # as Ctrl-C: the whole process group
-        _, stderr = process.communicate(timeout=60)
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+    process = start(tune_args(out, "--workers", "1"), cwd="/")
+    # past the rule points, inside the first batch; SIGINT to the group, as Ctrl-C
+    stderr = signal_when(process, lambda: len(parts(out)) >= 8, "8 finished trials")
     assert process.returncode == 130, stderr
     assert "Traceback" not in stderr
     kept = len(parts(out))

@@ -28,6 +28,7 @@ from collections.abc import Sequence
 
 from stsmc.pipeline.controllers import laws
 from stsmc.pipeline.controllers.base import SlidingModeController, joint_vector
+from stsmc.pipeline.controllers.tsmc import TSMC
 from stsmc.pipeline.interfaces import DynamicsModel
 
 CRITICAL_DAMPING = 1.0  # ζ of the computed-torque baseline (SPEC §11)
@@ -57,8 +58,9 @@ class ComputedTorque(SlidingModeController):
         self.gains[laws.DERIVATIVE_GAIN] = self.derivative_gain
 
 
-class BoundaryLayerSMC(SlidingModeController):
-    """The law is `laws.boundary_layer_acceleration`: TSMC's `smc_acceleration` with sat(S/φ)."""
+class BoundaryLayerSMC(TSMC):
+    """The law is `laws.boundary_layer_acceleration`: TSMC's `smc_acceleration` with sat(S/φ).
+    TSMC's gains (checked by TSMC's own constructor) plus the layer's width."""
 
     name = "boundary_layer"
     kind = laws.BOUNDARY_LAYER
@@ -73,8 +75,7 @@ class BoundaryLayerSMC(SlidingModeController):
         layer_width: float | Sequence[float],  # φ_i > 0, the layer's width in S [rad/s]
         torque_limit: float | Sequence[float] | None = None,  # [N·m]; None = off
     ) -> None:
-        super().__init__(model, alpha=alpha, control_period=control_period, torque_limit=torque_limit)
-        self.switching_gain = joint_vector(switching_gain, self.num_joints, "switching_gain K_ω")
+        super().__init__(model, alpha=alpha, control_period=control_period,
+                         switching_gain=switching_gain, torque_limit=torque_limit)
         self.layer_width = joint_vector(layer_width, self.num_joints, "layer_width φ", positive=True)
-        self.gains[laws.SWITCHING_GAIN] = self.switching_gain
         self.gains[laws.LAYER_WIDTH] = self.layer_width

@@ -38,7 +38,6 @@ gives its cells), DIR/calibration.json, DIR/claims.json, DIR/tables/, DIR/figure
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -453,15 +452,9 @@ def write_tables_of_trials(out: Path, params: Params, trials: Sequence[Evaluated
 
 def read_calibration_table(path: Path):
     """(frame, metadata) of trials.parquet or runs.parquet; StudyError (one line) if not one."""
-    import pandas as pd
+    from stsmc.pipeline.studies.sweep import read_parquet_table
 
-    from stsmc.pipeline.studies.sweep import read_parquet_metadata
-
-    metadata = read_parquet_metadata(path, key=PARQUET_METADATA_KEY, what="calibration")
-    try:
-        return pd.read_parquet(path), metadata
-    except (OSError, ValueError) as exc:
-        raise StudyError(f"{path}: not a readable calibration table ({type(exc).__name__})") from None
+    return read_parquet_table(path, key=PARQUET_METADATA_KEY, what="calibration")
 
 
 def best_params(params: Params, trial_row: Mapping[str, Any]) -> Params:
@@ -470,6 +463,3 @@ def best_params(params: Params, trial_row: Mapping[str, Any]) -> Params:
                    if k.startswith(COORDINATE_PREFIX)}
     return calibration_scenario(params, int(trial_row["trial"]), coordinates).params
 
-
-def dump_json(value: Any) -> Any:
-    return json.loads(json.dumps(value, default=str))

@@ -69,18 +69,18 @@ def rerun(best: Params, report) -> dict[str, Any]:
 
     gains = resolve_gains(best)
     logs: dict[str, dict[str, Any]] = {}
+    metrics: dict[tuple[str, str], dict] = {}  # each run's metrics, once per run
     cells = {}
     for metric, controller, condition in PAPER_CELLS:
-        if condition not in logs.get(controller, {}):
+        if (controller, condition) not in metrics:
             outcome = simulate_run(params=best, controller_name=controller,
                                    condition_name=condition, gains=gains,
                                    metadata={"gains": gains}, true_uncertainty=False)
             logs.setdefault(controller, {})[condition] = outcome.log
-        metrics = run_metrics(logs[controller][condition],
-                              chattering_cutoff_hz=report.chattering_cutoff_hz,
-                              reaching_band=report.reaching_band,
-                              steady_state_from_s=report.steady_state_from_s)
-        cells[(metric, controller, condition)] = float(metrics[metric])
+            metrics[controller, condition] = run_metrics(
+                outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
+                reaching_band=report.reaching_band, steady_state_from_s=report.steady_state_from_s)
+        cells[(metric, controller, condition)] = float(metrics[controller, condition][metric])
     return {"logs": logs, "cells": cells}
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cache
 from itertools import combinations
 from pathlib import Path
 from typing import Any
@@ -317,8 +318,11 @@ def paper_claim_catalogue() -> list[SweepClaim]:
     return result
 
 
+@cache
 def clopper_pearson(k: int, n: int, confidence: float = CONFIDENCE_LEVEL) -> tuple[float, float]:
-    """Exact (Clopper–Pearson) interval of a binomial share k/n (n ≥ 1)."""
+    """Exact (Clopper–Pearson) interval of a binomial share k/n (n ≥ 1). Cached: a sweep's
+    figures ask for the same few (k, n) thousands of times, and scipy's exact interval costs
+    ≈ 0.3 ms."""
     from scipy.stats import binomtest
 
     interval = binomtest(k, n).proportion_ci(confidence_level=confidence, method="exact")

@@ -230,6 +230,18 @@ def read_parquet_metadata(path: Path, *, key: bytes = PARQUET_METADATA_KEY,
     return json.loads(metadata[key])
 
 
+def read_parquet_table(path: Path, *, key: bytes, what: str):
+    """(frame, metadata) of one of a study's Parquet files (its metadata under `key`); a file
+    that is not one, or cannot be read, is a StudyError (one line) naming `what` it should be."""
+    import pandas as pd
+
+    metadata = read_parquet_metadata(path, key=key, what=what)
+    try:
+        return pd.read_parquet(path), metadata
+    except (OSError, ValueError) as exc:
+        raise StudyError(f"{path}: not a readable {what} table ({type(exc).__name__})") from None
+
+
 def read_sweep_metadata(path: Path) -> dict[str, Any]:
     """The sweep's own metadata stored in a runs/part file (sweep section, factors, identity)."""
     return read_parquet_metadata(path)

@@ -68,7 +68,7 @@ def setup_names(params: Params) -> list[str]:
     return names + [str(index) for index in params.tune.scenarios]
 
 
-def parse_setup(name: str, params: Params) -> str:
+def parse_setup(name: str) -> str:
     """A `--scenario` value ("default" or a scenario index) checked; one line if wrong."""
     if name == DEFAULT_SETUP:
         return name
@@ -397,12 +397,6 @@ def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups:
 
 def read_trials(path: Path):
     """(frame, metadata) of a trials.parquet; StudyError (one line) if it is not one."""
-    import pandas as pd
+    from stsmc.pipeline.studies.sweep import read_parquet_table
 
-    from stsmc.pipeline.studies.sweep import read_parquet_metadata
-
-    metadata = read_parquet_metadata(path, key=PARQUET_METADATA_KEY, what="tune")
-    try:
-        return pd.read_parquet(path), metadata
-    except (OSError, ValueError) as exc:
-        raise StudyError(f"{path}: not a readable trials table ({type(exc).__name__})") from None
+    return read_parquet_table(path, key=PARQUET_METADATA_KEY, what="tune")

@@ -1,0 +1,47 @@
+"""What the tests that start stsmc as a process share: waiting for a condition, and stopping
+the process once it holds (a signal to its group, as Ctrl-C in a terminal, or to it alone),
+always leaving no process behind (`from tests.process_control import …`)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+
+
+def wait_until(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Poll `condition` until it holds; AssertionError naming `what` after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.02)
+
+
+def start(args: list[str], **kwargs) -> subprocess.Popen:
+    """`args` in a session of its own (so a signal to its group reaches only it and its
+    children), its output captured as text."""
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, **kwargs)
+
+
+def signal_when(process: subprocess.Popen, ready: Callable[[], bool], what: str, *,
+                signum: int = signal.SIGINT, to_group: bool = True, timeout: float = 180,
+                exit_timeout: float = 60) -> str:
+    """Once `ready()` holds, send `signum` to the process's group (as Ctrl-C: every process of
+    it) or, with `to_group=False`, to the process alone; wait for it to exit and return its
+    stderr. Whatever happens, the group is killed if it is still there."""
+    try:
+        wait_until(ready, timeout, what)
+        if to_group:
+            os.killpg(process.pid, signum)
+        else:
+            process.send_signal(signum)
+        _, stderr = process.communicate(timeout=exit_timeout)
+        return stderr
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
