@@ -34,7 +34,8 @@ def breakdown(params, scenarios: int) -> dict[str, list[float]]:
     report = params.report
     times: dict[str, list[float]] = {
         "scenario + step rule": [], "gains (bounds along q_d)": [], "simulate (per run)": [],
-        "  Simulator.AdvanceTo": [], "  its floor (no controller)": [], "metrics (per run)": []}
+        "  Simulator.AdvanceTo": [], "  its floor (no controller)": [],
+        "  floor at the run's steps": [], "metrics (per run)": []}
     for i in range(scenarios):
         start = time.perf_counter()
         s = scenario(params, i, points[i])
@@ -52,12 +53,27 @@ def breakdown(params, scenarios: int) -> dict[str, list[float]]:
                 times["  Simulator.AdvanceTo"].append(outcome.simulation_time)
                 times["  its floor (no controller)"].append(
                     simulate_floor(params=s.params, condition_name=condition))
+                times["  floor at the run's steps"].append(
+                    simulate_floor(params=at_control_steps(s.params), condition_name=condition))
                 start = time.perf_counter()
                 run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
                             reaching_band=report.reaching_band,
                             steady_state_from_s=report.steady_state_from_s)
                 times["metrics (per run)"].append(time.perf_counter() - start)
     return times
+
+
+def at_control_steps(params):
+    """`params` with max_step = Ts/⌈Ts/max_step⌉: a floor without control events takes as many
+    plant steps as the run, whose events at every Ts cut a step there (Ts = 1 ms with
+    max_step 0.9 ms is two steps a period; Ts = 0.5 ms with max_step 1 ms, one of 0.5 ms)."""
+    import math
+
+    from stsmc.pipeline.config import with_values
+
+    sim = params.simulation
+    steps = math.ceil(sim.control_period / sim.max_step - 1e-9)
+    return with_values(params, {"simulation.max_step": sim.control_period / steps}, "benchmark")
 
 
 def cluster_start_s(workers: int) -> float:
@@ -106,7 +122,13 @@ def main() -> None:
         print(f"  {step:<26} {statistics.median(values):6.3f}  [{min(values):.3f}–{max(values):.3f}]")
     per_scenario = sum(sum(v) for k, v in times.items() if not k.startswith(" ")) / args.breakdown_scenarios
     print(f"  {'one scenario, all steps':<26} {per_scenario:6.3f}  "
-          f"({per_scenario / runs_per_scenario:.3f} s per run)\n")
+          f"({per_scenario / runs_per_scenario:.3f} s per run)")
+    # the most a worker could do if every run cost exactly its plant at the run's own steps
+    floor_per_run = statistics.mean(times["  floor at the run's steps"])
+    run_share = statistics.mean(times["  Simulator.AdvanceTo"]) / (per_scenario / runs_per_scenario)
+    print(f"  runs at their plant's cost alone (floor at the run's steps, nothing else): "
+          f"{1 / floor_per_run:.2f} runs/s per worker; the simulation is "
+          f"{100 * run_share:.0f} % of a scenario's time\n")
 
     throughput = {}
     for workers in args.workers:

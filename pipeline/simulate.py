@@ -466,12 +466,17 @@ def simulate_run(
     simulator.Initialize()
     # Advance in chunks that end on control instants, only to report progress; the
     # integrator stops at every Ts event anyway, so chunking does not change the result.
+    # Not `interruptible`: pydrake's AdvanceTo releases the GIL, and its interrupt monitor
+    # takes the GIL back at every integrator step to look for signals — in a process with
+    # other threads (a Dask worker's event loop) that costs ≈ 10 % of a run. The adapter's
+    # update is Python at every Ts, where CPython runs the signal handlers anyway, so Ctrl-C
+    # and SIGTERM still stop a run within one control period.
     chunk_steps = max(1, round(0.5 / Ts))
     k = 0
     try:
         while k < steps and adapter.failure is None:
             k = min(steps, k + chunk_steps)
-            simulator.AdvanceTo(k * Ts)
+            simulator.AdvanceTo(k * Ts, interruptible=False)
             if progress is not None:
                 progress(k / steps)
     except RuntimeError as exc:  # Drake's integrator gives up when the state blows up

@@ -79,3 +79,32 @@ def test_a_failing_task_is_one_line_and_a_key_is_asked_for_once(tmp_path) -> Non
         with pytest.raises(StudyError, match="^trial 7 failed: ZeroDivisionError: division by zero$"):
             session.run([Task(7, operator.truediv, (1, 0))])
     assert not (tmp_path / "parts" / "trial-000007.json").exists()
+
+
+def _worker_config() -> dict:
+    import dask
+
+    from stsmc.pipeline.studies.engine import LOCAL_CLUSTER_CONFIG
+
+    return {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
+
+
+def test_local_cluster_runs_with_its_light_configuration() -> None:
+    """Dask's profiler and monitors take the GIL and the cores from the simulations: a local
+    cluster's workers and scheduler start with `LOCAL_CLUSTER_CONFIG`, and the study's own
+    process keeps its configuration after."""
+    import dask
+
+    from stsmc.pipeline.studies.engine import LOCAL_CLUSTER_CONFIG, connect, disconnect
+
+    before = _worker_config()
+    client, cluster = connect(None, 2, 30.0)
+    try:
+        for seen in client.run(_worker_config).values():
+            assert seen == LOCAL_CLUSTER_CONFIG
+        stealing = client.run_on_scheduler(lambda dask_scheduler: "stealing" in dask_scheduler.extensions)
+        assert stealing is False
+    finally:
+        disconnect(client, cluster)
+    assert _worker_config() == before
+    assert dask.config.get("distributed.worker.profile.enabled") is True  # the default here

@@ -233,10 +233,29 @@ class IgnoreInterrupts(WorkerPlugin):
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+# A local cluster as light as it can be on the cores its workers simulate on. Dask's own
+# periodic work takes the GIL from a running simulation (pydrake releases it between the
+# adapter's updates, which must take it back) and CPU from the other workers: the worker's
+# statistical profiler samples the task's stack every 10 ms, every process ticks its event
+# loop every 20 ms and polls memory every 100 ms, the scheduler looks for work to steal
+# every 100 ms (nothing to steal: its queue hands a task only to an idle worker). Measured
+# on 2 cores, 4 scenarios × 10 runs of 5 s at 2 workers: 14.7 → 12.3 s (median of 4; with
+# non-interruptible AdvanceTo, `simulate.py`). The dashboard's profile and the monitors'
+# finer history are all that is lost; a cluster of your own keeps its own configuration.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",  # blocked-loop warnings still after 3 s
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",  # memory limits still enforced
+    "distributed.scheduler.work-stealing": False,
+}
+
+
 def _local_cluster(workers: int):
     import logging
     import signal
 
+    import dask
     from distributed import LocalCluster
 
     # Worker processes with one thread each: a simulation holds the GIL, so threads would not
@@ -246,9 +265,11 @@ def _local_cluster(workers: int):
     # until IgnoreInterrupts takes over; a Ctrl-C in those 1–2 s is lost (press it again).
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            host="127.0.0.1", scheduler_port=0,
-                            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+        # the scheduler (here) and the workers (the nanny hands it over) start with it
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):
+            return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                host="127.0.0.1", scheduler_port=0,
+                                dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     finally:
         signal.signal(signal.SIGINT, previous)
 
