@@ -36,11 +36,13 @@ tune: $(BIN)/.stsmc-installed
 calibrate: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc calibrate
 
-# On every core (at most 4 test processes: the study tests start Dask workers of their own);
-# a module's tests stay in one process, so its module-scoped studies are computed once.
+# One test process. `$(BIN)/python -m pytest -n auto --dist loadscope` (pytest-xdist, in the
+# dev tools) runs the suite in ≈ half the time, but under that load a Dask worker's heartbeat
+# can race the scheduler's close after a Ctrl-C and print distributed's traceback, which the
+# signal tests refuse (seen once in a fresh clone): serial until the shutdown is mended.
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks examples
-	$(BIN)/python -m pytest -q -n auto --maxprocesses 4 --dist loadscope
+	$(BIN)/python -m pytest -q
 
 # After any change to the source: rebuild the committed results (dvc repro: logs, metrics,
 # tables, figures, report, dvc.lock) and the short CI baseline, then commit them.
