@@ -133,8 +133,6 @@ def tree_bytes() -> Callable[[Path], dict[str, bytes]]:
 DASK = Path(sys.executable).with_name("dask")
 
 
-
-
 @pytest.fixture
 def external_processes(tmp_path) -> Iterator[tuple[str, subprocess.Popen, subprocess.Popen]]:
     """`dask scheduler` and one `dask worker` (a nanny and its worker process), each its own

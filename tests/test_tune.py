@@ -11,7 +11,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import pandas as pd
@@ -20,7 +19,7 @@ import yaml
 
 from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials
 from tests.conftest import edited_params
-from tests.process_control import signal_when, start
+from tests.process_control import signal_when, start, wait_until
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
@@ -49,14 +48,6 @@ def run_tune_cli(out: Path, *extra: str | Path, params: Path = PARAMS_FILE,
 
 def parts(out: Path) -> list[Path]:
     return sorted((out / "parts").glob("trial-*.json")) if (out / "parts").is_dir() else []
-
-
-def wait_for_parts(out: Path, count: int, timeout: float = 180) -> None:
-    deadline = time.monotonic() + timeout
-    while len(parts(out)) < count:
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {count} finished trials")
-        time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -127,7 +118,7 @@ def test_scheduler_killed_mid_tune_is_one_line_and_resume_goes_on(
     process = subprocess.Popen(tune_args(out, "--scheduler", address, "--connect-timeout", "60"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
     try:
-        wait_for_parts(out, 3)
+        wait_until(lambda: len(parts(out)) >= 3, 180, "3 finished trials")
         os.killpg(scheduler.pid, signal.SIGKILL)
         _, stderr = process.communicate(timeout=240)
     finally:
