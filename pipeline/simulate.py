@@ -468,9 +468,11 @@ def simulate_run(
     # integrator stops at every Ts event anyway, so chunking does not change the result.
     # Not `interruptible`: pydrake's AdvanceTo releases the GIL, and its interrupt monitor
     # takes the GIL back at every integrator step to look for signals — in a process with
-    # other threads (a Dask worker's event loop) that costs ≈ 10 % of a run. The adapter's
-    # update is Python at every Ts, where CPython runs the signal handlers anyway, so Ctrl-C
-    # and SIGTERM still stop a run within one control period.
+    # other threads (a Dask worker's event loop) the GIL changes hands there (one scenario in a
+    # worker, unpaired: 5.3–5.7 → 4.2 s; paired whole 8-scenario sweeps with the light local
+    # cluster, `engine.py`: CPU −3.4 %, wall time within noise; alone in a process: no
+    # difference). The adapter's update is Python at every Ts, where CPython runs the signal
+    # handlers anyway, so Ctrl-C and SIGTERM still stop a run within one control period.
     chunk_steps = max(1, round(0.5 / Ts))
     k = 0
     try:

@@ -108,3 +108,36 @@ def test_local_cluster_runs_with_its_light_configuration() -> None:
         disconnect(client, cluster)
     assert _worker_config() == before
     assert dask.config.get("distributed.worker.profile.enabled") is True  # the default here
+
+
+def _worker_log_error() -> tuple[int, bool]:
+    """In a worker: log an ERROR as distributed's heartbeat does when the scheduler has gone
+    (with a traceback); the effective level and whether SIGINT is ignored."""
+    import logging
+    import signal
+
+    logger = logging.getLogger("distributed.worker")
+    try:
+        raise OSError("Stream is closed")
+    except OSError:
+        logger.exception("Failed to communicate with scheduler during heartbeat.")
+    return logger.getEffectiveLevel(), signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+def test_local_workers_ignore_sigint_and_print_no_error_record(capfd) -> None:
+    """The parent words its workers' failures; a worker's ERROR (the heartbeat that races the
+    cluster's close after Ctrl-C) must not reach the terminal as a traceback — while the
+    parent's own records are its business (HeldLogs) and a task's error still comes back."""
+    import logging
+
+    from stsmc.pipeline.studies.engine import connect, disconnect
+
+    client, cluster = connect(None, 1, 30.0)
+    try:
+        seen = list(client.run(_worker_log_error).values())
+    finally:
+        disconnect(client, cluster)
+    assert seen == [(logging.CRITICAL, True)]
+    _, stderr = capfd.readouterr()
+    assert "heartbeat" not in stderr and "Traceback" not in stderr, stderr
+    assert logging.getLogger("distributed").getEffectiveLevel() < logging.CRITICAL  # not here

@@ -26,7 +26,7 @@ DASK_SCHEDULER_ADDRESS): the same code on a laptop or a cluster. A worker that d
 is replaced by its nanny and the scheduler re-runs its task elsewhere; an error raised inside a
 task is retried `TASK_RETRIES` times, then ends the study in one line (`StudyError`).
 Interrupts: SIGINT / SIGTERM only set a flag while the session waits, checked in the main
-thread, which raises `runner.Interrupted`; the local workers ignore SIGINT (`IgnoreInterrupts`).
+thread, which raises `runner.Interrupted`; the local workers ignore SIGINT (`LocalWorkerSetup`).
 Whatever finished is in the store by then, so `--resume` loses at most the tasks in flight.
 
 Faults, each one line (`StudyError`): a scheduler lost mid-study names its address, how many
@@ -219,18 +219,26 @@ class PartStore:
 # --------------------------------------------------------------------------------- Dask
 
 
-class IgnoreInterrupts(WorkerPlugin):
-    """Worker plugin of the local cluster: its worker processes ignore SIGINT. Ctrl-C in a
+class LocalWorkerSetup(WorkerPlugin):
+    """Worker plugin of the local cluster. Its worker processes ignore SIGINT: Ctrl-C in a
     terminal reaches the whole process group; the study (the parent) decides and closes the
-    cluster, instead of every worker printing a KeyboardInterrupt traceback. `setup` runs on
-    the worker's event loop, in its main thread, also for a worker the nanny restarts."""
+    cluster, instead of every worker printing a KeyboardInterrupt traceback. And they log only
+    distributed's CRITICAL records: the parent words every failure of its own workers in one
+    line (a task's error comes back with its future, a dead worker's task is re-run, a lost
+    scheduler is `Session._lost`), while a worker's ERROR is what the cluster's close races
+    with — a heartbeat sent as the scheduler closes, under load before the nanny has stopped
+    the worker, prints "Failed to communicate with scheduler during heartbeat" and its
+    traceback after a clean Ctrl-C (seen once in four runs of the suite on pytest-xdist).
+    `setup` runs on the worker's event loop, in its main thread, also for a worker the nanny
+    restarts."""
 
-    name = "stsmc-ignore-sigint"
+    name = "stsmc-local-worker"
 
     def setup(self, worker: Any) -> None:
         import signal
 
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
 
 # A local cluster as light as it can be on the cores its workers simulate on. Dask's own
@@ -239,9 +247,11 @@ class IgnoreInterrupts(WorkerPlugin):
 # statistical profiler samples the task's stack every 10 ms, every process ticks its event
 # loop every 20 ms and polls memory every 100 ms, the scheduler looks for work to steal
 # every 100 ms (nothing to steal: its queue hands a task only to an idle worker). Measured
-# on 2 cores, 4 scenarios × 10 runs of 5 s at 2 workers: 14.7 → 12.3 s (median of 4; with
-# non-interruptible AdvanceTo, `simulate.py`). The dashboard's profile and the monitors'
-# finer history are all that is lost; a cluster of your own keeps its own configuration.
+# on 2 cores: the parent's CPU during a 4-scenario sweep 2.57 → 1.27 s; paired whole sweeps
+# of 8 scenarios × 10 runs of 10 s at 2 workers, with non-interruptible AdvanceTo
+# (`simulate.py`): CPU −3.4 %, wall time within the machine's noise. The dashboard's profile
+# and the monitors' finer history are all that is lost; a cluster of your own keeps its own
+# configuration.
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",  # blocked-loop warnings still after 3 s
@@ -262,7 +272,7 @@ def _local_cluster(workers: int):
     # run two at once. Loopback only, ephemeral ports for the scheduler and its HTTP server
     # (the dashboard itself needs bokeh, not installed), so parallel studies (and tests) never
     # collide. SIGINT is ignored while the workers start — they inherit that through exec,
-    # until IgnoreInterrupts takes over; a Ctrl-C in those 1–2 s is lost (press it again).
+    # until LocalWorkerSetup takes over; a Ctrl-C in those 1–2 s is lost (press it again).
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         # the scheduler (here) and the workers (the nanny hands it over) start with it
@@ -284,7 +294,7 @@ def connect(scheduler: str | None, workers: int, timeout_s: float):
         cluster = _local_cluster(workers)
         try:
             client = Client(cluster, set_as_default=False)
-            client.register_plugin(IgnoreInterrupts())
+            client.register_plugin(LocalWorkerSetup())
         except BaseException:  # Ctrl-C / SIGTERM here too: never leave the workers running
             cluster.close()
             raise
