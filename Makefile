@@ -36,13 +36,12 @@ tune: $(BIN)/.stsmc-installed
 calibrate: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc calibrate
 
-# One test process. `$(BIN)/python -m pytest -n auto --dist loadscope` (pytest-xdist, in the
-# dev tools) runs the suite in ≈ half the time, but under that load a Dask worker's heartbeat
-# can race the scheduler's close after a Ctrl-C and print distributed's traceback, which the
-# signal tests refuse (seen once in a fresh clone): serial until the shutdown is mended.
+# The suite on pytest-xdist (in the dev tools): one worker per core, each test module whole on
+# one worker (its module fixtures are computed once), the longest modules first
+# (tests/conftest.py's LONGEST_MODULES_FIRST). Serially: `$(BIN)/python -m pytest -q`.
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks examples
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadscope --no-loadscope-reorder
 
 # After any change to the source: rebuild the committed results (dvc repro: logs, metrics,
 # tables, figures, report, dvc.lock) and the short CI baseline, then commit them.
