@@ -16,15 +16,14 @@ from stsmc.cli.common import (
     handles_errors,
 )
 from stsmc.pipeline.config import Params, check_names, load_params, with_duration
-from stsmc.pipeline.controllers.registry import BUILTIN_NAMES, controller_names
-from stsmc.pipeline.interfaces import CONDITION_NAMES
+from stsmc.pipeline.interfaces import BUILTIN_CONTROLLER_NAMES, CONDITION_NAMES
 
 ControllerOption = Annotated[
     list[str] | None,
     typer.Option(
         "--controller",
         "-c",
-        help=f"Controller to run (built in: {', '.join(BUILTIN_NAMES)}; or any registered plugin, "
+        help=f"Controller to run (built in: {', '.join(BUILTIN_CONTROLLER_NAMES)}; or any registered plugin, "
         "see `stsmc controllers`); repeatable. Default: params run.controllers.",
         show_default=False,
     ),
@@ -55,6 +54,9 @@ def prepare(
     duration: float | None,
 ) -> tuple[Params, list[tuple[str, str]]]:
     """Load and check everything before any simulation starts."""
+    # the registry imports every controller, and with them numba: not for `stsmc --help`
+    from stsmc.pipeline.controllers.registry import controller_names
+
     params = load_params(params_path)
     check_duration_option(duration)
     if duration is not None:

@@ -19,6 +19,8 @@ JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6")
 # The paper's three controllers (its claims and tables are about these); every registered
 # controller, these, the baselines and plugins: `stsmc.pipeline.controllers.registry`.
 PAPER_CONTROLLER_NAMES = ("tsmc", "esmc", "hostsmc")
+BASELINE_CONTROLLER_NAMES = ("computed_torque", "boundary_layer")  # SPEC §11
+BUILTIN_CONTROLLER_NAMES = (*PAPER_CONTROLLER_NAMES, *BASELINE_CONTROLLER_NAMES)
 CONTROLLER_NAMES = PAPER_CONTROLLER_NAMES
 CONDITION_NAMES = ("certain", "uncertain")
 

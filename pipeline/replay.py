@@ -36,7 +36,6 @@ from pathlib import Path
 
 import numpy as np
 
-from stsmc.models.puma560 import MODEL_PATH, WRIST_CENTER_BODY
 from stsmc.pipeline.config import ParamsError
 from stsmc.pipeline.interfaces import RunLog
 from stsmc.pipeline.logs import LogError, log_file_name, read_run_log
@@ -189,6 +188,8 @@ def arm_urdf_text(base_in_world: np.ndarray, ghost_rgba: tuple[float, ...] | Non
     """The PUMA 560 URDF with its base welded at `base_in_world`; for the ghost (`ghost_rgba`
     given) every material that colour and no pedestal, which never moves and would only tint
     the logged arm's."""
+    from stsmc.models.puma560 import MODEL_PATH  # imports Drake: here, not for `stsmc --help`
+
     ET.register_namespace("drake", "http://drake.mit.edu")
     root = ET.parse(MODEL_PATH).getroot()
     weld = next(j for j in root.iter("joint") if j.get("name") == "world_weld")
@@ -263,6 +264,8 @@ def replay_html(paths: Sequence[Path], logs: Sequence[RunLog], *, fps: int = DEF
     from pydrake.multibody.parsing import Parser
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
+
+    from stsmc.models.puma560 import WRIST_CENTER_BODY
 
     timeline = replay_timeline(logs[0].t, fps=fps, speed=speed)
     names = log_names(logs)

@@ -193,3 +193,16 @@ def test_inspect_refuses_a_missing_log_in_one_line(cli, tmp_path, repo_params):
     assert result.exit_code == 1
     assert "nope.mcap: no such file" in result.output
     assert "Traceback" not in result.output
+
+
+def test_the_command_line_starts_without_drake_or_numba() -> None:
+    """`stsmc --help` and every refusal of bad input start the CLI: importing Drake and numba
+    there took ≈ 0.45 s of `stsmc --help`'s 0.77 s; the commands import them when they run."""
+    import subprocess
+    import sys
+
+    probe = ("import sys, stsmc.cli.main; "
+             "print(sorted({m.split('.')[0] for m in sys.modules} & {'pydrake', 'numba'}))")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=60, check=True)
+    assert done.stdout.strip() == "[]"

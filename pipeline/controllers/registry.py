@@ -35,11 +35,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
+from stsmc.pipeline.interfaces import BUILTIN_CONTROLLER_NAMES as BUILTIN_NAMES
 
 ENTRY_POINT_GROUP = "stsmc.controllers"
-BASELINE_NAMES = ("computed_torque", "boundary_layer")  # SPEC §11
-BUILTIN_NAMES = (*PAPER_CONTROLLER_NAMES, *BASELINE_NAMES)
 
 
 def _params_error(message: str) -> Exception:
