@@ -27,21 +27,33 @@ def start(args: list[str], **kwargs) -> subprocess.Popen:
                             start_new_session=True, **kwargs)
 
 
+def act_when(process: subprocess.Popen, ready: Callable[[], bool], what: str,
+             act: Callable[[], None], *, timeout: float = 180,
+             exit_timeout: float = 60) -> tuple[str, str]:
+    """Once `ready()` holds, `act()` (a signal, or a fault: a worker or a scheduler killed);
+    wait for the process (started by `start`) to exit and return its (stdout, stderr).
+    Whatever happens, its group is killed if it is still there."""
+    try:
+        wait_until(ready, timeout, what)
+        act()
+        return process.communicate(timeout=exit_timeout)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+
+
 def signal_when(process: subprocess.Popen, ready: Callable[[], bool], what: str, *,
                 signum: int = signal.SIGINT, to_group: bool = True, timeout: float = 180,
                 exit_timeout: float = 60) -> str:
     """Once `ready()` holds, send `signum` to the process's group (as Ctrl-C: every process of
     it) or, with `to_group=False`, to the process alone; wait for it to exit and return its
-    stderr. Whatever happens, the group is killed if it is still there."""
-    try:
-        wait_until(ready, timeout, what)
+    stderr (`act_when`)."""
+
+    def send() -> None:
         if to_group:
             os.killpg(process.pid, signum)
         else:
             process.send_signal(signum)
-        _, stderr = process.communicate(timeout=exit_timeout)
-        return stderr
-    finally:
-        if process.poll() is None:
-            os.killpg(process.pid, signal.SIGKILL)
-            process.wait(timeout=10)
+
+    return act_when(process, ready, what, send, timeout=timeout, exit_timeout=exit_timeout)[1]

@@ -36,7 +36,7 @@ from stsmc.pipeline.studies.scenarios import (
 )
 from stsmc.pipeline.studies.sweep import RUNS_FILE, read_sweep_metadata
 from tests.conftest import edited_params
-from tests.process_control import signal_when, start, wait_until
+from tests.process_control import act_when, signal_when, start
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -372,16 +372,9 @@ def test_external_scheduler_and_worker_give_the_same_table(reference_table, exte
 
 def sweep_with_a_fault(out: Path, address: str, fault) -> subprocess.CompletedProcess:
     """A sweep on the scheduler at `address`; `fault()` once its first scenario is finished."""
-    process = subprocess.Popen(sweep_args(out, "--scheduler", address, "--connect-timeout", "60"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
-    try:
-        wait_until(lambda: len(parts(out)) >= 1, 120, "the first finished scenario")
-        fault()
-        stdout, stderr = process.communicate(timeout=240)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(timeout=10)
+    process = start(sweep_args(out, "--scheduler", address, "--connect-timeout", "60"), cwd="/")
+    stdout, stderr = act_when(process, lambda: len(parts(out)) >= 1, "the first finished scenario",
+                              fault, timeout=120, exit_timeout=240)
     return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
 
 

@@ -19,7 +19,7 @@ import yaml
 
 from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials
 from tests.conftest import edited_params
-from tests.process_control import signal_when, start, wait_until
+from tests.process_control import act_when, signal_when, start
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
@@ -115,16 +115,9 @@ def test_scheduler_killed_mid_tune_is_one_line_and_resume_goes_on(
 ) -> None:
     address, scheduler, _ = external_processes
     out = tmp_path / "lost"
-    process = subprocess.Popen(tune_args(out, "--scheduler", address, "--connect-timeout", "60"),
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd="/")
-    try:
-        wait_until(lambda: len(parts(out)) >= 3, 180, "3 finished trials")
-        os.killpg(scheduler.pid, signal.SIGKILL)
-        _, stderr = process.communicate(timeout=240)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(timeout=10)
+    process = start(tune_args(out, "--scheduler", address, "--connect-timeout", "60"), cwd="/")
+    _, stderr = act_when(process, lambda: len(parts(out)) >= 3, "3 finished trials",
+                         lambda: os.killpg(scheduler.pid, signal.SIGKILL), exit_timeout=240)
     assert process.returncode == 1, stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert stderr.startswith(f"error: scheduler {address}: lost mid-tune") and "--resume" in stderr
