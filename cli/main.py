@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -73,8 +74,18 @@ for module in (reproduce, run, sweep, tune, calibrate, claims, report, replay, c
     module.register(app)
 
 
-def main() -> None:  # `python -m stsmc.cli.main`
-    app()
+def main() -> None:
+    """The `stsmc` console script (and `python -m stsmc.cli.main`)."""
+    try:
+        app()
+    finally:
+        # The command is done: its files are closed, its output written. Python's shutdown
+        # would now run full garbage collections over every object Drake, numba and pandas
+        # made at import (0.25–0.3 s of a command's wall time, measured on 2 cores). One
+        # collection here, so that garbage's finalizers still run, then the rest frozen out of
+        # the shutdown's collections: 0.09 s in all.
+        gc.collect()
+        gc.freeze()
 
 
 if __name__ == "__main__":

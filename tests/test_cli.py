@@ -206,3 +206,20 @@ def test_the_command_line_starts_without_drake_or_numba() -> None:
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=60, check=True)
     assert done.stdout.strip() == "[]"
+
+
+def test_the_console_script_leaves_the_heap_out_of_pythons_shutdown() -> None:
+    """`main` (the console script) ends with one collection and the heap frozen, so Python's
+    shutdown does not walk every object Drake and numba made (0.25–0.3 s a command); the
+    command's exit code is kept."""
+    import subprocess
+    import sys
+
+    probe = ("import gc, sys; from stsmc.cli.main import main; sys.argv = ['stsmc', %r]\n"
+             "try:\n    main()\nexcept SystemExit as stop:\n"
+             "    print(stop.code, gc.get_freeze_count() > 0)")
+    for argument, code in (("--help", 0), ("--no-such-option", 2)):
+        done = subprocess.run([sys.executable, "-c", probe % argument], capture_output=True,
+                              text=True, timeout=60, check=True)
+        last = done.stdout.strip().splitlines()[-1]  # after the help text, if any
+        assert last.split() == [str(code), "True"], done.stdout + done.stderr

@@ -141,3 +141,17 @@ def test_local_workers_ignore_sigint_and_print_no_error_record(capfd) -> None:
     _, stderr = capfd.readouterr()
     assert "heartbeat" not in stderr and "Traceback" not in stderr, stderr
     assert logging.getLogger("distributed").getEffectiveLevel() < logging.CRITICAL  # not here
+
+
+def test_a_local_worker_leaves_its_heap_out_of_pythons_shutdown() -> None:
+    """The plugin's teardown (as the worker closes) collects once and freezes the heap: the
+    cluster's close waits for its processes, whose shutdown would walk every object."""
+    import subprocess
+    import sys
+
+    probe = ("import gc; from stsmc.pipeline.studies.engine import LocalWorkerSetup\n"
+             "before = gc.get_freeze_count(); LocalWorkerSetup().teardown(None)\n"
+             "print(before == 0, gc.get_freeze_count() > 0)")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=60, check=True)
+    assert done.stdout.split() == ["True", "True"], done.stdout + done.stderr

@@ -230,7 +230,10 @@ class LocalWorkerSetup(WorkerPlugin):
     the worker, prints "Failed to communicate with scheduler during heartbeat" and its
     traceback after a clean Ctrl-C (seen once in four runs of the suite on pytest-xdist).
     `setup` runs on the worker's event loop, in its main thread, also for a worker the nanny
-    restarts."""
+    restarts. `teardown`, as the worker closes: the cluster's close waits for its processes
+    to exit, and Python's shutdown would run full garbage collections over every object Drake,
+    numba and distributed made (closing a 2-worker cluster: 0.41–0.57 s, measured; 0.05 s
+    with this), so one collection there (finalizers still run), the rest frozen out of them."""
 
     name = "stsmc-local-worker"
 
@@ -239,6 +242,12 @@ class LocalWorkerSetup(WorkerPlugin):
 
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
+
+    def teardown(self, worker: Any) -> None:
+        import gc
+
+        gc.collect()
+        gc.freeze()
 
 
 # A local cluster as light as it can be on the cores its workers simulate on. Dask's own
