@@ -36,12 +36,13 @@ tune: $(BIN)/.stsmc-installed
 calibrate: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc calibrate
 
-# The suite on pytest-xdist (in the dev tools): one worker per core, each test module whole on
-# one worker (its module fixtures are computed once), the longest modules first
-# (tests/conftest.py's LONGEST_MODULES_FIRST). Serially: `$(BIN)/python -m pytest -q`.
+# The suite on pytest-xdist (in the dev tools): one worker per core, at most 4 (the study tests
+# start Dask workers of their own), each test module whole on one worker (its module fixtures
+# are computed once), the longest modules first (tests/conftest.py's LONGEST_MODULES_FIRST).
+# Serially: `$(BIN)/python -m pytest -q`.
 test: $(BIN)/.stsmc-installed
 	$(BIN)/ruff check cli pipeline models tests benchmarks examples
-	$(BIN)/python -m pytest -q -n auto --dist loadscope --no-loadscope-reorder
+	$(BIN)/python -m pytest -q -n auto --maxprocesses 4 --dist loadscope --no-loadscope-reorder
 
 # After any change to the source: rebuild the committed results (dvc repro: logs, metrics,
 # tables, figures, report, dvc.lock) and the short CI baseline, then commit them.
