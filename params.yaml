@@ -5,9 +5,11 @@
 # below are this project's choices (SPEC §3), and every gain comes from a rule (SPEC §4).
 
 run:
-  # default set of `stsmc run`: the paper's three (its tables); add computed_torque,
-  # boundary_layer (SPEC §11) or any registered plugin (README "Add your controller")
-  controllers: [tsmc, esmc, hostsmc]
+  # default set of `stsmc run` and `stsmc reproduce`: the paper's three (its tables) and the
+  # two textbook baselines (SPEC §11) — exactly dvc.yaml's simulate matrix, so the README's
+  # main job and `dvc repro` make the same committed results (a test keeps the two equal);
+  # add any registered plugin (README "Add your controller")
+  controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]
   conditions: [certain, uncertain]
 
 simulation:

@@ -29,6 +29,7 @@ from stsmc.cli import (
     run,
     sweep,
     tune,
+    verify,
 )
 from stsmc.cli.common import fail
 
@@ -69,8 +70,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (reproduce, run, sweep, tune, calibrate, claims, report, replay, check, inspect,
-               gains, model, controllers):
+for module in (reproduce, run, sweep, tune, calibrate, claims, report, replay, check, verify,
+               inspect, gains, model, controllers):
     module.register(app)
 
 

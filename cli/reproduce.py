@@ -13,14 +13,19 @@ from stsmc.cli.run import JobsOption, default_jobs, execute, prepare, print_summ
 
 
 def write_replays(summaries, logs_dir: Path, out_dir: Path) -> None:
-    """OUT/replays/{condition}.html: the controllers of each condition side by side. A condition
-    with a failed run is skipped (its shorter log cannot share a timeline); the failure itself
-    is reported by `report_failures`."""
+    """OUT/replays/{condition}.html: the paper's three controllers of each condition side by side
+    (the controllers run, if none of them is among those). A condition with a failed run is
+    skipped (its shorter log cannot share a timeline); the failure itself is reported by
+    `report_failures`."""
+    from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
     from stsmc.pipeline.replay import write_condition_replays
 
-    controllers = list(dict.fromkeys(s.controller for s in summaries))
+    # the paper's three side by side, as DVC's replay stage (the baselines are in the logs)
+    ran = list(dict.fromkeys(s.controller for s in summaries))
+    controllers = [c for c in ran if c in PAPER_CONTROLLER_NAMES] or ran
     conditions = list(dict.fromkeys(s.condition for s in summaries))
-    complete = [k for k in conditions if all(s.status == "ok" for s in summaries if s.condition == k)]
+    complete = [k for k in conditions if all(s.status == "ok" for s in summaries
+                                             if s.condition == k and s.controller in controllers)]
     for condition in conditions:
         if condition not in complete:
             typer.echo(f"replay of {condition} skipped: one of its runs failed", err=True)

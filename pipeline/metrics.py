@@ -473,25 +473,45 @@ def iter_run_metrics(metrics: Mapping[str, Any]) -> Iterable[tuple[str, str, Map
 # metrics.json
 
 
-def json_ready(value: Any) -> Any:
-    """A copy with numpy scalars/arrays as Python floats/lists and NaN/±inf as None."""
+# The single run's committed text numbers (metrics.json, the tables' CSV) carry this many
+# significant digits. The logs keep full precision, but their last bits depend on the CPU
+# (libm's and numpy's SIMD variants, numba's code for the host): between two machines the
+# default runs' metrics moved by up to 5.5e-9 relative, which 8 digits still showed in 2 of
+# 497 values and 6 digits in none. Rounding to 6 is a relative change ≤ 5e-6, 200× inside
+# the tightest tolerance of results/tolerances.yaml (rtol 1e-3), so `stsmc check` against
+# these files is unaffected. The studies' tables (Parquet) and claims keep full precision.
+TEXT_SIGNIFICANT_DIGITS = 6
+
+
+def round_significant(value: float, digits: int) -> float:
+    """`value` rounded to `digits` significant digits (finite values; others unchanged)."""
+    return float(f"{value:.{digits - 1}e}") if math.isfinite(value) else value
+
+
+def json_ready(value: Any, digits: int | None = None) -> Any:
+    """A copy with numpy scalars/arrays as Python floats/lists and NaN/±inf as None; floats
+    rounded to `digits` significant digits if given."""
     if isinstance(value, Mapping):
-        return {str(key): json_ready(item) for key, item in value.items()}
+        return {str(key): json_ready(item, digits) for key, item in value.items()}
     if isinstance(value, list | tuple | np.ndarray):
-        return [json_ready(item) for item in value]
+        return [json_ready(item, digits) for item in value]
     if isinstance(value, bool | np.bool_):
         return bool(value)
     if isinstance(value, int | np.integer):
         return int(value)
     if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
+        if not math.isfinite(value):
+            return None
+        return float(value) if digits is None else round_significant(float(value), digits)
     return value
 
 
-def metrics_json_text(metrics: Mapping[str, Any]) -> str:
+def metrics_json_text(metrics: Mapping[str, Any], digits: int | None = None) -> str:
     """Deterministic JSON text: sorted keys, 2-space indent, floats as Python's shortest
-    round-trip repr, NaN/inf as null, trailing newline."""
-    return json.dumps(json_ready(metrics), sort_keys=True, indent=2, allow_nan=False) + "\n"
+    round-trip repr (of the value rounded to `digits` significant digits, if given), NaN/inf
+    as null, trailing newline."""
+    return json.dumps(json_ready(metrics, digits), sort_keys=True, indent=2,
+                      allow_nan=False) + "\n"
 
 
 @contextmanager
@@ -522,6 +542,7 @@ def atomic_write_text(path: Path, text: str) -> None:
         stream.write(text)
 
 
-def write_metrics_json(metrics: Mapping[str, Any], path: Path) -> None:
-    """Write `metrics` to `path` deterministically (`metrics_json_text`) and atomically."""
-    atomic_write_text(Path(path), metrics_json_text(metrics))
+def write_metrics_json(metrics: Mapping[str, Any], path: Path, digits: int | None = None) -> None:
+    """Write `metrics` to `path` deterministically (`metrics_json_text`, floats rounded to
+    `digits` significant digits if given) and atomically."""
+    atomic_write_text(Path(path), metrics_json_text(metrics, digits))

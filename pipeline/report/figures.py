@@ -15,7 +15,13 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import NullLocator
 
 from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES, RunLog
-from stsmc.pipeline.metrics import position_error_m, run_key, torque_amplitude_spectrum
+from stsmc.pipeline.metrics import (
+    TEXT_SIGNIFICANT_DIGITS,
+    position_error_m,
+    round_significant,
+    run_key,
+    torque_amplitude_spectrum,
+)
 from stsmc.pipeline.report.common import CONTROLLER_LABELS, ProgressCallback
 
 FIGURE_DPI = 110
@@ -36,8 +42,19 @@ def runs_by_condition(logs: Sequence[RunLog]) -> dict[str, dict[str, RunLog]]:
     return {c: grouped[c] for c in ordered_conditions}
 
 
+def freeze_limits(figure: Figure) -> None:
+    """Every axis's limits rounded to TEXT_SIGNIFICANT_DIGITS. Autoscaled limits follow the
+    data's extremes to the last bit, and a spine ending exactly between two pixels is snapped
+    to one or the other by that bit: on another CPU the same figure differed in 12 corner
+    pixels. Rounded limits make the bytes depend on the data only beyond those last bits."""
+    for axis in figure.axes:
+        axis.set_xlim(*(round_significant(float(v), TEXT_SIGNIFICANT_DIGITS) for v in axis.get_xlim()))
+        axis.set_ylim(*(round_significant(float(v), TEXT_SIGNIFICANT_DIGITS) for v in axis.get_ylim()))
+
+
 def save_figure(figure: Figure, path: Path) -> None:
     # No "Software" tag, so the PNG bytes depend only on the plotted data.
+    freeze_limits(figure)
     figure.savefig(path, dpi=FIGURE_DPI, metadata={"Software": None})
 
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from stsmc.pipeline.interfaces import RunLog
 from stsmc.pipeline.metrics import (
+    TEXT_SIGNIFICANT_DIGITS,
     all_metrics,
     atomic_write_text,
     validate_run_log,
@@ -116,7 +117,7 @@ def write_report(
     verdicts = evaluate_claims(metrics, unavailable=unavailable)
 
     with staging(out_dir) as folder:
-        write_metrics_json(metrics, folder / "metrics.json")
+        write_metrics_json(metrics, folder / "metrics.json", digits=TEXT_SIGNIFICANT_DIGITS)
 
         step("tables")
         tables = report_tables(metrics, unavailable, chattering_cutoff_hz)

@@ -13,7 +13,7 @@ from typing import Any
 
 from stsmc.pipeline import paper
 from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES
-from stsmc.pipeline.metrics import atomic_write_text
+from stsmc.pipeline.metrics import TEXT_SIGNIFICANT_DIGITS, atomic_write_text, round_significant
 from stsmc.pipeline.report.common import (
     CONTROLLER_LABELS,
     ERROR_METRICS,
@@ -61,7 +61,8 @@ NOT_APPLICABLE_METRICS = (
 def _csv_value(value: float | None) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return ""
-    return repr(float(value))
+    # rounded like metrics.json (TEXT_SIGNIFICANT_DIGITS: last-bit differences between CPUs)
+    return repr(round_significant(float(value), TEXT_SIGNIFICANT_DIGITS))
 
 
 @dataclass

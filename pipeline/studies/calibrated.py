@@ -37,8 +37,11 @@ from stsmc.pipeline.studies.calibrate import (
 )
 from stsmc.pipeline.studies.engine import StudyError
 
-REPRODUCE_RTOL = 1e-12  # best.yaml's runs against the trial's: the same runs in the same order
-# (bit-identical in practice); anything larger means the file does not give the trial's setup
+# best.yaml's runs against the trial's: the same runs in the same order, bit-identical on the
+# machine that ran the trial, but on another CPU the logs' last bits differ (an ESMC cell moved by
+# 1.5e-10 relative, SPEC §12); 1e-3's tightest tolerance is results/tolerances.yaml's on errors,
+# and a file that gives another setup moves a cell by far more
+REPRODUCE_RTOL = 1e-6
 SETS = {
     "near_paper": "every evaluated setup within the stated distance of Tables 1–2",
     "around_best": "the setups sampled in a box round the best one",

@@ -1,0 +1,121 @@
+"""`stsmc verify`: a seeded sample of every committed study, evaluated again with the current
+code and compared with the committed rows (`pipeline/studies/verify.py`)."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ConnectTimeoutOption,
+    ParamsOption,
+    ProgressQuietOption,
+    SchedulerOption,
+    WorkersOption,
+    check_workers_option,
+    fail,
+    handles_errors,
+)
+from stsmc.cli.run import default_jobs
+from stsmc.pipeline.config import ParamsError, load_params
+
+
+def _sample_option(study: str, unit: str, default: int):
+    return Annotated[int, typer.Option(
+        f"--{study}", help=f"{unit} of the committed {study} to evaluate again (0: leave it out).",
+        min=0)]
+
+
+SweepSamples = _sample_option("sweep", "Scenarios", 3)
+TuneSamples = _sample_option("tune", "Trials", 6)
+CalibrationSamples = _sample_option("calibration", "Setups", 2)
+
+
+def _difference_text(difference) -> str:
+    if difference is None:
+        return "every value bit-identical"
+    return (f"largest difference {difference.absolute:.3g} ({difference.relative:.2g} relative; "
+            f"allowed {difference.allowed:.3g}) in {difference.column} of {difference.unit}, "
+            f"{difference.row}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    @handles_errors
+    def verify(
+        params: ParamsOption = Path("params.yaml"),
+        results: Annotated[Path, typer.Option(
+            "--results", "-r", help="The committed results folder (its sweep/, tune/, "
+            "calibration/).")] = Path("results"),
+        sweep: SweepSamples = 3,
+        tune: TuneSamples = 6,
+        calibration: CalibrationSamples = 2,
+        seed: Annotated[int, typer.Option("--seed", help="Seeds the sample of every study.")] = 0,
+        tolerances: Annotated[Path, typer.Option(
+            "--tolerances", help="Per-metric tolerances (YAML).")] = Path("results/tolerances.yaml"),
+        workers: WorkersOption = default_jobs(),
+        scheduler: SchedulerOption = None,
+        connect_timeout: ConnectTimeoutOption = 10.0,
+        json_out: Annotated[Path | None, typer.Option(
+            "--json", help="Also write the comparison as JSON here.", show_default=False)] = None,
+        quiet: ProgressQuietOption = False,
+    ) -> None:
+        """Evaluate a seeded sample of each committed study (sweep scenarios, tune trials,
+        calibration setups) with the current code; compare every value with the committed row
+        within the tolerances. Exit 1, naming the unit, if any is beyond them."""
+        from stsmc.pipeline.check import load_tolerances
+        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        from stsmc.pipeline.studies.verify import verify_studies
+
+        check_workers_option(workers)
+        params_ = load_params(params)
+        try:
+            tolerance_table = load_tolerances(tolerances)
+        except (OSError, ValueError) as exc:
+            raise ParamsError(f"{tolerances}: {exc}") from None
+        samples = {"sweep": sweep, "tune": tune, "calibration": calibration}
+        if not any(samples.values()):
+            raise ParamsError("nothing to verify: every sample is 0")
+        start = time.perf_counter()
+        with tempfile.TemporaryDirectory(prefix="stsmc-verify-") as scratch, \
+                progress_bar("units", quiet=quiet) as progress:
+            try:
+                reports = verify_studies(
+                    params_, results=results, samples=samples, seed=seed,
+                    tolerances=tolerance_table, workers=workers, scheduler=scheduler,
+                    connect_timeout_s=connect_timeout, scratch=Path(scratch), progress=progress)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+        for report in reports:
+            verdict = "ok" if report.passed else f"{len(report.beyond)} BEYOND TOLERANCE"
+            typer.echo(f"{report.study} (computed at {report.revision}): {len(report.units)} "
+                       f"units, {report.values} values, {report.identical} bit-identical; "
+                       f"{_difference_text(report.largest_absolute)}: {verdict}")
+        typer.echo(f"verify: {time.perf_counter() - start:.1f} s")
+        if json_out is not None:
+            from stsmc.pipeline.metrics import atomic_write_text
+
+            atomic_write_text(json_out, json.dumps([{
+                "study": r.study, "revision": r.revision, "units": list(r.units),
+                "values": r.values, "identical": r.identical, "passed": r.passed,
+                "largest": None if r.largest_absolute is None else {
+                    "unit": r.largest_absolute.unit, "row": r.largest_absolute.row,
+                    "column": r.largest_absolute.column,
+                    "absolute": r.largest_absolute.absolute,
+                    "relative": r.largest_absolute.relative,
+                    "allowed": r.largest_absolute.allowed},
+                "beyond": [str(d) for d in r.beyond]} for r in reports], indent=2) + "\n")
+        failed = [d for r in reports for d in r.beyond]
+        if failed:
+            for difference in failed[:10]:
+                typer.echo(f"  {difference}", err=True)
+            raise fail(f"verify: {len(failed)} values beyond tolerance, first in "
+                       f"{failed[0].unit}: the committed results are stale (`make results`)",
+                       EXIT_FAILED)
+        typer.echo("verify passed: the committed studies hold with this code")
