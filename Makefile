@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test check bench lint clean constraints results sweep tune calibrate screenshot
+.PHONY: reproduce test check bench lint clean constraints results verify-results sweep tune calibrate screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -50,6 +50,18 @@ results: $(BIN)/.stsmc-installed
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json --write-baseline
 	$(BIN)/stsmc check --sweep-baseline $(SWEEP_BASELINE) --scenarios 3 --duration 1.5 --write-baseline
+
+# After a change to the source that should move no number (a refactor), instead of `make
+# results`: a seeded sample of every committed study evaluated again and compared with its rows
+# (stsmc verify: sweep scenarios, tune trials, calibration setups, and the tune's and the
+# calibration's analyses), then dvc.lock records the new code for the studies (dvc commit),
+# the cheap stages run again (the single runs, the sweep's claims, the report, the replays),
+# and every committed file must be as it was but for the revision stamps. ≈ 3–4 min on 2 cores.
+verify-results: $(BIN)/.stsmc-installed
+	$(BIN)/stsmc verify
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
+	$(BIN)/stsmc verify --against-head
 
 check: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json

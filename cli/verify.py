@@ -45,6 +45,23 @@ def _difference_text(difference) -> str:
             f"{difference.row}")
 
 
+def _against_head(results: Path) -> None:
+    from stsmc.pipeline.studies.verify import VerificationError, changes_beyond_stamps
+
+    root = results.resolve()
+    repo = next((p for p in (root, *root.parents) if (p / ".git").exists()), None)
+    if repo is None:
+        raise fail(f"{results}: not inside a git checkout", EXIT_FAILED)
+    try:
+        changed = changes_beyond_stamps(repo, [str(root.relative_to(repo))])
+    except VerificationError as exc:
+        raise fail(str(exc), EXIT_FAILED) from None
+    if changed:
+        raise fail(f"{len(changed)} committed files changed beyond the revision stamps: "
+                   f"{', '.join(changed[:8])}{' …' if len(changed) > 8 else ''}", EXIT_FAILED)
+    typer.echo(f"{results}: every committed file as at HEAD but for the revision stamps")
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     @handles_errors
@@ -64,6 +81,10 @@ def register(app: typer.Typer) -> None:
         connect_timeout: ConnectTimeoutOption = 10.0,
         json_out: Annotated[Path | None, typer.Option(
             "--json", help="Also write the comparison as JSON here.", show_default=False)] = None,
+        against_head: Annotated[bool, typer.Option(
+            "--against-head", help="Instead: check that the files under --results differ from "
+            "git HEAD in nothing but the source-revision stamps (after `dvc repro` or `stsmc "
+            "reproduce`).")] = False,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Evaluate a seeded sample of each committed study (sweep scenarios, tune trials,
@@ -73,6 +94,9 @@ def register(app: typer.Typer) -> None:
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
         from stsmc.pipeline.studies.verify import verify_studies
 
+        if against_head:
+            _against_head(results)
+            return
         check_workers_option(workers)
         params_ = load_params(params)
         try:

@@ -1,6 +1,8 @@
-"""The DVC pipeline: in a fresh clone, offline and with no remote, `dvc repro` rebuilds every
-log and replay and reproduces the committed results byte for byte (and dvc.lock: the replays
-are deterministic); metrics show and experiments work."""
+"""The DVC pipeline and the README's main job: in a fresh clone, offline and with no remote,
+`stsmc reproduce` and `dvc repro` rebuild every log and replay and leave every committed file as
+it is but for the source-revision stamps (numbers, tables, figures, report, metrics.json: the
+text numbers are rounded so that the logs' last bits, which depend on the CPU, do not show;
+dvc.lock's hashes of those logs are the machine's); metrics show and experiments work."""
 
 from __future__ import annotations
 
@@ -13,9 +15,12 @@ from pathlib import Path
 
 import pytest
 
+from stsmc.pipeline.studies.verify import MACHINE_OUTPUTS, changes_beyond_stamps
+
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent  # the venv's bin: dvc and stsmc
 DVC = BIN / "dvc"
+SOURCE = ("cli", "pipeline", "models", "pyproject.toml", "constraints.txt")
 
 pytestmark = pytest.mark.skipif(
     shutil.which("git") is None or not (REPO / ".git").exists() or not DVC.exists(),
@@ -31,45 +36,52 @@ def run(*args: str | Path, cwd: Path, timeout: float = 300.0) -> subprocess.Comp
 
 
 def source_is_committed() -> bool:
-    # the logs record the source revision: uncommitted code would (rightly) change them
-    status = run("git", "status", "--porcelain", "--untracked-files=no", "--", "cli", "pipeline",
-                 "models", "pyproject.toml", "params.yaml", "dvc.yaml", "dvc.lock", "results",
-                 cwd=REPO)
+    # the clone runs this checkout's code (the venv's editable install): uncommitted code
+    # would be measured against the committed results and dvc.lock. Anything else may be
+    # touched (e.g. `make reproduce` rewrote results/ here): the clone has the committed files.
+    status = run("git", "status", "--porcelain", "--untracked-files=no", "--", *SOURCE, cwd=REPO)
     return status.returncode == 0 and status.stdout.strip() == ""
 
 
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory) -> Path:
     if not source_is_committed():
-        pytest.skip("uncommitted changes: the committed results are not expected to match")
+        pytest.skip("uncommitted source (cli/, pipeline/, models/, pyproject.toml, "
+                    "constraints.txt): the clone would run it against the committed results")
     target = tmp_path_factory.mktemp("dvc") / "clone"
     done = run("git", "clone", "--quiet", "--no-hardlinks", REPO, target, cwd=REPO)
     assert done.returncode == 0, done.stderr
     return target
 
 
-def test_fresh_clone_repro_reproduces_committed_results(clone: Path) -> None:
+def test_fresh_clone_reproduce_then_repro_give_the_committed_results(clone: Path) -> None:
     status = json.loads(run(DVC, "status", "--json", cwd=clone).stdout or "{}")
     for stage, changes in status.items():
         for change in changes:
             # a fresh clone lacks only the logs and the replays (git-ignored, no remote); code
-            # and parameters must match dvc.lock, or the committed results are stale
+            # and parameters must be those dvc.lock records (`make verify-results` records a
+            # change that moves no number, `make results` one that does)
             assert set(change) <= {"changed outs", "changed deps"}, (stage, change)
             for path, why in {**change.get("changed outs", {}), **change.get("changed deps", {})}.items():
-                assert path.startswith(("results/logs/", "results/replays/")) and why in (
-                    "not in cache", "deleted"), (stage, path, why)
-    # the sweep's runs.parquet is committed and up to date: only the logs' stages (and the
-    # replays) run, ≈ 1 min; the sweep's own determinism is test_sweep.py's
+                assert path.startswith(MACHINE_OUTPUTS) and why in ("not in cache", "deleted"), (
+                    f"{stage}: {path} {why}: dvc.lock does not record the current code or "
+                    "parameters (`make verify-results` or `make results`)")
+    # the README's main job: every committed file as it is, but for the revision stamps
+    reproduce = run(BIN / "stsmc", "reproduce", "--jobs", "2", cwd=clone, timeout=900)
+    assert reproduce.returncode == 0, reproduce.stdout + reproduce.stderr
+    assert changes_beyond_stamps(clone) == [], "stsmc reproduce changed committed files"
+    # dvc repro: the sweep's runs.parquet and the other studies are committed and up to date,
+    # so only the single runs' stages (and the claims, report, replays after them) may run
     repro = run(DVC, "repro", cwd=clone, timeout=900)
     assert repro.returncode == 0, repro.stdout + repro.stderr
-    assert "Running stage 'sweep'" not in repro.stdout
-    for name in ("tsmc", "esmc", "hostsmc"):
+    for stage in ("sweep", "tune", "calibrate"):
+        assert f"Running stage '{stage}'" not in repro.stdout, stage
+    for name in ("tsmc", "esmc", "hostsmc", "computed_torque", "boundary_layer"):
         for condition in ("certain", "uncertain"):
             assert (clone / "results" / "logs" / f"{name}-{condition}.mcap").is_file()
     for condition in ("certain", "uncertain"):
         assert (clone / "results" / "replays" / f"{condition}.html").is_file()
-    diff = run("git", "status", "--porcelain", cwd=clone)
-    assert diff.stdout.strip() == "", f"dvc repro changed committed files:\n{diff.stdout}"
+    assert changes_beyond_stamps(clone) == [], "dvc repro changed committed files"
 
 
 def test_metrics_show_and_an_experiment(clone: Path) -> None:
