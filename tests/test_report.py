@@ -29,7 +29,10 @@ TS = 1e-3  # s
 NUM_SAMPLES = 501  # 0.5 s: enough for every metric, keeps the 14 figures fast
 CUTOFF_HZ = 50.0
 BAND = 0.01  # rad/s
-ROUND_OFF = 1e-12  # relative; values pass through repr-exact CSV/JSON unchanged
+# relative: the committed text numbers (the tables' CSV, metrics.json) carry 6 significant
+# digits (metrics.TEXT_SIGNIFICANT_DIGITS), so a value read back is within half a unit of the
+# 6th digit: ≤ 5e-6 relative
+ROUND_OFF = 5e-6
 # Error scale [m] and chattering amplitude [N·m] per controller: HOSTSMC < ESMC < TSMC.
 ERROR_SCALE = {"tsmc": 0.08, "esmc": 0.04, "hostsmc": 0.03}
 CHATTER = {"tsmc": 5.0, "esmc": 2.0, "hostsmc": 0.5}
