@@ -6,7 +6,9 @@
 #   records them all, so the stage declares exactly simulation, reference, conditions and
 #   controllers — not `run` (which runs a bare `stsmc run` starts) nor `report`.
 # report: metrics from the logs alone, tables, figures and report.md (committed to git), with
-#   the sweep's claims ("Over the scenario space") from runs.parquet.
+#   the sweep's claims ("Over the scenario space") from runs.parquet, and first in report.md every
+#   claim across all the evidence (a table and figures/verdicts.png) from the committed
+#   claims.json of the sweep, the tune study and the calibration.
 # claims: the paper's claims over the sweep (claims.json, tables, figures), from runs.parquet
 #   alone; T₀ (report.steady_state_from_s) labels the t ≥ T₀ claims.
 # sweep: the scenario space of params.yaml's `sweep` section on a local Dask cluster; its
@@ -135,6 +137,8 @@ stages:
       - results/tune/trials.parquet
       - results/calibration/calibration.json
       - results/calibration/claims.json
+      - results/sweep/claims.json
+      - results/tune/claims.json
       - results/logs/tsmc-certain.mcap
       - results/logs/tsmc-uncertain.mcap
       - results/logs/esmc-certain.mcap

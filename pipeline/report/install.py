@@ -37,6 +37,18 @@ OWNED_ENTRIES = ("metrics.json", "tables", "figures", "report.md")
 SWEEP_LINK = "sweep"  # the sweep folder as report.md links it (results/sweep beside report.md)
 TUNE_LINK = "tune"  # likewise the tune study's folder (results/tune)
 CALIBRATION_LINK = "calibration"  # and the calibration's (results/calibration)
+VERDICTS_FIGURE = "verdicts.png"  # the forest plot of every claim across the evidence
+
+
+def _added_in_sweep(out_dir: Path) -> list[str]:
+    """The controllers beside the paper's three that the committed sweep's claims compare
+    HOSTSMC with (when the single run has none of them)."""
+    from stsmc.pipeline.report.verdicts import read_claims
+    from stsmc.pipeline.studies.claims import added_controllers
+
+    claims, _ = read_claims(out_dir / SWEEP_LINK / "claims.json", "sweep")
+    names = {key.split("/")[1] for key in claims or {} if key.startswith("versus/")}
+    return added_controllers(sorted(names))
 
 
 @contextmanager
@@ -151,11 +163,19 @@ def write_report(
 
         baselines = baselines_section_markdown(metrics, unavailable, sweep=sweep, tuned=tuned,
                                                sweep_link=SWEEP_LINK, tune_link=TUNE_LINK)
+        from stsmc.pipeline.report.claims import added_in, versus_verdicts
+        from stsmc.pipeline.report.verdicts import evidence_rows, forest_plot
+
+        # from the committed claims.json files beside report.md (results/sweep, tune, calibration)
+        evidence = evidence_rows(out_dir, verdicts, versus_verdicts(metrics, unavailable=unavailable),
+                                 added_in(metrics) or _added_in_sweep(out_dir))
+        forest_plot(evidence, folder / "figures" / VERDICTS_FIGURE)
         atomic_write_text(
             folder / "report.md",
             report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
                             sweep_section=section, calibration_section=calibration_section,
-                            tuned_section=tuned_section, baselines_section=baselines),
+                            tuned_section=tuned_section, baselines_section=baselines,
+                            evidence=evidence, evidence_figure=f"figures/{VERDICTS_FIGURE}"),
         )
 
         step(f"install into {out_dir}")

@@ -165,13 +165,17 @@ def report_markdown(
     calibration_section: Sequence[str] | None = None,
     tuned_section: Sequence[str] | None = None,
     baselines_section: Sequence[str] | None = None,
+    evidence: Sequence[Any] | None = None,
+    evidence_figure: str | None = None,
 ) -> str:
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
     `calibration_section` (`studies.calibrated.calibration_section_markdown`), then
     `tuned_section` (lines of `studies.tuned.tuned_section_markdown`), then `baselines_section`
-    ("Against the textbook baselines", `report.baselines.baselines_section_markdown`)."""
+    ("Against the textbook baselines", `report.baselines.baselines_section_markdown`);
+    `evidence` (`report.verdicts.evidence_rows`) first, as the table of every claim across all
+    the evidence, with `evidence_figure` (its forest plot) under it."""
     provenance = metrics["provenance"]
     lines = [
         "# stsmc: reproduction of HOSTSMC vs ESMC vs TSMC (PUMA 560)",
@@ -189,6 +193,10 @@ def report_markdown(
         lines.append(f"> **Missing runs:** {', '.join(missing)} (shown as {MISSING}).")
     if unavailable or missing:
         lines.append("")
+    if evidence is not None:
+        from stsmc.pipeline.report.verdicts import verdict_table_markdown
+
+        lines += verdict_table_markdown(evidence, evidence_figure)
 
     lines += [
         "## Verdicts on the paper's claims",
