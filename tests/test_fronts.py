@@ -7,7 +7,13 @@ import math
 
 import numpy as np
 
-from stsmc.pipeline.studies.fronts import best_within, dominates, front_dominates, front_mask
+from stsmc.pipeline.studies.fronts import (
+    best_within,
+    calmest_within,
+    dominates,
+    front_dominates,
+    front_mask,
+)
 
 INF = math.inf
 
@@ -46,3 +52,11 @@ def test_best_within_a_chattering_budget():
     assert best_within(points, 2.0) == 2.0
     assert best_within(points, 10.0) == 1.0
     assert best_within(points, 0.5) == INF
+
+
+def test_calmest_within_an_rms_budget():
+    # the dual of best_within: the least chattering among points with RMS ≤ the budget
+    points = [(3.0, 1.0), (1.0, 4.0), (2.0, 2.0), (INF, INF)]
+    assert calmest_within(points, 2.0) == 2.0
+    assert calmest_within(points, 10.0) == 1.0
+    assert calmest_within(points, 0.5) == INF

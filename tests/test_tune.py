@@ -188,3 +188,39 @@ def test_tuned_claims_on_hand_made_trials() -> None:
             claims["tuned/ranking/rms_error_m/matched_tv"].n) == (1, 2)
     assert (claims["tuned/insensitivity/hostsmc/rms_error_m"].k,
             claims["tuned/insensitivity/hostsmc/rms_error_m"].n) == (1, 1)
+
+
+def test_tuned_claims_against_a_baseline_in_both_directions() -> None:
+    """A baseline whose front dominates HOSTSMC's in setup 'a' (lower RMS and less chattering
+    everywhere) and is dominated in 'b': both directions of dominance are claims, and so are
+    the matched-chattering ranking and its dual, the matched-RMS one."""
+    from stsmc.pipeline.studies.tuned import analyse
+
+    rows = []
+    for setup, baseline_scale in (("a", 0.5), ("b", 2.0)):
+        for c, scale in (("tsmc", 3.0), ("esmc", 2.0), ("hostsmc", 1.0),
+                         ("computed_torque", baseline_scale)):
+            for trial in range(4):
+                rows.append({"setup": setup, "controller": c, "trial": trial,
+                             "condition": "uncertain", "status": "ok", "on_front": True,
+                             "rms_error_m": scale * (1 + trial),
+                             "torque_total_variation_nm_per_s": scale * 100.0 * (4 - trial)})
+    analysis = analyse(pd.DataFrame(rows), {"setups": ["a", "b"], "trials": 4, "duration_s": 1.0})
+    a, b = analysis.decisions
+    assert a.dominates["computed_torque>hostsmc"] and not a.dominates["hostsmc>computed_torque"]
+    assert b.dominates["hostsmc>computed_torque"] and not b.dominates["computed_torque>hostsmc"]
+    # the RMS budget is the median RMS of the paper's three's 12 trials (1 2 2 3 3 4 | 4 6 6 8 9
+    # 12): 4 in both setups; exact arithmetic, so exact comparisons
+    assert a.rms_budget == 4.0 and b.rms_budget == 4.0
+    # least τ TV within RMS ≤ 4: HOSTSMC 100 (trial 3), ESMC 600 (trial 1), TSMC 1200 (trial 0)
+    assert a.calmest["hostsmc"] == 100.0 and a.calmest["esmc"] == 600.0
+    assert a.calmest["tsmc"] == 1200.0 and a.calm_ranking is True
+    assert a.calmest["computed_torque"] == 50.0 and a.calmer["computed_torque"] is False
+    assert b.calmest["computed_torque"] == 600.0 and b.calmer["computed_torque"] is True
+    claims = analysis.claims
+    for name, expected in (("tuned/versus/computed_torque>hostsmc/dominates", (1, 2)),
+                           ("tuned/versus/hostsmc>computed_torque/dominates", (1, 2)),
+                           ("tuned/ranking/torque_total_variation_nm_per_s/matched_rms", (2, 2)),
+                           ("tuned/versus/hostsmc<computed_torque/torque_total_variation_nm_per_s/"
+                            "matched_rms", (1, 2))):
+        assert (claims[name].k, claims[name].n) == expected, name

@@ -2,11 +2,13 @@
 plot (`results/figures/verdicts.png`).
 
 Rows: the paper's three claims, then HOSTSMC against each controller beside the paper's three
-(the SPEC §11 baselines, plugins) on errors and on chattering, and whether HOSTSMC's tuned front
-dominates that controller's. Columns: the single run at the default (the report's own
-verdicts), the sweep's share over the scenario space, the tuned share with an equal budget, the
-share near the paper (the calibration's near set; the posterior probability once the inference
-exists), each k/n with its exact 95 % interval, and a verdict by `VERDICT_RULE`.
+(the SPEC §11 baselines, plugins) on errors and on chattering, and whose tuned front dominates
+whose, in both directions. Tuned, the error claims are at a matched chattering budget and the
+chattering claims at a matched RMS budget (`studies.tuned`). Columns: the single run at the
+default (the report's own verdicts), the sweep's share over the scenario space, the tuned share
+with an equal budget, the share near the paper (the calibration's near set; the posterior
+probability once the inference exists), each k/n with its exact 95 % interval, and a verdict by
+`VERDICT_RULE`.
 
 The study columns are read from the committed claims.json files alone (`results/sweep/`,
 `results/tune/`, `results/calibration/`); a study that is not there, or a claim it does not
@@ -146,8 +148,9 @@ def evidence_rows(results: Path, verdicts: Sequence[Verdict], versus: Sequence[V
                         "paper/hostsmc_insensitivity")),
         Evidence("(c) chattering ranking HOSTSMC < ESMC < TSMC, both measures, both conditions",
                  _single(verdicts, "(c)"), ANCHORS["single"],
-                 shares("paper/chattering_ranking", None, "paper/chattering_ranking",
-                        no_tuned="chattering is a tuned objective, not a claim")),
+                 shares("paper/chattering_ranking",
+                        "tuned/ranking/torque_total_variation_nm_per_s/matched_rms",
+                        "paper/chattering_ranking")),
     ]
     no_near = "the calibration runs the paper's three"
     for other in added:
@@ -159,11 +162,14 @@ def evidence_rows(results: Path, verdicts: Sequence[Verdict], versus: Sequence[V
                             "matched_tv", None, no_near=no_near)),
             Evidence(f"HOSTSMC < {name}: chattering, both measures, both conditions",
                      _single(versus, f"HOSTSMC < {name}: torque"), ANCHORS["baselines"],
-                     shares(f"versus/{other}/chattering", None, None,
-                            no_tuned="chattering is a tuned objective, not a claim",
-                            no_near=no_near)),
+                     shares(f"versus/{other}/chattering",
+                            f"tuned/versus/hostsmc<{other}/torque_total_variation_nm_per_s/"
+                            "matched_rms", None, no_near=no_near)),
             Evidence(f"HOSTSMC's tuned front dominates {name}'s", None, "",
                      shares(None, f"tuned/versus/hostsmc>{other}/dominates", None,
+                            no_sweep="a tuned claim", no_near=no_near)),
+            Evidence(f"{name}'s tuned front dominates HOSTSMC's", None, "",
+                     shares(None, f"tuned/versus/{other}>hostsmc/dominates", None,
                             no_sweep="a tuned claim", no_near=no_near)),
         ]
     return rows

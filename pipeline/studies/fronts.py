@@ -11,6 +11,7 @@ front dominates). NaN counts as +∞.
     front_dominates   front A dominates front B: every point of B is weakly dominated by a
                       point of A, and at least one of them strictly (SPEC §9)
     best_within       the lowest RMS a controller reaches with chattering ≤ a budget
+    calmest_within    its dual: the lowest chattering it reaches with RMS ≤ a budget
 """
 
 from __future__ import annotations
@@ -57,3 +58,11 @@ def best_within(points, budget: float) -> float:
     points = objectives(points)
     inside = points[:, 1] <= budget
     return float(points[inside, 0].min()) if inside.any() else float("inf")
+
+
+def calmest_within(points, budget: float) -> float:
+    """The lowest second objective among points whose first is ≤ budget (+∞ if none): the
+    least chattering a controller reaches within an RMS budget."""
+    points = objectives(points)
+    inside = points[:, 0] <= budget
+    return float(points[inside, 1].min()) if inside.any() else float("inf")

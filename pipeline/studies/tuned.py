@@ -9,8 +9,16 @@ Per setup, on the uncertain condition, each controller's T tuned trials give a P
 - `tuned/ranking/rms_error_m/matched_tv`: at a common chattering budget — the median τ total
   variation over all the setup's tuned trials of the three — the lowest RMS each controller
   reaches within it ranks HOSTSMC < ESMC < TSMC;
+- `tuned/ranking/torque_total_variation_nm_per_s/matched_rms`: its dual — at a common RMS
+  budget (the median RMS e_p over all the setup's tuned trials of the three), the lowest τ
+  total variation each reaches within it ranks HOSTSMC < ESMC < TSMC;
 - `tuned/insensitivity/hostsmc/rms_error_m`: HOSTSMC's point of that ranking (a front point),
-  run again certain: |RMS uncertain / RMS certain − 1| < 5 %.
+  run again certain: |RMS uncertain / RMS certain − 1| < 5 %;
+- against each controller b beside the paper's three, in both directions:
+  `tuned/versus/hostsmc>b/dominates` and `tuned/versus/b>hostsmc/dominates` (whose front
+  dominates whose), `tuned/versus/hostsmc<b/rms_error_m/matched_tv` (the lower RMS within the
+  chattering budget) and `tuned/versus/hostsmc<b/torque_total_variation_nm_per_s/matched_rms`
+  (the lower chattering within the RMS budget).
 
 Over the setups: k/n with exact (Clopper–Pearson) intervals, as over the sweep. One rule for
 runs that did not finish, the same as the single run's and the sweep's claims: a run that
@@ -29,7 +37,13 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.studies.claims import Share, share_of
-from stsmc.pipeline.studies.fronts import best_within, front_dominates, front_mask, objectives
+from stsmc.pipeline.studies.fronts import (
+    best_within,
+    calmest_within,
+    front_dominates,
+    front_mask,
+    objectives,
+)
 from stsmc.pipeline.studies.tune import OBJECTIVES, RULE_TRIAL
 
 ORDER = ("hostsmc", "esmc", "tsmc")  # the paper's ranking, best first
@@ -78,6 +92,10 @@ class SetupDecision:
     insensitivity: bool | None
     hostsmc_ratio: float | None  # RMS uncertain / certain at HOSTSMC's matched point
     versus: dict[str, bool | None] = None  # added controller → HOSTSMC's best < its best (budget)
+    rms_budget: float | None = None  # the matched RMS e_p [m] (the dual)
+    calmest: dict[str, float] = None  # lowest τ total variation within it, per controller [N·m/s]
+    calm_ranking: bool | None = None  # HOSTSMC < ESMC < TSMC on that
+    calmer: dict[str, bool | None] = None  # added controller → HOSTSMC's calmest < its calmest
 
 
 def decide_setup(frame, setup: str, controllers: Sequence[str]) -> SetupDecision:
@@ -93,6 +111,7 @@ def decide_setup(frame, setup: str, controllers: Sequence[str]) -> SetupDecision
                  for a in paper for b in paper if a != b}
     if "hostsmc" in points:
         dominance |= {f"hostsmc>{b}": front_dominates(fronts["hostsmc"], fronts[b]) for b in added}
+        dominance |= {f"{b}>hostsmc": front_dominates(fronts[b], fronts["hostsmc"]) for b in added}
     tv = (np.concatenate([points[c][0][:, 1] for c in paper]) if paper else np.zeros(0))
     tv = tv[np.isfinite(tv)]
     budget = float(np.median(tv)) if tv.size else None
@@ -123,8 +142,19 @@ def decide_setup(frame, setup: str, controllers: Sequence[str]) -> SetupDecision
                     insensitivity = abs(ratio - 1.0) < THRESHOLD
     versus = {b: (None if budget is None or "hostsmc" not in best
                   else bool(best["hostsmc"] < best[b])) for b in added}
+    # the dual: a common RMS budget, the least chattering within it
+    rms = (np.concatenate([points[c][0][:, 0] for c in paper]) if paper else np.zeros(0))
+    rms = rms[np.isfinite(rms)]
+    rms_budget = float(np.median(rms)) if rms.size else None
+    calmest = {c: (math.inf if rms_budget is None else calmest_within(p, rms_budget))
+               for c, (p, _) in points.items()}
+    calm_ranking = None
+    if rms_budget is not None and all(c in calmest for c in ORDER):
+        calm_ranking = bool(calmest["hostsmc"] < calmest["esmc"] < calmest["tsmc"])
+    calmer = {b: (None if rms_budget is None or "hostsmc" not in calmest
+                  else bool(calmest["hostsmc"] < calmest[b])) for b in added}
     return SetupDecision(setup, dominance, budget, best, best_trial, ranking, insensitivity, ratio,
-                         versus)
+                         versus, rms_budget, calmest, calm_ranking, calmer)
 
 
 @dataclass
@@ -142,6 +172,8 @@ def claim_texts(controllers: Sequence[str]) -> dict[str, str]:
              for a in paper for b in paper if a != b}
     texts["tuned/ranking/rms_error_m/matched_tv"] = (
         "HOSTSMC < ESMC < TSMC on RMS e_p at a matched chattering budget")
+    texts["tuned/ranking/torque_total_variation_nm_per_s/matched_rms"] = (
+        "HOSTSMC < ESMC < TSMC on τ total variation at a matched RMS e_p budget")
     texts["tuned/insensitivity/hostsmc/rms_error_m"] = (
         "HOSTSMC nearly insensitive (±5 %) at that point, RMS e_p")
     texts.update(versus_texts(controllers))
@@ -153,8 +185,11 @@ def versus_texts(controllers: Sequence[str]) -> dict[str, str]:
     texts = {}
     for b in (c for c in controllers if c not in PAPER):
         texts[f"tuned/versus/hostsmc>{b}/dominates"] = f"HOSTSMC's front dominates {LABELS[b]}'s"
+        texts[f"tuned/versus/{b}>hostsmc/dominates"] = f"{LABELS[b]}'s front dominates HOSTSMC's"
         texts[f"tuned/versus/hostsmc<{b}/rms_error_m/matched_tv"] = (
             f"HOSTSMC < {LABELS[b]} on RMS e_p at the matched chattering budget")
+        texts[f"tuned/versus/hostsmc<{b}/torque_total_variation_nm_per_s/matched_rms"] = (
+            f"HOSTSMC < {LABELS[b]} on τ total variation at the matched RMS e_p budget")
     return texts
 
 
@@ -168,15 +203,22 @@ def analyse(frame, metadata: Mapping[str, Any]) -> TunedAnalysis:
     claims: dict[str, Share] = {}
     for name in claim_texts(controllers):
         if name.startswith("tuned/versus/"):
-            other = name.split("/")[2].split(">")[-1].split("<")[-1]
+            pair = name.split("/")[2]
             if name.endswith("/dominates"):
-                per = {i: d.dominates.get(f"hostsmc>{other}") for i, d in enumerate(decisions)}
+                per = {i: d.dominates.get(pair) for i, d in enumerate(decisions)}
+            elif name.endswith("/matched_rms"):
+                other = pair.removeprefix("hostsmc<")
+                per = {i: d.calmer.get(other) for i, d in enumerate(decisions)}
             else:
+                other = pair.removeprefix("hostsmc<")
                 per = {i: d.versus.get(other) for i, d in enumerate(decisions)}
             missing = sum(v is None for v in per.values())
         elif name.startswith("tuned/dominates/"):
             per = {i: d.dominates[name.removeprefix("tuned/dominates/")] for i, d in enumerate(decisions)}
             missing = 0
+        elif name.endswith("/matched_rms"):
+            per = {i: d.calm_ranking for i, d in enumerate(decisions)}
+            missing = sum(v is None for v in per.values())
         elif name.startswith("tuned/ranking/"):
             per = {i: d.ranking for i, d in enumerate(decisions)}
             missing = sum(v is None for v in per.values())
@@ -201,6 +243,11 @@ def claims_document(analysis: TunedAnalysis) -> dict[str, Any]:
                              "best_rms_within_budget_m": {c: _number(v) for c, v in d.best.items()},
                              "best_trial": d.best_trial, "ranking": d.ranking,
                              "hostsmc_better_at_budget": d.versus,
+                             "matched_rms_budget_m": _number(d.rms_budget),
+                             "least_tv_within_rms_budget_nm_per_s": {
+                                 c: _number(v) for c, v in (d.calmest or {}).items()},
+                             "calm_ranking": d.calm_ranking,
+                             "hostsmc_calmer_at_rms_budget": d.calmer,
                              "insensitivity": d.insensitivity,
                              "hostsmc_uncertain_over_certain": _number(d.hostsmc_ratio)}
                    for d in analysis.decisions},
@@ -244,6 +291,9 @@ def write_front_figures(frame, analysis: TunedAnalysis, folder: Path) -> list[Pa
         if decision.budget is not None:
             axis.axvline(decision.budget, color="grey", lw=0.8, ls="--",
                          label="matched chattering budget")
+        if decision.rms_budget is not None:
+            axis.axhline(decision.rms_budget * 1e3, color="grey", lw=0.8, ls=":",
+                         label="matched RMS budget")
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.set_xlabel("τ total variation [N·m/s] (chattering)")
