@@ -17,12 +17,25 @@ scenarios, slices of m scenarios differ by chance by ≈ sqrt(p(1 − p)/m); rea
 SALib's equal-count slices [q_s, q_{s+1}) are for continuous factors: with the ties of a
 categorical factor they would leave out its last value, so a categorical factor is conditioned
 on each of its values with the same statistic (`scipy.stats.ks_2samp`, as SALib uses).
+
+Noise floor: a dummy factor (`DUMMY_FACTOR`) that no run uses — uniform on [0, 1), drawn per
+scenario from `SeedSequence((sweep seed, DUMMY_STREAM), spawn_key=(i,))`, so scenario i's value
+depends on the seed and i alone — is sliced and scored by the very computation of a numeric
+factor (`_numeric_effect`). Its PAWN median is what chance alone gives at this N (the
+dummy-parameter threshold: Zadeh et al. 2017; Puy, Lo Piano & Saltelli 2020 on how often PAWN
+screens wrongly at small N). A factor stands out only when its median exceeds the dummy's
+(`above_floor`); "what decides it" names none otherwise. One dummy is one draw of that
+noise: a factor no run uses would exceed it about half the time, so above the floor is
+necessary for a factor to matter, not sufficient — the bins' intervals say the rest. A
+categorical factor of v values is conditioned on v ≤ S larger slices, whose chance distances
+are smaller: against the numeric dummy it is judged conservatively.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -45,6 +58,8 @@ from stsmc.pipeline.studies.claims import (
 MIN_PER_SLICE = 16  # scenarios per slice of a numeric factor: a share to ≈ ±25 % (95 %)
 MAX_SLICES = 10  # SALib's default number of PAWN slices, reached at n ≥ 160
 MIN_SLICES = 2  # below 2·MIN_PER_SLICE usable scenarios: halves, however noisy
+DUMMY_FACTOR = "dummy"  # the noise floor's factor: no run uses it (module docstring)
+DUMMY_STREAM = 28  # SeedSequence((sweep seed, DUMMY_STREAM), spawn_key=(i,)): scenario i's dummy
 
 
 def slice_count(n: int) -> int:
@@ -66,6 +81,7 @@ class FactorBin:
     label: str  # e.g. "[0.01, 0.04)" or "van_script"
     k: int
     n: int
+    edges: tuple[float, float] | None = None  # a numeric factor's [low, high); None: a value
 
     @property
     def share(self) -> float | None:
@@ -109,7 +125,8 @@ def _numeric_effect(name: str, x: np.ndarray, y: np.ndarray) -> FactorEffect:
         last = s == slices - 1
         inside = (x >= edges[s]) & ((x <= edges[s + 1]) if last else (x < edges[s + 1]))
         label = f"[{_edge(edges[s])}, {_edge(edges[s + 1])}{']' if last else ')'}"
-        bins.append(FactorBin(label, int(y[inside].sum()), int(inside.sum())))
+        bins.append(FactorBin(label, int(y[inside].sum()), int(inside.sum()),
+                              (float(edges[s]), float(edges[s + 1]))))
     problem = {"num_vars": 1, "names": [name], "bounds": [[float(x.min()), float(x.max())]]}
     if np.all(y == y[0]) or x.min() == x.max():
         return FactorEffect(name, bins, 0.0, 0.0)  # one outcome or one value: nothing to split
@@ -131,12 +148,46 @@ def _categorical_effect(
     return FactorEffect(name, bins, float(np.median(distances)), float(np.max(distances)))
 
 
+def _usable_outcomes(decisions: Mapping[int, bool | None]) -> tuple[list[int], np.ndarray]:
+    """The usable scenarios in order and the claim's 0/1 outcome in each."""
+    usable = sorted(i for i, d in decisions.items() if d is not None)
+    return usable, np.array([bool(decisions[i]) for i in usable], dtype=int)
+
+
+def dummy_values(scenarios: Sequence[int], seed: int) -> np.ndarray:
+    """The dummy factor's value in each scenario: uniform on [0, 1), from scenario i's own
+    SeedSequence((seed, DUMMY_STREAM), spawn_key=(i,)) — the same (seed, i) gives the same
+    value whatever the other scenarios, their order or the worker count."""
+    return np.array([_dummy_value(int(seed), int(i)) for i in scenarios])
+
+
+@cache
+def _dummy_value(seed: int, scenario: int) -> float:
+    sequence = np.random.SeedSequence((seed, DUMMY_STREAM), spawn_key=(scenario,))
+    return float(np.random.default_rng(sequence).random())
+
+
+def noise_floor(decisions: Mapping[int, bool | None], seed: int) -> FactorEffect:
+    """The dummy factor's bins and PAWN over the usable scenarios of `decisions`, computed as
+    a numeric factor's (`_numeric_effect`): what chance alone gives at this N."""
+    usable, y = _usable_outcomes(decisions)
+    if len(usable) < 2:
+        return FactorEffect(DUMMY_FACTOR, [], None, None)
+    return _numeric_effect(DUMMY_FACTOR, dummy_values(usable, seed), y)
+
+
+def above_floor(effect: FactorEffect, floor: FactorEffect | None) -> bool:
+    """Whether a factor's PAWN median exceeds the dummy's (strictly: a tie is noise)."""
+    if effect.pawn_median is None or not effect.pawn_median:
+        return False
+    return floor is None or floor.pawn_median is None or effect.pawn_median > floor.pawn_median
+
+
 def factor_effects(
     result: ClaimResult, columns: Mapping[str, Mapping[int, Any]], specs: Mapping[str, Any]
 ) -> list[FactorEffect]:
     """Per varying factor: the claim's share per bin and PAWN, over its usable scenarios."""
-    usable = sorted(i for i, d in result.decisions.items() if d is not None)
-    y = np.array([bool(result.decisions[i]) for i in usable], dtype=int)
+    usable, y = _usable_outcomes(result.decisions)
     effects = []
     for name, spec in specs.items():
         if len(usable) < 2:
@@ -187,9 +238,9 @@ def relevant_specs(result: ClaimResult, specs: Mapping[str, Any],
 
 
 def deciding_factor(factors: ClaimFactors) -> FactorEffect | None:
-    """The factor with the largest PAWN index (None when no factor's bins differ)."""
+    """The factor with the largest PAWN index, if it exceeds the dummy's (else None)."""
     order = ranked(factors.effects)
-    return order[0] if order and order[0].pawn_median else None
+    return order[0] if order and above_floor(order[0], factors.dummy) else None
 
 
 def ranked(effects: Sequence[FactorEffect]) -> list[FactorEffect]:
@@ -203,11 +254,23 @@ def _bin_text(factor: str, item: FactorBin, categorical: bool) -> str:
     return f"{100 * item.share:.0f} % ({item.k}/{item.n}) with {where}"
 
 
+def pawn_pair(value: float, floor: float) -> tuple[str, str]:
+    """Two PAWN indices as text, to 2 decimals or as many more (up to 4) as tell apart two
+    that differ."""
+    for digits in (2, 3, 4):
+        texts = f"{value:.{digits}f}", f"{floor:.{digits}f}"
+        if texts[0] != texts[1] or value == floor:
+            break
+    return texts
+
+
 def deciding_sentence(
-    result: ClaimResult, effects: Sequence[FactorEffect], specs: Mapping[str, Any]
+    result: ClaimResult, effects: Sequence[FactorEffect], specs: Mapping[str, Any],
+    dummy: FactorEffect | None = None,
 ) -> str:
-    """What decides the claim, from the bins of the factor with the largest PAWN index: its
-    best and worst bins' shares, and whether their intervals separate them at this N."""
+    """What decides the claim, from the bins of the factor with the largest PAWN index when it
+    exceeds the dummy's (the noise floor): its best and worst bins' shares, and whether their
+    intervals separate them at this N; otherwise that no factor stands out at this N."""
     share = result.share
     if share.n == 0:
         return "no usable scenario"
@@ -218,17 +281,27 @@ def deciding_sentence(
     if not order or order[0].pawn_median == 0.0:
         return "no factor's bins differ"
     top = order[0]
+    floor = None if dummy is None else dummy.pawn_median
+    if not above_floor(top, dummy):
+        value, noise = pawn_pair(top.pawn_median, floor)
+        return (f"no factor stands out at this N: the largest PAWN median ({top.factor}, {value}) "
+                f"is not above the noise floor, a dummy factor's {noise}")
     filled = [b for b in top.bins if b.n]
     best = max(filled, key=lambda b: (b.share, b.n))
     worst = min(filled, key=lambda b: (b.share, -b.n))
     categorical = is_categorical(specs[top.factor])
+    if floor is None:
+        median, against = f"{top.pawn_median:.2f}", ""
+    else:
+        median, noise = pawn_pair(top.pawn_median, floor)
+        against = f" > noise floor {noise}"
     text = (f"depends most on {top.factor}, a {factor_kind(top.factor)} factor (PAWN median "
-            f"{top.pawn_median:.2f}, max "
+            f"{median}{against}, max "
             f"{top.pawn_max:.2f}): holds in {_bin_text(top.factor, best, categorical)} vs "
             f"{_bin_text(top.factor, worst, categorical)}")
     if best.ci95[0] <= worst.ci95[1]:
         text += " — their 95 % intervals overlap: not resolved at this N"
-    if len(order) > 1 and order[1].pawn_median > 0.0:
+    if len(order) > 1 and above_floor(order[1], dummy):
         text += f"; next: {order[1].factor} ({order[1].pawn_median:.2f})"
     return text
 
@@ -237,6 +310,15 @@ def deciding_sentence(
 class ClaimFactors:
     effects: list[FactorEffect]  # in the sweep's factor order
     sentence: str
+    dummy: FactorEffect | None = None  # the noise floor (`noise_floor`)
+
+    def above_floor(self, effect: FactorEffect) -> bool:
+        return above_floor(effect, self.dummy)
+
+    @property
+    def standing_out(self) -> list[FactorEffect]:
+        """The factors whose PAWN median exceeds the dummy's, most influential first."""
+        return [e for e in ranked(self.effects) if self.above_floor(e)]
 
 
 def claims_factors(
@@ -246,10 +328,14 @@ def claims_factors(
     specs = varying_factor_specs(table)
     columns = factor_columns(table)
     added_only = added_only_factors(list(table.frame["controller"].unique()))
+    if DUMMY_FACTOR in specs:
+        raise ValueError(f"a sweep factor is named {DUMMY_FACTOR!r}, the noise floor's name")
     found = {}
     for result in results:
         effects = factor_effects(result, columns, relevant_specs(result, specs, added_only))
-        found[result.claim.name] = ClaimFactors(effects, deciding_sentence(result, effects, specs))
+        dummy = noise_floor(result.decisions, table.seed)
+        found[result.claim.name] = ClaimFactors(
+            effects, deciding_sentence(result, effects, specs, dummy), dummy)
     return found
 
 

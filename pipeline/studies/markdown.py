@@ -92,8 +92,9 @@ def _claim_row(analysis: SweepAnalysis, result: ClaimResult) -> list[str]:
 
 def _design_or_setup_table(analysis: SweepAnalysis) -> list[str]:
     """Per paper claim (and each part of it): whether a design factor (SPEC §9: α, the margins,
-    μ, HOSTSMC's rule) or a setup factor (the paper's unknowns) decides it, and the strongest
-    of each kind."""
+    μ, HOSTSMC's rule) or a setup factor (the paper's unknowns) decides it — the largest PAWN
+    index, when it exceeds the noise floor (the dummy factor's) — and the strongest of each
+    kind."""
     from stsmc.pipeline.studies.factors import deciding_factor, factor_kind, ranked
 
     rows = []
@@ -102,20 +103,28 @@ def _design_or_setup_table(analysis: SweepAnalysis) -> list[str]:
     for name in names:
         factors = analysis.factors[name]
         top = deciding_factor(factors)
-        order = ranked(factors.effects)
         strongest = {}
-        for effect in order:
+        for effect in ranked(factors.effects):
             if effect.pawn_median:
                 strongest.setdefault(factor_kind(effect.factor), effect)
-        cells = [f"{e.factor} ({e.pawn_median:.2f})" if (e := strongest.get(kind)) else "—"
-                 for kind in ("design", "setup")]
-        decided = "—" if top is None else f"**{factor_kind(top.factor)}** ({top.factor})"
-        rows.append([analysis.result(name).claim.text, decided, *cells])
+
+        def cell(kind: str, factors=factors, strongest=strongest) -> str:
+            effect = strongest.get(kind)
+            if effect is None:
+                return "—"
+            noise = "" if factors.above_floor(effect) else ", not above the floor"
+            return f"{effect.factor} ({effect.pawn_median:.2f}{noise})"
+
+        floor = factors.dummy.pawn_median if factors.dummy else None
+        decided = ("no factor above the noise floor" if top is None
+                   else f"**{factor_kind(top.factor)}** ({top.factor})")
+        rows.append([analysis.result(name).claim.text, decided, cell("design"), cell("setup"),
+                     "—" if floor is None else f"{floor:.2f}"])
     header = ["claim", "decided by", "strongest design factor (PAWN median)",
-              "strongest setup factor (PAWN median)"]
-    return ["**Design or setup: which decides each claim** (the largest PAWN index, by kind; "
-            "a design factor is the designer's choice above the rules' bounds, SPEC §9)", "",
-            *_table(header, rows)]
+              "strongest setup factor (PAWN median)", "noise floor (dummy's PAWN median)"]
+    return ["**Design or setup: which decides each claim** (the largest PAWN index, by kind, "
+            "when it exceeds the dummy factor's; a design factor is the designer's choice above "
+            "the rules' bounds, SPEC §9)", "", *_table(header, rows)]
 
 
 def sweep_section_markdown(
@@ -161,7 +170,8 @@ def sweep_section_markdown(
     lines += ["### Each part of the claims", "",
               "The ranking on one error in one condition, and each of its pairs: a full ranking "
               "can fail on one pair only. What decides it: the factor with the largest PAWN "
-              "index (below) and the claim's share in its best and worst bin.", ""]
+              "index (below), if it exceeds the noise floor (a dummy factor's), and the claim's "
+              "share in its best and worst bin.", ""]
     parts = [r for r in analysis.results  # the baselines' claims: "Against the textbook baselines"
              if not r.claim.name.startswith(("paper/", "versus/"))]
     header = ["claim", "in words", "k/n = share [95 % CI]", "not usable", "what decides it"]
@@ -174,11 +184,13 @@ def sweep_section_markdown(
               f"Sensitivity measure: {METHODS['sensitivity']}. A PAWN median of 0.2 means the "
               "claim's share in a typical slice of that factor is 20 points away from its "
               "overall share; by chance alone a slice of m scenarios differs by ≈ "
-              "sqrt(p(1 − p)/m), so at this N only large values mean much. Per factor and "
-              f"claim: [sensitivity.md]({link_prefix}/tables/sensitivity.md).", ""]
+              "sqrt(p(1 − p)/m), so at this N only large values mean much. Noise floor: "
+              f"{METHODS['noise_floor']}. Per factor and claim: "
+              f"[sensitivity.md]({link_prefix}/tables/sensitivity.md).", ""]
     lines += _design_or_setup_table(analysis) + [""]
     for key, window in (("sensitivity/whole_run", "whole run"), ("sensitivity/steady", "t ≥ T₀")):
-        caption = f"PAWN median per claim and factor ({window})"
+        caption = (f"PAWN median per claim and factor ({window}); grey: at or below the "
+                   "dummy's (the noise floor)")
         name = figure_name(key).removeprefix("claim_")
         lines += [f"**{caption}**", "", f"![{caption}]({link_prefix}/figures/{name})", ""]
     for name in PAPER_CLAIMS:

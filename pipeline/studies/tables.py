@@ -18,7 +18,13 @@ from stsmc.pipeline.studies.claims import (
     Share,
     metric_label,
 )
-from stsmc.pipeline.studies.factors import SweepAnalysis, varying_factor_specs
+from stsmc.pipeline.studies.factors import (
+    DUMMY_FACTOR,
+    DUMMY_STREAM,
+    FactorEffect,
+    SweepAnalysis,
+    varying_factor_specs,
+)
 
 NEAREST_COUNT = 5  # scenarios shown nearest the paper's tables
 EXCLUSION_LABELS = {"error": "error", "diverged": "diverged", "missing_run": "missing run",
@@ -35,6 +41,11 @@ METHODS = {
                    "Kolmogorov–Smirnov distance between the claim's 0/1 outcome in a slice of "
                    "the factor and over all usable scenarios, i.e. |share in the slice − overall "
                    "share|; median and max over the slices",
+    "noise_floor": f"a dummy factor no run uses ({DUMMY_FACTOR!r}: uniform on [0, 1), scenario "
+                   f"i's from numpy SeedSequence((sweep seed, {DUMMY_STREAM}), spawn_key=(i,))), "
+                   "sliced and scored as a numeric factor: its PAWN median is what chance alone "
+                   "gives at this N; a factor stands out only when its median exceeds the "
+                   "dummy's, and what decides a claim names a factor only then",
     "distance": "sqrt(mean over the 12 cells of Tables 1–2 of ln(ours/paper)²); "
                 f"within_factor_{WITHIN_FACTOR:g}: every cell within ×{WITHIN_FACTOR:g}",
 }
@@ -63,6 +74,12 @@ def _nearest_json(analysis: SweepAnalysis, distance: PaperDistance) -> dict[str,
     }
 
 
+def _floor_json(dummy: FactorEffect | None) -> dict[str, Any] | None:
+    if dummy is None:
+        return None
+    return {"factor": dummy.factor, "median": dummy.pawn_median, "max": dummy.pawn_max}
+
+
 def claims_document(analysis: SweepAnalysis) -> dict[str, Any]:
     """claims.json's content: provenance, methods, run statuses, every claim, every ratio,
     the setups nearest the paper."""
@@ -79,6 +96,9 @@ def claims_document(analysis: SweepAnalysis) -> dict[str, Any]:
                 "decided_by": analysis.factors[r.claim.name].sentence,
                 "pawn": {e.factor: {"median": e.pawn_median, "max": e.pawn_max}
                          for e in analysis.factors[r.claim.name].effects},
+                "noise_floor": _floor_json(analysis.factors[r.claim.name].dummy),
+                "above_noise_floor": [e.factor for e in
+                                      analysis.factors[r.claim.name].standing_out],
             }
             for r in analysis.results
         },
@@ -169,19 +189,30 @@ def ratios_table(analysis: SweepAnalysis) -> Table:
 
 def sensitivity_table(analysis: SweepAnalysis) -> Table:
     factors = list(varying_factor_specs(analysis.table))
-    header = ["claim", *factors]
+    header = ["claim", *factors, f"{DUMMY_FACTOR} (noise floor)"]
     rows, csv_rows = [], []
     for r in analysis.results:
         # a factor that cannot change the claim's runs (an added controller's design factor,
         # `factors.relevant_specs`) is not analysed for it: "—" / empty
-        effects = {e.factor: e.pawn_median for e in analysis.factors[r.claim.name].effects}
-        rows.append([f"`{r.claim.name}`", *(format_number(effects[f], 2) if f in effects
-                                              else MISSING for f in factors)])
-        csv_rows.append([r.claim.name, *(_csv(effects.get(f)) for f in factors)])
+        found = analysis.factors[r.claim.name]
+        effects = {e.factor: e for e in found.effects}
+        floor = found.dummy.pawn_median if found.dummy else None
+
+        def cell(effect: FactorEffect, found=found) -> str:
+            text = format_number(effect.pawn_median, 2)
+            # at or below the noise floor: in parentheses (a claim true or false everywhere
+            # has every index 0, and nothing stands out either)
+            return text if found.above_floor(effect) else f"({text})"
+
+        rows.append([f"`{r.claim.name}`", *(cell(effects[f]) if f in effects else MISSING
+                                              for f in factors), format_number(floor, 2)])
+        csv_rows.append([r.claim.name, *(_csv(effects[f].pawn_median) if f in effects else ""
+                                         for f in factors), _csv(floor)])
     return Table("sensitivity", "What decides each claim: PAWN median per factor", header, rows,
-                 header, csv_rows, f"{METHODS['sensitivity']}. 0: no slice of the factor "
-                 "changes the share; compare with the chance level ≈ sqrt(p(1 − p)/m) of a "
-                 "slice of m scenarios.")
+                 ["claim", *factors, DUMMY_FACTOR], csv_rows,
+                 f"{METHODS['sensitivity']}. Noise floor: {METHODS['noise_floor']}. In "
+                 "parentheses: at or below the dummy's median (not distinguishable from "
+                 "chance at this N). 0: no slice of the factor changes the share.")
 
 
 def factor_bins_table(analysis: SweepAnalysis) -> Table:
@@ -189,7 +220,8 @@ def factor_bins_table(analysis: SweepAnalysis) -> Table:
     csv_header = ["claim", "factor", "bin", "k", "n", "share", "ci95_low", "ci95_high"]
     rows, csv_rows = [], []
     for r in analysis.results:
-        for effect in analysis.factors[r.claim.name].effects:
+        found = analysis.factors[r.claim.name]
+        for effect in [*found.effects, *([found.dummy] if found.dummy else [])]:
             for item in effect.bins:
                 low, high = item.ci95 or (None, None)
                 interval = "—" if low is None else f"[{100 * low:.1f}, {100 * high:.1f}] %"
@@ -199,7 +231,8 @@ def factor_bins_table(analysis: SweepAnalysis) -> Table:
                                  str(item.n), _csv(item.share), _csv(low), _csv(high)])
     return Table("factor_bins", "Each claim's share per bin of each factor", header, rows,
                  csv_header, csv_rows, "Numeric factors: equal-count bins at the quantiles of "
-                 "the usable scenarios; categorical: one bin per value.")
+                 "the usable scenarios; categorical: one bin per value; "
+                 f"{DUMMY_FACTOR!r}: the noise floor's factor, which no run uses.")
 
 
 def nearest_table(analysis: SweepAnalysis) -> Table:
