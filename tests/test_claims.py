@@ -23,8 +23,20 @@ from stsmc.pipeline.studies.claims import (
     share_of,
     sweep_table,
 )
-from stsmc.pipeline.studies.factors import analyse_sweep, slice_count
-from stsmc.pipeline.studies.figures import write_sweep_figures
+from stsmc.pipeline.studies.factors import (
+    DUMMY_FACTOR,
+    analyse_sweep,
+    dummy_values,
+    noise_floor,
+    slice_count,
+)
+from stsmc.pipeline.studies.figures import (
+    claim_figure,
+    edge_labels,
+    overlapping_texts,
+    sensitivity_map,
+    write_sweep_figures,
+)
 from stsmc.pipeline.studies.markdown import sweep_section_markdown, sweep_verdict
 from stsmc.pipeline.studies.tables import claims_document
 
@@ -219,6 +231,9 @@ def test_the_deciding_factor_is_found_from_the_bins():
     assert [(b.k, b.n) for b in effects["initial_error"].bins] == [(16, 16), (0, 16)]
     assert [b.n for b in effects["control_period"].bins] == [11, 11, 10]
     assert effects["control_period"].pawn_median < 0.1  # ≈ |6/11 − ½|: Ts does not decide it
+    assert decided.dummy.factor == DUMMY_FACTOR and len(decided.dummy.bins) == 2
+    assert effects["initial_error"].pawn_median > decided.dummy.pawn_median  # above the floor
+    assert decided.standing_out[0].factor == "initial_error"
     assert decided.sentence.startswith("depends most on initial_error")
     assert "100 % (16/16) with initial_error in [0.0107" in decided.sentence
     assert "0 % (0/16) with initial_error in [0.1" in decided.sentence
@@ -226,6 +241,145 @@ def test_the_deciding_factor_is_found_from_the_bins():
     always = analysis.factors["pairwise/esmc<tsmc/rms_error_m/certain"]
     assert always.sentence == ("holds in every usable scenario (32/32): no factor changes it "
                                "here")
+
+
+# --------------------------------------------------------------------------------- noise floor
+
+# The dummy's bound: at N = 128 (8 slices of m = 16) its PAWN median stays below twice the
+# chance distance of one slice, 2·sqrt(p(1 − p)/m), p the claim's share — at most 0.25, at
+# p = ½. A slice's |share − p| has standard deviation ≈ sqrt(p(1 − p)/m); the median of 8
+# exceeds 2 of them only if ≈ 4 slices do at once (each ≈ 5 %: ≈ 1e-4 together). These 600
+# seeded random claims come to at most 0.68 of the bound, 0.34 on average.
+FLOOR_SCENARIOS = 128
+
+
+def random_decisions(trial: int, share: float) -> dict[int, bool]:
+    rng = np.random.default_rng(np.random.SeedSequence(2020, spawn_key=(trial,)))
+    return {i: bool(v) for i, v in enumerate(rng.random(FLOOR_SCENARIOS) < share)}
+
+
+@pytest.mark.parametrize("share", [0.05, 0.2, 0.5])
+def test_a_dummy_factors_pawn_on_random_claims_stays_below_twice_the_chance_level(share):
+    floors, chance = [], []
+    for trial in range(200):
+        decisions = random_decisions(trial, share)
+        p = sum(decisions.values()) / FLOOR_SCENARIOS
+        if p in (0.0, 1.0):
+            continue
+        dummy = noise_floor(decisions, seed=trial)
+        assert [b.n for b in dummy.bins] == [16] * slice_count(FLOOR_SCENARIOS) == [16] * 8
+        level = math.sqrt(p * (1 - p) / 16)  # chance distance of a slice of 16
+        assert dummy.pawn_median <= 2 * level <= 0.25, (trial, p)
+        floors.append(dummy.pawn_median)
+        chance.append(level)
+    # and it is a floor, not a ceiling: typically ≈ 0.67 of the chance level (|N(0, σ)|'s median)
+    assert 0.4 < np.mean(floors) / np.mean(chance) < 1.0
+
+
+def test_the_dummy_is_drawn_per_scenario_from_the_seed_alone():
+    everything = dummy_values(range(128), seed=2018)
+    assert np.array_equal(dummy_values(range(128), seed=2018), everything)  # run to run
+    assert np.array_equal(dummy_values([5, 99, 3], seed=2018), everything[[5, 99, 3]])
+    assert not np.array_equal(dummy_values(range(128), seed=2019), everything)
+    assert 0.0 <= everything.min() and everything.max() < 1.0
+    decisions = random_decisions(0, 0.5)
+    assert noise_floor(decisions, 2018) == noise_floor(dict(reversed(decisions.items())), 2018)
+
+
+def test_no_factor_is_named_when_none_exceeds_the_noise_floor():
+    # 32 scenarios, the claim true in every third; the initial error ordered as the dummy
+    # itself (so sliced alike: the same PAWN, a tie, which is noise), Ts one value (PAWN 0)
+    dummy = dummy_values(range(32), SEED)
+    scenarios = []
+    for index in range(32):
+        worse = {} if index % 3 == 0 else {("hostsmc", "certain"): {"rms_error_m": 5.0}}
+        factors = {"initial_error": 0.01 + 0.9 * dummy[index], "control_period": 0.001}
+        scenarios.append(scenario_rows(index, values=worse, factors=factors))
+    found = analysis_of(*scenarios).factors["pairwise/hostsmc<esmc/rms_error_m/certain"]
+    effects = {e.factor: e for e in found.effects}
+    assert effects["initial_error"].pawn_median == found.dummy.pawn_median > 0.0
+    assert effects["control_period"].pawn_median == 0.0
+    assert found.standing_out == []
+    assert found.sentence.startswith("no factor stands out at this N: the largest PAWN median "
+                                     "(initial_error, ")
+
+
+# --------------------------------------------------------------------------------- figures
+
+
+def test_bin_edges_read_to_two_significant_digits_unless_neighbours_would_coincide():
+    assert edge_labels([0.0101, 0.0183, 0.0322, 0.0565, 0.1, 0.99]) == [
+        "0.01", "0.018", "0.032", "0.057", "0.1", "0.99"]
+    assert edge_labels([0.803, 1.17, 1.24, 1.3]) == ["0.8", "1.17", "1.24", "1.3"]
+    assert edge_labels([2.03, 19.6, 49.9, 123.4]) == ["2", "20", "50", "120"]
+
+
+def sweep_like_analysis():
+    """128 scenarios over the sweep's own factors (params.yaml's ranges and values), the
+    paper's three controllers with random errors: HOSTSMC's 3× when the initial error is large."""
+    from stsmc.pipeline.config import load_params
+
+    specs = {name: spec for name, spec in
+             load_params(Path(__file__).parents[1] / "params.yaml").to_dict()["sweep"]["factors"]
+             .items() if isinstance(spec, dict) and name not in ADDED_ONLY}
+    rng = np.random.default_rng(28)
+    scenarios = []
+    for index in range(128):
+        factors = {}
+        for name, spec in specs.items():
+            if spec["distribution"] == "choice":
+                factors[name] = spec["values"][int(rng.integers(len(spec["values"])))]
+            elif spec["distribution"] == "log_uniform":
+                factors[name] = float(np.exp(rng.uniform(np.log(spec["low"]),
+                                                         np.log(spec["high"]))))
+            else:
+                factors[name] = float(rng.uniform(spec["low"], spec["high"]))
+        values = {(c, k): {m: float(GOOD[c] * rng.lognormal(0.0, 0.5)) for m in CLAIM_METRICS}
+                  for c in CONTROLLER_NAMES for k in CONDITION_NAMES}
+        if factors["initial_error"] > 0.1:
+            values[("hostsmc", "certain")] = {m: 3 * v for m, v in
+                                              values[("hostsmc", "certain")].items()}
+        rows = scenario_rows(index, values=values, factors=factors)
+        scenarios.append(rows)
+    frame = pd.DataFrame([row for rows in scenarios for row in rows])
+    metadata = {"factors": list(specs), "sweep": {"factors": specs, "duration": 2.0}}
+    return analyse_sweep(sweep_table(frame, metadata, Path("like-the-sweep.parquet")),
+                         steady_state_from_s=1.0)
+
+
+ADDED_ONLY = ("computed_torque_bandwidth", "boundary_layer_gain_margin", "boundary_layer_width")
+
+
+def test_no_text_of_a_claim_figure_or_the_map_overlaps_another():
+    import matplotlib.style
+
+    analysis = sweep_like_analysis()
+    with matplotlib.style.context("default"):
+        for name in ("paper/error_ranking", "ranking/rms_error_m/certain"):
+            factors = analysis.factors[name]
+            assert len(factors.effects) == 22  # the paper's factors, and the dummy drawn last
+            figure = claim_figure(analysis.result(name), factors)
+            assert overlapping_texts(figure) == [], name
+            labels = [t.get_text() for axis in figure.axes for t in axis.get_xticklabels()]
+            assert not any("n=" in label or "[" in label for label in labels)  # edges, no n
+            titles = [axis.get_title() for axis in figure.axes if axis.get_visible()]
+            assert len(titles) == 23 and titles[-1].startswith("dummy: no run uses it")
+            assert all(title.count("per bin") == 1 for title in titles)  # n once per panel
+            legend = [t.get_text() for t in figure.legends[0].get_texts()]
+            assert sum(text.startswith("holds overall") for text in legend) == 1  # labelled once
+        chosen = [r for r in analysis.results if not r.claim.steady_state]
+        figure = sensitivity_map(chosen, analysis, "What decides each claim (whole run)")
+        assert overlapping_texts(figure) == []
+        assert figure.axes[0].get_xticklabels()[-1].get_text() == "dummy (noise floor)"
+
+
+def test_overlapping_texts_finds_labels_drawn_into_each_other():
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(2, 1))
+    axis = figure.subplots()
+    axis.set_xticks(range(5), [f"[0.0{i}01, 0.0{i}83)" for i in range(5)], fontsize=8)
+    assert any("overlaps" in text for text in overlapping_texts(figure))
 
 
 # --------------------------------------------------------------------------------- the paper

@@ -185,11 +185,17 @@ def sensitivity_map(results: Sequence[ClaimResult], analysis: SweepAnalysis,
     noise = np.array([[not found.above_floor(e) for e in found.effects] + [False]
                       for found in rows], dtype=bool).reshape(values.shape)
     columns = len(factors) + 1
-    width, height = 3.5 + 0.5 * columns, 2.6 + 0.18 * len(names)  # inches
+    column_names = [*factors, "dummy (noise floor)"]
+    # margins in inches: the claim names at 6 pt and the upright factor names at 7 pt as wide
+    # as they are drawn, the colour bar and its label (≈ 0.9 in), a 2-line title
+    # (+ 10 %: Agg's hinting at FIGURE_DPI draws a little wider than the outlines)
+    left, bottom = 0.2 + 1.1 * text_width(names, 6), 0.25 + 1.1 * text_width(column_names, 7)
+    right, top = 1.05, 0.6
+    width, height = left + 0.5 * columns + right, top + bottom + 0.18 * len(names)
     figure = Figure(figsize=(width, height))
     axis = figure.subplots()
-    top = float(np.nanmax(values, initial=0.0)) or 1.0  # the colours: up to the largest index
-    norm, cmap = Normalize(0.0, top), matplotlib.colormaps["viridis"]
+    largest = float(np.nanmax(values, initial=0.0)) or 1.0  # the colours: up to the largest
+    norm, cmap = Normalize(0.0, largest), matplotlib.colormaps["viridis"]
     image = cmap(norm(np.nan_to_num(values)))
     image[noise] = BELOW_FLOOR
     image[np.isnan(values)] = (1.0, 1.0, 1.0, 1.0)
@@ -199,11 +205,8 @@ def sensitivity_map(results: Sequence[ClaimResult], analysis: SweepAnalysis,
         axis.text(column, row, f"{value:.2f}", ha="center", va="center", fontsize=5,
                   color="white" if norm(value) < 0.6 else "black")
     axis.axvline(len(factors) - 0.5, color="white", lw=3)  # the dummy apart
-    axis.set_xticks(range(columns), [*factors, "dummy (noise floor)"], rotation=90, fontsize=7)
+    axis.set_xticks(range(columns), column_names, rotation=90, fontsize=7)
     axis.set_yticks(range(len(names)), names, fontsize=6)
-    # fixed margins in inches: the claim names (≈ 3 in at 6 pt), the upright factor names
-    # (≈ 1.8 in at 7 pt), the colour bar and its label (≈ 0.9 in), a 2-line title
-    left, right, bottom, top = 3.1, 1.05, 1.95, 0.6
     figure.subplots_adjust(left=left / width, right=1 - right / width, bottom=bottom / height,
                            top=1 - top / height)
     bar = figure.add_axes((1 - 0.85 / width, bottom / height, 0.14 / width,
@@ -212,6 +215,16 @@ def sensitivity_map(results: Sequence[ClaimResult], analysis: SweepAnalysis,
     axis.set_title(f"{title}\ngrey: at or below the claim's dummy factor (the noise floor), not "
                    "told from chance at this N; numbers: the indices above it", fontsize=8.5)
     return figure
+
+
+def text_width(texts: Sequence[str], size: float) -> float:
+    """The widest of `texts` as drawn at `size` points, in inches (0 for none)."""
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.textpath import text_to_path
+
+    font = FontProperties(size=size)
+    return max((text_to_path.get_text_width_height_descent(text, font, ismath=False)[0]
+                for text in texts), default=0.0) / 72
 
 
 def _sensitivity_map(results: Sequence[ClaimResult], analysis: SweepAnalysis, title: str,
