@@ -22,13 +22,15 @@ Noise floor: a dummy factor (`DUMMY_FACTOR`) that no run uses — uniform on [0,
 scenario from `SeedSequence((sweep seed, DUMMY_STREAM), spawn_key=(i,))`, so scenario i's value
 depends on the seed and i alone — is sliced and scored by the very computation of a numeric
 factor (`_numeric_effect`). Its PAWN median is what chance alone gives at this N (the
-dummy-parameter threshold: Zadeh et al. 2017; Puy, Lo Piano & Saltelli 2020 on how often PAWN
-screens wrongly at small N). A factor stands out only when its median exceeds the dummy's
-(`above_floor`); "what decides it" names none otherwise. One dummy is one draw of that
-noise: a factor no run uses would exceed it about half the time, so above the floor is
-necessary for a factor to matter, not sufficient — the bins' intervals say the rest. A
-categorical factor of v values is conditioned on v ≤ S larger slices, whose chance distances
-are smaller: against the numeric dummy it is judged conservatively.
+dummy-parameter threshold: Khorashadi Zadeh et al. 2017, Environ. Model. Softw. 91; Puy, Lo
+Piano & Saltelli 2020, ibid. 127, on how often PAWN screens wrongly at small N). A factor stands
+out only when its median exceeds the dummy's (`above_floor`); "what decides it" names none
+otherwise. One dummy is one draw of that noise: on seeded random claims at N = 128 a second
+factor no run uses exceeds it 28–47 % of the time (share 0.05–0.5), and one of 22 such factors
+does in 43–91 % of claims. Above the floor is thus necessary for a factor to matter, not
+sufficient — the bins' intervals say the rest. A categorical factor of v values is conditioned
+on v ≤ S larger slices, whose chance distances are smaller: against the numeric dummy it is
+judged conservatively.
 """
 
 from __future__ import annotations

@@ -8,7 +8,8 @@ Read at the size they are committed at (FIGURE_DPI): a numeric factor's bins are
 their edges, with 2 significant digits (more only where two edges would read the same), at the
 boundaries between the bars and upright; the scenarios per bin once per panel; the overall
 share's line once, in the legend. `overlapping_texts` finds any text that overlaps another or
-leaves the figure (the tests ask it of every figure)."""
+leaves the figure (the tests ask it of a claim figure and the map of a table like the
+sweep's)."""
 
 from __future__ import annotations
 
@@ -105,7 +106,7 @@ def _share_axes(axis, effect: FactorEffect, factors: ClaimFactors, overall: floa
                         rotation=90)
     else:  # categorical: each value under its bar, upright when they would not fit across
         labels = [b.label for b in bins]
-        across = sum(len(text) for text in labels) * 6.5 * 0.6 / 72 < 0.85 * PANEL_W
+        across = text_width(labels, 6.5) < 0.85 * PANEL_W / max(1, len(labels))
         axis.set_xticks(positions, labels, fontsize=6.5, rotation=0 if across else 90)
     axis.tick_params(axis="x", length=2, pad=1.5)
     # the index against the noise floor, 3 decimals (PAWN of a 0/1 outcome moves in steps of
