@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -31,6 +30,7 @@ from stsmc.cli import (
     tune,
 )
 from stsmc.cli.common import fail
+from stsmc.pipeline.shutdown import collect_and_freeze
 
 
 @contextmanager
@@ -84,8 +84,7 @@ def main() -> None:
         # made at import (0.25–0.3 s of a command's wall time, measured on 2 cores). One
         # collection here, so that garbage's finalizers still run, then the rest frozen out of
         # the shutdown's collections: 0.09 s in all.
-        gc.collect()
-        gc.freeze()
+        collect_and_freeze()
 
 
 if __name__ == "__main__":

@@ -244,10 +244,9 @@ class LocalWorkerSetup(WorkerPlugin):
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
     def teardown(self, worker: Any) -> None:
-        import gc
+        from stsmc.pipeline.shutdown import collect_and_freeze
 
-        gc.collect()
-        gc.freeze()
+        collect_and_freeze()
 
 
 # A local cluster as light as it can be on the cores its workers simulate on. Dask's own
