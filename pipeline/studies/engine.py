@@ -232,8 +232,9 @@ class LocalWorkerSetup(WorkerPlugin):
     `setup` runs on the worker's event loop, in its main thread, also for a worker the nanny
     restarts. `teardown`, as the worker closes: the cluster's close waits for its processes
     to exit, and Python's shutdown would run full garbage collections over every object Drake,
-    numba and distributed made (closing a 2-worker cluster: 0.41–0.57 s, measured; 0.05 s
-    with this), so one collection there (finalizers still run), the rest frozen out of them."""
+    numba and distributed made, so one collection there (finalizers still run), the rest frozen
+    out of them (`shutdown.collect_and_freeze`). Measured: closing a 2-worker local
+    cluster 0.41–0.57 s without it, 0.14–0.18 s with it."""
 
     name = "stsmc-local-worker"
 
