@@ -42,6 +42,7 @@ import hashlib
 import json
 import logging
 import re
+import signal
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -239,8 +240,6 @@ class LocalWorkerSetup(WorkerPlugin):
     name = "stsmc-local-worker"
 
     def setup(self, worker: Any) -> None:
-        import signal
-
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
@@ -271,9 +270,6 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 def _local_cluster(workers: int):
-    import logging
-    import signal
-
     import dask
     from distributed import LocalCluster
 
@@ -375,7 +371,6 @@ def _completed(client: Any, futures: Mapping[Any, int], task: str) -> Iterator[t
     """(key, result) of each future as it finishes. SIGINT / SIGTERM only set a flag here (a
     handler that raised could land inside Dask's event-loop thread and be lost — seen: Ctrl-C
     had no effect); the loop wakes every 0.1 s and raises `Interrupted` in the main thread."""
-    import signal
     from concurrent.futures import CancelledError
 
     from distributed import as_completed
