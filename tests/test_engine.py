@@ -60,6 +60,16 @@ def test_resume_keeps_the_parts_and_computes_only_the_rest(resumed) -> None:
     assert resumed["again_counts"] == (4, 2)  # 0–3 kept; 4 (removed) and 5 computed
 
 
+def test_a_total_learnt_as_the_study_goes_is_given_to_run(resumed) -> None:
+    calls: list[tuple[int, int]] = []  # every task kept: no client is started
+    with Session(store(resumed["folder"]), resume=True, total=2,
+                 progress=lambda *a: calls.append(a)) as session:
+        session.run(doubled([0, 1]))
+        session.run(doubled([2, 3, 4]), total=6)
+        session.run(doubled([5]))  # the total given stays
+    assert calls == [(2, 2), (5, 6), (6, 6)]
+
+
 def test_another_studys_parts_are_refused_in_one_line(resumed) -> None:
     other = store(resumed["folder"], {**IDENTITY, "source_hash": "xyz"})
     with pytest.raises(StudyError, match="another search's runs") as refused:

@@ -412,7 +412,8 @@ class Session:
     store's finished tasks (read on entering; another study's parts refuse it there, before
     anything connects); without it the store's old parts are removed once the engine is up.
     `progress(done, total)` after the kept tasks of each batch and after each computed one;
-    `total` is the study's task count if known (else the tasks of the batches so far).
+    `total` is the study's task count if known (else the tasks of the batches so far); a study
+    that learns it only as it goes (a search's re-runs of its front) gives it to `run`.
     `kept` and `computed` count the session's tasks so far."""
 
     def __init__(self, store: PartStore, *, scheduler: str | None = None, workers: int = 1,
@@ -420,7 +421,7 @@ class Session:
                  progress: Progress | None = None, total: int | None = None):
         self.store, self.scheduler, self.workers = store, scheduler, workers
         self.connect_timeout_s, self.resume = connect_timeout_s, resume
-        self.progress, self.total = progress, total
+        self.progress, self._total = progress, total
         self.kept = self.computed = 0
         self._stored: dict[int, Any] = {}
         self._delivered: set[int] = set()
@@ -467,8 +468,9 @@ class Session:
         if self.progress:
             self.progress(self.kept + self.computed, total)
 
-    def run(self, tasks: Sequence[Task]) -> dict[int, Any]:
-        """{key: result} of every task, in `tasks`' order (module docstring)."""
+    def run(self, tasks: Sequence[Task], *, total: int | None = None) -> dict[int, Any]:
+        """{key: result} of every task, in `tasks`' order (module docstring). `total`, if
+        given, is the study's task count from this batch on (the progress callback's)."""
         keys = [task.key for task in tasks]
         again = sorted({k for k, n in Counter(keys).items() if n > 1} | (set(keys) & self._delivered))
         if again:
@@ -476,7 +478,9 @@ class Session:
         results = {key: self._stored.pop(key) for key in keys if key in self._stored}
         self.kept += len(results)
         todo = [task for task in tasks if task.key not in results]
-        total = self.total or len(self._delivered) + len(tasks)
+        if total is not None:
+            self._total = total
+        total = self._total or len(self._delivered) + len(tasks)
         self._report(total)
         if todo:
             client = self._client()

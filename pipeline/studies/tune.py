@@ -292,11 +292,10 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
 
     uncertain_total = len(searches) * (tune.trials + 1)
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
-                 resume=resume, progress=progress, total=None) as session:
+                 resume=resume, progress=progress, total=uncertain_total) as session:
         # the rule-designed point of every search first (the file's own margins)
         rule_tasks = {id(s): task(s, RULE_TRIAL, rule_design(params, s.controller), "uncertain")
                       for s in searches}
-        session.total = uncertain_total
         rule_results = session.run(list(rule_tasks.values()))
         rules = {id(s): rule_results[rule_tasks[id(s)].key] for s in searches}
         for batch in range(batches):
@@ -325,8 +324,8 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                     certain_tasks.append((s, t["trial"], task(s, t["trial"], t["design"], "certain")))
             certain_tasks.append((s, RULE_TRIAL, task(s, RULE_TRIAL, rule_design(params, s.controller),
                                                        "certain")))
-        session.total = uncertain_total + len(certain_tasks)
-        certain = session.run([t for *_, t in certain_tasks])
+        certain = session.run([t for *_, t in certain_tasks],
+                              total=uncertain_total + len(certain_tasks))
         certain = {t.key: _checked(certain[t.key], t, store) for *_, t in certain_tasks}
         rules = {key: _checked(value, rule_tasks[key], store) for key, value in rules.items()}
         kept, computed = session.kept, session.computed
