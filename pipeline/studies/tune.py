@@ -273,6 +273,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     out = Path(out)
     controllers = [c for c in controller_names() if c in tune.controllers]
     spaces = {c: search_space(params, c) for c in controllers}
+    rule_designs = {c: rule_design(params, c) for c in controllers}  # the same on every setup
     data, source = params.to_dict(), params.source or "<params>"
     store = PartStore(out / PARTS_DIR, store_identity(params, setups), format=JsonFormat(),
                       task="trial", study="tune")
@@ -294,7 +295,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
                  resume=resume, progress=progress, total=uncertain_total) as session:
         # the rule-designed point of every search first (the file's own margins)
-        rule_tasks = {id(s): task(s, RULE_TRIAL, rule_design(params, s.controller), "uncertain")
+        rule_tasks = {id(s): task(s, RULE_TRIAL, rule_designs[s.controller], "uncertain")
                       for s in searches}
         rule_results = session.run(list(rule_tasks.values()))
         rules = {id(s): rule_results[rule_tasks[id(s)].key] for s in searches}
@@ -322,14 +323,14 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                 t["on_front"] = bool(front)
                 if front:
                     certain_tasks.append((s, t["trial"], task(s, t["trial"], t["design"], "certain")))
-            certain_tasks.append((s, RULE_TRIAL, task(s, RULE_TRIAL, rule_design(params, s.controller),
+            certain_tasks.append((s, RULE_TRIAL, task(s, RULE_TRIAL, rule_designs[s.controller],
                                                        "certain")))
         certain = session.run([t for *_, t in certain_tasks],
                               total=uncertain_total + len(certain_tasks))
         certain = {t.key: _checked(certain[t.key], t, store) for *_, t in certain_tasks}
         rules = {key: _checked(value, rule_tasks[key], store) for key, value in rules.items()}
         kept, computed = session.kept, session.computed
-    rows = _rows(params, searches, rules, certain_tasks, certain)
+    rows = _rows(searches, rule_designs, rules, certain_tasks, certain)
     path = write_trials(out / TRIALS_FILE, rows, params, setups)
     store.remove()
     return TuneResult(path=path, rows=len(rows), kept=kept, computed=computed,
@@ -348,12 +349,13 @@ def _checked(result: Mapping[str, Any], task: Task, store: PartStore) -> dict[st
     return result
 
 
-def _rows(params: Params, searches: Sequence[_Search], rules: Mapping[int, Any],
-          certain_tasks: Sequence[tuple[_Search, int, Task]], certain: Mapping[int, Any]):
+def _rows(searches: Sequence[_Search], rule_designs: Mapping[str, dict[str, Any]],
+          rules: Mapping[int, Any], certain_tasks: Sequence[tuple[_Search, int, Task]],
+          certain: Mapping[int, Any]):
     certain_by = {(id(s), trial): certain[t.key] for s, trial, t in certain_tasks}
     rows = []
     for s in searches:
-        entries = [{"trial": RULE_TRIAL, "design": rule_design(params, s.controller),
+        entries = [{"trial": RULE_TRIAL, "design": rule_designs[s.controller],
                     "result": rules[id(s)], "on_front": False}] + s.trials
         for entry in entries:
             base = {"setup": s.setup, "controller": s.controller, "trial": entry["trial"],
