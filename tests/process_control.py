@@ -1,6 +1,7 @@
 """What the tests that start stsmc as a process share: waiting for a condition, and stopping
 the process once it holds (a signal to its group, as Ctrl-C in a terminal, or to it alone),
-always leaving no process behind (`from tests.process_control import …`)."""
+always leaving no process behind; a study interrupted, then resumed (`from
+tests.process_control import …`)."""
 
 from __future__ import annotations
 
@@ -57,3 +58,28 @@ def signal_when(process: subprocess.Popen, ready: Callable[[], bool], what: str,
             process.send_signal(signum)
 
     return act_when(process, ready, what, send, timeout=timeout, exit_timeout=exit_timeout)[1]
+
+
+def interrupt_then_resume(args: list[str], resume: Callable[[], subprocess.CompletedProcess],
+                          finished: Callable[[], int], at_least: int, what: str, *,
+                          signum: int = signal.SIGINT, to_group: bool = True,
+                          timeout: float = 180,
+                          stopped: Callable[[str], None] | None = None,
+                          ) -> tuple[str, int, subprocess.CompletedProcess]:
+    """A study (`args`, started from /) sent `signum` (`signal_when`) once `finished()` — the
+    count of its part files — reaches `at_least` (`what` names them for a timeout), must stop
+    with exit code 128 + signum and no traceback; `stopped(stderr)` checks what it left, then
+    `resume()` (the same study with --resume) must succeed, saying it kept those parts.
+    Returns (the interrupted study's stderr, the parts it kept, the resumed process)."""
+    process = start(args, cwd="/")
+    stderr = signal_when(process, lambda: finished() >= at_least, what, signum=signum,
+                         to_group=to_group, timeout=timeout)
+    assert process.returncode == 128 + signum, stderr
+    assert "Traceback" not in stderr, stderr
+    if stopped is not None:
+        stopped(stderr)
+    kept = finished()
+    resumed = resume()
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{kept} kept" in resumed.stdout, resumed.stdout
+    return stderr, kept, resumed

@@ -25,7 +25,7 @@ from stsmc.pipeline.studies.calibrate import (
     evaluated,
     read_calibration_table,
 )
-from tests.process_control import signal_when, start
+from tests.process_control import interrupt_then_resume
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
@@ -114,15 +114,14 @@ def test_one_worker_gives_the_same_bytes(study, tmp_path) -> None:
 def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
     params, reference = study
     out = tmp_path / "interrupted"
-    process = start(calibrate_args(params, out, "--workers", "1"), cwd="/")
+
+    def stopped(stderr: str) -> None:
+        assert not (out / TRIALS_FILE).exists()
+
     # past the warm start, inside the first search batch
-    stderr = signal_when(process, lambda: len(parts(out)) >= 4, "4 finished setups")
-    assert process.returncode == 130, stderr
-    assert "Traceback" not in stderr and not (out / TRIALS_FILE).exists()
-    kept = len(parts(out))
-    resumed = run_cli(*calibrate_args(params, out, "--workers", "2", "--resume"))
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"{kept} kept" in resumed.stdout
+    interrupt_then_resume(calibrate_args(params, out, "--workers", "1"),
+                          lambda: run_cli(*calibrate_args(params, out, "--workers", "2", "--resume")),
+                          lambda: len(parts(out)), 4, "4 finished setups", stopped=stopped)
     same_tables(out, reference)
 
 

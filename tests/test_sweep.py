@@ -36,7 +36,7 @@ from stsmc.pipeline.studies.scenarios import (
 )
 from stsmc.pipeline.studies.sweep import RUNS_FILE, read_sweep_metadata
 from tests.conftest import edited_params
-from tests.process_control import act_when, signal_when, start
+from tests.process_control import act_when, interrupt_then_resume, start
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -272,26 +272,27 @@ def test_one_worker_gives_the_same_table_bit_for_bit(reference_table, tmp_path) 
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
 
 
-@pytest.mark.parametrize(("signum", "exit_code", "to_group"),
-                         [(signal.SIGINT, 130, True), (signal.SIGTERM, 143, False)],
+@pytest.mark.parametrize(("signum", "to_group"),  # exit codes 130, 143: 128 + signum
+                         [(signal.SIGINT, True), (signal.SIGTERM, False)],
                          ids=["SIGINT-to-group", "SIGTERM-to-parent"])
 def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
-    reference_table, tmp_path, signum, exit_code, to_group
+    reference_table, tmp_path, signum, to_group
 ) -> None:
     out = tmp_path / "interrupted"
-    process = start(sweep_args(out, "--workers", "1"), cwd="/")
-    # to the group as Ctrl-C in a terminal: every process of the group
-    stderr = signal_when(process, lambda: len(parts(out)) >= 1, "the first finished scenario",
-                         signum=signum, to_group=to_group, timeout=120)
-    assert process.returncode == exit_code, stderr
-    assert "Traceback" not in stderr and "interrupted" in stderr
-    finished = parts(out)
-    assert 1 <= len(finished) < SCENARIOS
-    assert not (out / RUNS_FILE).exists()
-    assert sorted(p.name for p in out.rglob("*") if p.is_file()) == [p.name for p in finished]
-    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"({SCENARIOS - len(finished)} scenarios computed now, {len(finished)} kept)" in resumed.stdout
+
+    def stopped(stderr: str) -> None:
+        assert "interrupted" in stderr
+        finished = parts(out)
+        assert 1 <= len(finished) < SCENARIOS
+        assert not (out / RUNS_FILE).exists()
+        assert sorted(p.name for p in out.rglob("*") if p.is_file()) == [p.name for p in finished]
+
+    # SIGINT to the group as Ctrl-C in a terminal (every process of it), SIGTERM to the parent
+    _, kept, resumed = interrupt_then_resume(
+        sweep_args(out, "--workers", "1"), lambda: run_sweep_cli(out, "--workers", "2", "--resume"),
+        lambda: len(parts(out)), 1, "the first finished scenario", signum=signum,
+        to_group=to_group, timeout=120, stopped=stopped)
+    assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
     assert not (out / "parts").exists()
 

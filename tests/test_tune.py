@@ -19,7 +19,7 @@ import yaml
 
 from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials
 from tests.conftest import edited_params
-from tests.process_control import act_when, signal_when, start
+from tests.process_control import act_when, interrupt_then_resume, start
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
@@ -97,16 +97,14 @@ def test_one_worker_gives_the_same_bytes(reference, tmp_path) -> None:
 
 def test_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
     out = tmp_path / "interrupted"
-    process = start(tune_args(out, "--workers", "1"), cwd="/")
+
+    def stopped(stderr: str) -> None:
+        assert not (out / TRIALS_FILE).exists()
+
     # past the rule points, inside the first batch; SIGINT to the group, as Ctrl-C
-    stderr = signal_when(process, lambda: len(parts(out)) >= 8, "8 finished trials")
-    assert process.returncode == 130, stderr
-    assert "Traceback" not in stderr
-    kept = len(parts(out))
-    assert not (out / TRIALS_FILE).exists()
-    resumed = run_tune_cli(out, "--workers", "2", "--resume")
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"{kept} kept" in resumed.stdout
+    interrupt_then_resume(tune_args(out, "--workers", "1"),
+                          lambda: run_tune_cli(out, "--workers", "2", "--resume"),
+                          lambda: len(parts(out)), 8, "8 finished trials", stopped=stopped)
     assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
 
 
