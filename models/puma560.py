@@ -5,7 +5,8 @@ Everything else in stsmc gets the robot from here:
 - `add_puma_to_builder` / `build_plant` / `add_puma` parse `puma560.urdf` (Corke &
   Armstrong-Hélouvry's parameters as Corke's Robotics Toolbox ships them, see the URDF and
   README.md beside this file) and apply a `PlantVariation` (payload, link-mass scale) for the
-  true plant of the uncertain condition.
+  true plant of the uncertain condition. The file is read (and a link-mass scale applied to
+  it) once per process (`model_urdf_text`); each plant is still parsed from that text.
 - `DrakeDynamics` is the `stsmc.pipeline.interfaces.DynamicsModel` on its own plant/context
   (the controller's nominal model M₀, C₀, g₀, or a true-plant model for computing λ).
 - `paper_wrist_position` is the paper's forward kinematics (eq. 32–34) used by the metrics.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -121,10 +123,19 @@ class PlantVariation:
         return self.payload_mass == 0.0 and self.link_mass_scale == 1.0
 
 
+@lru_cache(maxsize=8)  # a sweep's scenarios each have their own scale: only the last few kept
+def model_urdf_text(link_mass_scale: float = 1.0) -> str:
+    """The model file's URDF, read once per process; with a link-mass scale ≠ 1, with the
+    mass and inertia of links 2–6 multiplied by it (`_scaled_urdf_text`, once per scale)."""
+    if link_mass_scale == 1.0:
+        return MODEL_PATH.read_text(encoding="utf-8")
+    return _scaled_urdf_text(link_mass_scale)
+
+
 def _scaled_urdf_text(scale: float) -> str:
     """The URDF with the mass and inertia of links 2–6 multiplied by `scale`."""
     ET.register_namespace("drake", "http://drake.mit.edu")
-    root = ET.parse(MODEL_PATH).getroot()
+    root = ET.fromstring(model_urdf_text())
     for link in root.iter("link"):
         if link.get("name") not in LINK_NAMES[1:]:
             continue
@@ -155,10 +166,8 @@ def add_puma(
     variation = variation or PlantVariation()
     parser = Parser(plant)
     parser.SetStrictParsing()
-    if variation.link_mass_scale == 1.0:
-        (model,) = parser.AddModels(str(MODEL_PATH))
-    else:
-        (model,) = parser.AddModelsFromString(_scaled_urdf_text(variation.link_mass_scale), "urdf")
+    # the text read (and scaled) once per process; Drake parses it into each plant
+    (model,) = parser.AddModelsFromString(model_urdf_text(variation.link_mass_scale), "urdf")
     if variation.payload_mass > 0.0:
         payload = plant.AddRigidBody("payload", model, _payload_spatial_inertia(variation))
         plant.WeldFrames(
@@ -407,6 +416,7 @@ __all__ = [
     "joint_limits_rad",
     "link_side_coulomb_friction",
     "link_side_viscous_friction",
+    "model_urdf_text",
     "paper_wrist_position",
     "output_position",
     "PAPER_JOINT_SIGNS",

@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -29,7 +30,7 @@ from stsmc.models.puma560 import (
     build_plant,
     output_position,
 )
-from stsmc.models.rigid_body import CompiledDynamics
+from stsmc.models.rigid_body import CompiledDynamics, KinematicTree
 from stsmc.pipeline.config import MeasurementConfig, Params, UncertaintyConfig
 from stsmc.pipeline.controllers.compiled import (
     POSITION,
@@ -144,8 +145,15 @@ class TrueUncertainty:
 
 def compiled_model(variation: PlantVariation | None = None) -> CompiledDynamics:
     """The PUMA 560 (nominal, or a true plant) as compiled rigid-body dynamics, read off its
-    Drake plant."""
-    return CompiledDynamics.from_plant(build_plant(variation=variation))
+    Drake plant — once per process and variation (`_kinematic_tree`): every run's own model
+    holds its own copy of those arrays."""
+    tree = _kinematic_tree(variation or PlantVariation())
+    return CompiledDynamics(KinematicTree(*(array.copy() for array in tree.arrays())))
+
+
+@lru_cache(maxsize=8)  # the nominal model, and the last few true plants (λ of a run)
+def _kinematic_tree(variation: PlantVariation) -> KinematicTree:
+    return KinematicTree.from_plant(build_plant(variation=variation))
 
 
 class Measurement:
