@@ -1,0 +1,60 @@
+"""`Params`: the whole parameter file, one typed section a field, its canonical dict and hash."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from stsmc.pipeline.config.controllers import PLUGIN_SECTIONS, ControllersConfig
+from stsmc.pipeline.config.report import ReportConfig
+from stsmc.pipeline.config.simulation import (
+    ConditionsConfig,
+    ReferenceConfig,
+    RunConfig,
+    SimulationConfig,
+)
+from stsmc.pipeline.config.studies import CalibrateConfig, SweepConfig, TuneConfig
+
+SIMULATION_SECTIONS = ("simulation", "reference", "conditions", "controllers")
+
+
+@dataclass(frozen=True)
+class Params:
+    run: RunConfig
+    simulation: SimulationConfig
+    reference: ReferenceConfig
+    conditions: ConditionsConfig
+    controllers: ControllersConfig
+    report: ReportConfig
+    sweep: SweepConfig
+    tune: TuneConfig
+    calibrate: CalibrateConfig
+    source: str = field(default="", compare=False)  # the file it came from (for messages)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as the YAML file writes them (loads back to an equal Params)."""
+        data = dataclasses.asdict(self)
+        data.pop("source")
+        factors = self.sweep.factors
+        data["sweep"]["factors"] = {name: factors.spec(name).to_json() for name in factors.names()}
+        data["controllers"].update(data["controllers"].pop(PLUGIN_SECTIONS))
+        return data
+
+    def simulation_dict(self) -> dict[str, Any]:
+        """The sections every simulation reads (and DVC's simulate stages declare): one run's
+        log depends on exactly these, not on `run` (which runs to start) or `report`.
+        Gains are designed jointly for the three controllers from shared bounds, so a run
+        reads the whole `controllers` section."""
+        data = self.to_dict()
+        return {key: data[key] for key in SIMULATION_SECTIONS}
+
+    def hash(self) -> str:
+        """sha256 of the simulation sections (canonical JSON), first 16 hex digits."""
+        blob = json.dumps(self.simulation_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def replace(self, **sections: Any) -> Params:
+        return dataclasses.replace(self, **sections)

@@ -1,0 +1,14 @@
+"""The `report` section: the metrics' settings (chattering cutoff, reaching band, steady state)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from stsmc.pipeline.config.base import _nonneg, _positive
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    chattering_cutoff_hz: float = field(metadata=_positive())  # Hz, above it torque power is chatter
+    reaching_band: float = field(metadata=_positive())  # rad/s, |S| within it counts as reached
+    steady_state_from_s: float = field(metadata=_nonneg())  # s, start of the "steady-state" errors

@@ -1,0 +1,226 @@
+"""The sections of the studies over many runs: `sweep` (the scenario space: its factors, each a
+`FactorSpec`, and the torque-limit sets), `tune` and `calibrate`."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from stsmc.pipeline.config.base import ParamsError, _check_number, _nonneg, _positive, vec
+
+PLUGIN_FACTORS = "plugin_factors"  # the field of FactorsConfig holding registered plugins' design factors
+
+
+FACTOR_DISTRIBUTIONS = ("fixed", "uniform", "log_uniform", "choice")
+
+
+@dataclass(frozen=True)
+class FactorSpec:
+    """One factor of the scenario space (SPEC §7): a fixed value (a plain YAML value), or
+    `{distribution: uniform | log_uniform, low: a, high: b}` or `{distribution: choice,
+    values: [...]}`. What a value may be comes from the field's metadata: `choices` (allowed
+    strings; `open_choices`: any string, checked against names defined elsewhere in the file
+    by `validate_sweep`) or number bounds (`min`, `max`, `min_exclusive`)."""
+
+    distribution: str  # one of FACTOR_DISTRIBUTIONS
+    low: float | None = None  # uniform / log_uniform
+    high: float | None = None
+    values: tuple[Any, ...] = ()  # choice (in order), or (value,) when fixed
+
+    @property
+    def varies(self) -> bool:
+        return self.distribution != "fixed"
+
+    def value_at(self, u: float) -> Any:
+        """The factor's value at a unit-cube coordinate u ∈ [0, 1) (ignored when fixed)."""
+        if self.distribution == "fixed":
+            return self.values[0]
+        if self.distribution == "choice":
+            return self.values[min(int(u * len(self.values)), len(self.values) - 1)]
+        if self.distribution == "uniform":
+            return self.low + u * (self.high - self.low)
+        return math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+
+    @property
+    def largest(self) -> Any:
+        """The largest value the factor can take (numbers only)."""
+        if self.distribution in ("uniform", "log_uniform"):
+            return self.high
+        return max(self.values)
+
+    def to_json(self) -> Any:
+        if self.distribution == "fixed":
+            return self.values[0]
+        if self.distribution == "choice":
+            return {"distribution": "choice", "values": list(self.values)}
+        return {"distribution": self.distribution, "low": self.low, "high": self.high}
+
+    @classmethod
+    def from_params(cls, data: Any, key: str, meta: dict[str, Any], src: str) -> FactorSpec:
+        if not isinstance(data, dict):
+            return cls("fixed", values=(cls._value(data, key, meta, src),))
+        allowed = {"distribution", "low", "high", "values"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ParamsError(f"{src}: unknown key '{key}.{unknown[0]}' (allowed: distribution, "
+                              "low, high for uniform / log_uniform; distribution, values for choice)")
+        distribution = data.get("distribution")
+        if distribution not in FACTOR_DISTRIBUTIONS[1:]:
+            raise ParamsError(f"{src}: {key}.distribution must be one of: uniform, log_uniform, "
+                              f"choice; got {distribution!r}")
+        if distribution == "choice":
+            if set(data) != {"distribution", "values"}:
+                raise ParamsError(f"{src}: {key}: a choice takes exactly 'values' (a list)")
+            values = data["values"]
+            if not isinstance(values, list) or not values:
+                raise ParamsError(f"{src}: {key}.values must be a non-empty list, got {values!r}")
+            if len(set(map(repr, values))) != len(values):
+                raise ParamsError(f"{src}: {key}.values has repeated entries: {values!r}")
+            return cls("choice", values=tuple(
+                cls._value(v, f"{key}.values[{i}]", meta, src) for i, v in enumerate(values)))
+        if "choices" in meta:
+            raise ParamsError(f"{src}: {key} takes a fixed value or a choice, not a {distribution} range")
+        if set(data) != {"distribution", "low", "high"}:
+            raise ParamsError(f"{src}: {key}: a {distribution} range takes exactly 'low' and 'high'")
+        low = cls._value(data["low"], f"{key}.low", meta, src)
+        high = cls._value(data["high"], f"{key}.high", meta, src)
+        if not low < high:
+            raise ParamsError(f"{src}: {key}: the range is empty or inverted (low {low:g} must be "
+                              f"< high {high:g}; for one value write it without a distribution)")
+        if distribution == "log_uniform" and not low > 0:
+            raise ParamsError(f"{src}: {key}: a log_uniform range must lie above 0, got low {low:g}")
+        return cls(distribution, low=low, high=high)
+
+    @staticmethod
+    def _value(value: Any, key: str, meta: dict[str, Any], src: str) -> Any:
+        if value is None and meta.get("nullable"):
+            return None
+        choices = meta.get("choices")
+        if choices is not None:
+            if meta.get("open_choices") and isinstance(value, str):
+                return value  # names defined elsewhere in the file, checked by validate_sweep
+            if value not in choices:
+                raise ParamsError(f"{src}: {key} must be one of: {', '.join(choices)}; got {value!r}")
+            return value
+        return _check_number(value, key, meta, src, integer=False)
+
+
+def factor(**meta: Any) -> Any:
+    return field(metadata=meta)
+
+
+REFERENCE_FAMILIES = ("sinusoid", "van_script", "setpoint")
+
+
+@dataclass(frozen=True)
+class FactorsConfig:
+    """The paper's unknowns (SPEC §7) and three measurement/actuation factors. Scales are
+    relative to this file's `conditions.uncertain` (whose friction is the toolbox's)."""
+
+    initial_error: FactorSpec = factor(**_positive(max=1.0))  # rad, |q_i(0) − q_d,i(0)| on every
+    # joint; signs per joint from the scenario's seed (flipped where q(0) would leave a limit)
+    reference_family: FactorSpec = factor(choices=REFERENCE_FAMILIES)  # q_d's shape (method.md)
+    amplitude_scale: FactorSpec = factor(**_nonneg(max=10.0))  # -, on the family's amplitudes
+    reference_frequency: FactorSpec = factor(**_positive(max=5.0))  # Hz, of every moving joint
+    payload_mass: FactorSpec = factor(**_nonneg(max=50.0))  # kg, at the flange
+    payload_radius: FactorSpec = factor(**_nonneg(max=1.0))  # m, a solid sphere: I = 0.4·m·r²
+    link_mass_scale: FactorSpec = factor(**_positive(max=10.0))  # -, links 2–6 masses+inertias
+    friction_scale: FactorSpec = factor(**_nonneg(max=10.0))  # -, on viscous and Coulomb friction
+    coulomb_smoothing_velocity: FactorSpec = factor(**_positive(max=10.0))  # rad/s, v_s in tanh
+    disturbance_scale: FactorSpec = factor(**_nonneg(max=100.0))  # -, on τ_d's amplitudes
+    control_period: FactorSpec = factor(**_positive(max=0.1))  # s, Ts
+    noise_std: FactorSpec = factor(**_nonneg(max=1.0))  # rad, σ of the noise on measured q
+    quantization: FactorSpec = factor(choices=("none", "encoder"))  # measured q (encoder counts:
+    # simulation.measurement.encoder_counts)
+    torque_limit: FactorSpec = factor(choices=("none",), open_choices=True)  # "none" or a name
+    # from sweep.torque_limit_sets
+    # --- design factors (SPEC §9): the designer's choices above the rules' lower bounds; each
+    # replaces its `controllers` key in a scenario (a fixed value: the same for every scenario)
+    sliding_slope: FactorSpec = factor(**_positive(max=1000.0))  # 1/s, α of every joint (all three)
+    gamma_margin: FactorSpec = factor(min=1.0, max=100.0)  # -, controllers.bounds.gamma_margin
+    rate_margin: FactorSpec = factor(min=1.0, max=100.0)  # -, controllers.bounds.rate_margin
+    tsmc_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_ω = m·Γ
+    esmc_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_B = m·δ
+    hostsmc_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, on the rule's bound
+    observer_accuracy: FactorSpec = factor(**_positive(max=1000.0))  # -, μ in δ = μ·L·Ts
+    hostsmc_rule: FactorSpec = factor(choices=("eq27", "moreno_osorio"))  # (K_C, K) rule
+    reaching_time: FactorSpec = factor(**_positive(max=3600.0), nullable=True)  # s, or null: none
+    computed_torque_bandwidth: FactorSpec = factor(**_positive(max=1000.0))  # rad/s, ω (SPEC §11)
+    boundary_layer_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_ω = m·Γ
+    boundary_layer_width: FactorSpec = factor(**_positive(max=1.0e6))  # -, φ = w·K_ω·Ts
+    # design factors of registered plugins (their spec's design_factors), written in the file
+    # beside these, not under this key
+    plugin_factors: dict[str, FactorSpec] = field(default_factory=dict,
+                                                  metadata={"extra": "factors"})
+
+    def names(self) -> list[str]:
+        """Every factor's name, the built-in ones in the file's order, then the plugins'."""
+        return [f.name for f in dataclasses.fields(self) if f.name != PLUGIN_FACTORS] + list(
+            self.plugin_factors)
+
+    def spec(self, name: str) -> FactorSpec:
+        return self.plugin_factors[name] if name in self.plugin_factors else getattr(self, name)
+
+
+@dataclass(frozen=True)
+class TorqueLimitSet:
+    name: str  # how the torque_limit factor names it
+    limits: list[float] = vec(_positive())  # N·m, |τ_i| ≤ limit_i
+    citation: str  # where the numbers come from
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """The scenario space of `stsmc sweep` (SPEC §7): scenario i is a function of (seed, i)."""
+
+    seed: int = field(metadata={"min": 0})  # -, scrambles the Sobol sequence; SeedSequence(seed, i)
+    scenarios: int = field(metadata={"min": 1, "max": 1_000_000})  # -, N
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of each run
+    controllers: list[str]  # registered controller names: each scenario runs all of them …
+    conditions: list[str]  # … in each of these conditions (paired)
+    torque_limit_sets: list[TorqueLimitSet]  # named per-joint limits the torque_limit factor picks
+    factors: FactorsConfig
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """`stsmc tune` (SPEC §9): for each setup, each controller's own design factors (their
+    ranges: `sweep.factors`) searched with the same budget, sampler and objectives."""
+
+    seed: int = field(metadata={"min": 0})  # -, seeds every search (with its setup, controller, batch)
+    trials: int = field(metadata={"min": 1, "max": 100_000})  # -, T per controller and setup
+    batch: int = field(metadata={"min": 1, "max": 10_000})  # -, trials asked together, then told
+    # in trial order: the trials are the same for any number of workers
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of every run
+    default_setup: bool  # -, tune on the parameter file's own setup too
+    scenarios: list[int] = field(metadata={"min": 0})  # -, sweep scenario indices (their setups)
+    controllers: list[str]  # registered controller names
+
+
+@dataclass(frozen=True)
+class CalibrateConfig:
+    """`stsmc calibrate` (SPEC §10): a seeded search over the sweep's factors (their ranges:
+    `sweep.factors`) and the initial error's direction for the setup nearest the paper's
+    Tables 1–2."""
+
+    seed: int = field(metadata={"min": 0})  # -, seeds the sampler (with the batch), the
+    # measurement noise of every trial (one realisation for all) and the samples around the best
+    trials: int = field(metadata={"min": 1, "max": 100_000})  # -, T: setups the search
+    # evaluates, the warm start included
+    batch: int = field(metadata={"min": 1, "max": 10_000})  # -, trials asked together, then
+    # told in trial order (CMA-ES: its population): the same trials for any number of workers
+    sampler: Literal["tpe", "cmaes"]  # -, Optuna's TPE or CMA-ES
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of every run
+    warm_start: int = field(metadata={"min": 0, "max": 10_000})  # -, the sweep's nearest
+    # setups to the paper, evaluated first (0: none; needs the sweep's runs.parquet)
+    cmaes_sigma: float = field(metadata=_positive(max=1.0))  # -, CMA-ES's initial step in
+    # the unit cube of the factors (around the best warm-start setup)
+    fixed: dict[str, Any]  # factor → value held, not searched (e.g. control_period: 0.001)
+    near_distance: float = field(metadata=_positive())  # -, the claims near the paper: over
+    # every evaluated setup within this distance of Tables 1–2
+    around: int = field(metadata={"min": 0, "max": 100_000})  # -, setups sampled around the
+    # best (a Sobol sample in a box of the unit cube), for the claims there
+    around_radius: float = field(metadata=_positive(max=0.5))  # -, the box's half-width in
+    # the unit cube of every searched factor

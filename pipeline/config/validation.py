@@ -1,0 +1,102 @@
+"""The cross-field checks that a single field's type and range cannot express (`validate`,
+run by every load)."""
+
+from __future__ import annotations
+
+from stsmc.pipeline.config.base import ParamsError
+from stsmc.pipeline.config.params import Params
+from stsmc.pipeline.interfaces import CONDITION_NAMES
+
+
+def check_names(kind: str, names: list[str], allowed: tuple[str, ...], src: str) -> list[str]:
+    word = "registered" if kind == "controller" else "allowed"
+    if not names:
+        raise ParamsError(f"{src}: the {kind} list is empty ({word}: {', '.join(allowed)})")
+    for name in names:
+        if name not in allowed:
+            raise ParamsError(f"{src}: unknown {kind} '{name}' ({word}: {', '.join(allowed)})")
+    # keep the canonical order and drop repeats, so a run set does not depend on typing order
+    return [a for a in allowed if a in names]
+
+
+def validate(params: Params) -> None:
+    """Cross-field checks that a single field's type and range cannot express."""
+    from stsmc.pipeline.controllers.registry import controller_names
+
+    src = params.source or "<params>"
+    check_names("controller", params.run.controllers, controller_names(), src + ": run.controllers")
+    check_names("condition", params.run.conditions, CONDITION_NAMES, src + ": run.conditions")
+    sim = params.simulation
+    if sim.error_control and sim.integrator == "runge_kutta2":
+        raise ParamsError(
+            f"{src}: simulation.error_control: Drake's runge_kutta2 has no error estimate; "
+            "use false, or runge_kutta3 / runge_kutta5 / radau3 / implicit_euler"
+        )
+    if sim.duration < 2 * sim.control_period:
+        raise ParamsError(
+            f"{src}: simulation.duration ({sim.duration:g} s) must cover at least two control "
+            f"periods (simulation.control_period = {sim.control_period:g} s)"
+        )
+    if params.conditions.certain.is_nominal is False:
+        raise ParamsError(
+            f"{src}: conditions.certain must be the nominal plant (no payload, scale 1, "
+            "no friction, no disturbance): the paper's certain condition has λ = 0"
+        )
+    from stsmc.pipeline.reference import check_reference_within_limits
+
+    check_reference_within_limits(params.reference, duration=sim.duration, source=src)
+    validate_sweep(params)
+
+
+def validate_sweep(params: Params) -> None:
+    """The sweep section's cross-field checks; the scenario space's own (joint limits of every
+    family at the largest amplitude and initial error) are in stsmc.pipeline.studies.scenarios."""
+    from stsmc.pipeline.controllers.registry import controller_names
+
+    src = params.source or "<params>"
+    sweep = params.sweep
+    check_names("controller", sweep.controllers, controller_names(), src + ": sweep.controllers")
+    check_names("condition", sweep.conditions, CONDITION_NAMES, src + ": sweep.conditions")
+    names = [s.name for s in sweep.torque_limit_sets]
+    if "none" in names or len(set(names)) != len(names):
+        raise ParamsError(f"{src}: sweep.torque_limit_sets: names must be unique and not 'none'")
+    for value in sweep.factors.torque_limit.values:
+        if value != "none" and value not in names:
+            raise ParamsError(f"{src}: sweep.factors.torque_limit: unknown set {value!r} "
+                              f"(allowed: none, {', '.join(names) or 'no sets defined'})")
+    from stsmc.pipeline.studies.scenarios import check_scenario_space
+
+    check_scenario_space(params, source=src)
+    tune = params.tune
+    check_names("controller", tune.controllers, controller_names(), src + ": tune.controllers")
+    from stsmc.pipeline.controllers.registry import is_plugin
+    from stsmc.pipeline.design import controller_config
+
+    for name in dict.fromkeys([*params.run.controllers, *sweep.controllers, *tune.controllers]):
+        if is_plugin(name):  # its section (or its defaults) must make a config: one line if not
+            controller_config(params, name)
+    if not (tune.default_setup or tune.scenarios):
+        raise ParamsError(f"{src}: tune: no setup to tune on (default_setup is false and "
+                          "scenarios is empty)")
+    validate_calibrate(params)
+
+
+def validate_calibrate(params: Params) -> None:
+    """calibrate.fixed names factors that the sweep varies, each with a value in its range."""
+    src = params.source or "<params>"
+    factors = params.sweep.factors
+    names = factors.names()
+    for name, value in params.calibrate.fixed.items():
+        where = f"{src}: calibrate.fixed.{name}"
+        if name not in names:
+            raise ParamsError(f"{where}: unknown factor (allowed: {', '.join(names)})")
+        spec = factors.spec(name)
+        if not spec.varies:
+            raise ParamsError(f"{where}: the sweep holds this factor fixed already")
+        if spec.distribution == "choice":
+            if value not in spec.values:
+                raise ParamsError(f"{where}: {value!r} is not one of "
+                                  f"{', '.join(str(v) for v in spec.values)}")
+        elif (isinstance(value, bool) or not isinstance(value, int | float)
+              or not spec.low <= value <= spec.high):
+            raise ParamsError(f"{where}: {value!r} is not a number in [{spec.low:g}, {spec.high:g}]")
