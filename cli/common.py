@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import functools
 import math
 import signal
@@ -69,11 +70,24 @@ def handles_errors(command: Callable[..., Any]) -> Callable[..., Any]:
             typer.echo("interrupted (SIGINT)", err=True)
             raise typer.Exit(130) from None
         except OSError as exc:
-            raise fail(f"{exc.filename or ''}: {exc.strerror or exc}", EXIT_FAILED) from None
+            raise fail(os_error_message(exc, resumable="resume" in kwargs), EXIT_FAILED) from None
         finally:
             signal.signal(signal.SIGTERM, previous)
 
     return wrapper
+
+
+def os_error_message(exc: OSError, *, resumable: bool = False) -> str:
+    """An OSError in one line, naming its file if it has one; a full disk says what to do (a
+    study, a command with --resume: that --resume keeps the finished parts there are; a full
+    disk while a part is written is the study's own line, `engine.Session`, with their count)."""
+    reason = " ".join(str(exc.strerror or exc).split()) or type(exc).__name__
+    if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        where = f" writing {exc.filename}" if exc.filename else ""
+        again = ("rerun with --resume (it keeps whatever finished parts are there)" if resumable
+                 else "run it again")
+        return f"{reason[:1].lower()}{reason[1:]}{where}: free space and {again}"
+    return f"{exc.filename}: {reason}" if exc.filename else reason
 
 
 def check_duration_option(duration: float | None) -> None:

@@ -499,7 +499,8 @@ def atomic_file(path: Path, mode: str = "wb") -> Iterator[IO]:
     """A stream on a temporary file beside `path` that becomes `path` only if the block ends
     without an exception: flushed, fsynced, made 0644 (mkstemp's 0600 is for the temporary
     name only), then renamed. On any exception (Ctrl-C included) the temporary file is removed,
-    so `path` holds the whole new content, or its old one."""
+    so `path` holds the whole new content, or its old one. An OSError that names no file (a
+    write on a full disk: ENOSPC) is raised again naming `path`, the file being written."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -511,8 +512,10 @@ def atomic_file(path: Path, mode: str = "wb") -> Iterator[IO]:
             os.fsync(stream.fileno())
         os.chmod(temp_name, 0o644)
         os.replace(temp_name, path)
-    except BaseException:
+    except BaseException as exc:
         Path(temp_name).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc
         raise
 
 

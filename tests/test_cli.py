@@ -223,3 +223,21 @@ def test_the_console_script_leaves_the_heap_out_of_pythons_shutdown() -> None:
                               text=True, timeout=60, check=True)
         last = done.stdout.strip().splitlines()[-1]  # after the help text, if any
         assert last.split() == [str(code), "True"], done.stdout + done.stderr
+
+
+def test_an_os_error_is_one_line_naming_its_file() -> None:
+    """A full disk outside a study's parts (e.g. its final table): the file and what to do;
+    another OSError: the file and the reason (no stray ': ' when it names none)."""
+    import errno
+    import os
+
+    from stsmc.cli.common import os_error_message
+
+    full = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), "results/sweep/runs.parquet")
+    assert os_error_message(full) == ("no space left on device writing results/sweep/runs.parquet: "
+                                      "free space and run it again")
+    assert os_error_message(full, resumable=True).endswith(
+        "free space and rerun with --resume (it keeps whatever finished parts are there)")
+    denied = OSError(errno.EACCES, os.strerror(errno.EACCES), "out/x.json")
+    assert os_error_message(denied) == "out/x.json: Permission denied"
+    assert os_error_message(OSError(errno.EIO, os.strerror(errno.EIO))) == "Input/output error"

@@ -5,8 +5,12 @@ twice — each result exactly once."""
 
 from __future__ import annotations
 
+import errno
 import json
 import operator
+import os
+import re
+from pathlib import Path
 
 import pytest
 
@@ -89,6 +93,38 @@ def test_a_failing_task_is_one_line_and_a_key_is_asked_for_once(tmp_path) -> Non
         with pytest.raises(StudyError, match="^trial 7 failed: ZeroDivisionError: division by zero$"):
             session.run([Task(7, operator.truediv, (1, 0))])
     assert not (tmp_path / "parts" / "trial-000007.json").exists()
+
+
+class FullDisk(JsonFormat):
+    """A part format whose writes fail as a full disk's do (ENOSPC, naming no file) after
+    `room` parts."""
+
+    def __init__(self, room: int):
+        self.room = room
+
+    def write(self, value, stream, stamp) -> None:
+        if self.room == 0:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        self.room -= 1
+        super().write(value, stream, stamp)
+
+
+def test_a_full_disk_names_the_part_and_how_many_are_kept(tmp_path) -> None:
+    folder = tmp_path / "parts"
+    full = PartStore(folder, IDENTITY, format=FullDisk(room=2), task="trial", study="search")
+    with pytest.raises(StudyError) as stopped:
+        with Session(full, workers=1) as session:
+            session.run(doubled(range(4)))
+    kept = sorted(path.name for path in folder.iterdir())
+    assert len(kept) == 2 and not list(folder.glob(".*.tmp"))  # the half-written part removed
+    message = str(stopped.value)
+    match = re.fullmatch(r"no space left on device writing (\S+): 2 trials are kept; free space "
+                         r"and rerun with --resume", message)
+    assert match, message
+    assert Path(match[1]).parent == folder and Path(match[1]).name not in kept
+    with Session(store(folder), workers=1, resume=True) as again:  # space freed
+        assert again.run(doubled(range(4))) == {k: 2 * k for k in range(4)}
+        assert (again.kept, again.computed) == (2, 2)
 
 
 def _worker_config() -> dict:

@@ -8,6 +8,8 @@ mid-sweep and a damaged part, each one line saying how to go on."""
 from __future__ import annotations
 
 import os
+import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -397,6 +399,50 @@ def test_worker_killed_mid_sweep_is_replaced_and_every_row_comes_once(
     assert f"{SCENARIOS} scenarios, {SCENARIOS * len(RUNS)} runs" in stdout
     table = pd.read_parquet(out / RUNS_FILE)
     assert not table.duplicated(["scenario", "controller", "condition"]).any()
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A folder on a tmpfs of 400 KiB (two of the sweep's ≈ 164 KB parts), remounted larger by
+    calling the fixture's value; a real full disk needs root to mount, else the test is
+    skipped (test_engine's full-disk test runs everywhere)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a small tmpfs needs root (and mount)")
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(disk)],
+                             capture_output=True, text=True, check=False)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs: {mounted.stderr.strip()}")
+
+    def grow() -> None:
+        subprocess.run(["mount", "-o", "remount,size=64m", str(disk)], check=True)
+
+    try:
+        yield disk, grow
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def test_a_full_disk_mid_sweep_names_the_part_and_resume_goes_on(reference_table,
+                                                                  small_disk) -> None:
+    disk, grow = small_disk
+    out = disk / "sweep"
+    done = run_sweep_cli(out, "--workers", "1")
+    assert done.returncode == 1, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    match = re.fullmatch(r"error: no space left on device writing (\S+): (\d+) scenarios are kept; "
+                         r"free space and rerun with --resume", done.stderr.strip())
+    assert match, done.stderr
+    kept = int(match[2])
+    assert Path(match[1]).parent == out / "parts" and Path(match[1]).name.startswith("scenario-")
+    assert kept < SCENARIOS and len(parts(out)) == kept
+    assert not list((out / "parts").glob(".*.tmp"))  # the half-written part removed
+    grow()  # space freed
+    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
 
 

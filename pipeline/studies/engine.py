@@ -33,11 +33,13 @@ Faults, each one line (`StudyError`): a scheduler lost mid-study names its addre
 tasks are kept and that `--resume` goes on — distributed's own log records (its reconnection
 attempts, a page of tracebacks) are held while a session is connected (`HeldLogs`) and dropped
 when it fails, passed on when it ends well; a kept file that cannot be read back (a damaged
-part) is named with the way to recover.
+part) is named with the way to recover; a part that cannot be written (a full disk) names its
+file, how many tasks are kept and that `--resume` goes on from them.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import logging
@@ -464,6 +466,18 @@ class Session:
                           f"{total} {task}s finished and are kept: run the same command with "
                           "--resume to go on")
 
+    def _unwritable(self, key: int, exc: OSError) -> StudyError:
+        """The one line for a part that cannot be written (a full disk): the file, how many
+        tasks are kept (every part written before it), and that --resume goes on from them."""
+        path = exc.filename or self.store.path(key)
+        reason = " ".join(str(exc.strerror or exc).split()) or type(exc).__name__
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            remedy = "free space and rerun with --resume"
+        else:
+            remedy = "rerun with --resume once it can be written"
+        return StudyError(f"{reason[:1].lower()}{reason[1:]} writing {path}: "
+                          f"{self.kept + self.computed} {self.store.task}s are kept; {remedy}")
+
     def _report(self, total: int) -> None:
         if self.progress:
             self.progress(self.kept + self.computed, total)
@@ -493,7 +507,10 @@ class Session:
                     for task in todo
                 }
                 for key, value in _completed(client, futures, self.store.task):
-                    self.store.add(key, value)
+                    try:
+                        self.store.add(key, value)
+                    except OSError as exc:
+                        raise self._unwritable(key, exc) from None
                     results[key] = value
                     self.computed += 1
                     self._report(total)
