@@ -8,6 +8,8 @@ mid-sweep and a damaged part, each one line saying how to go on."""
 from __future__ import annotations
 
 import os
+import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -36,7 +38,7 @@ from stsmc.pipeline.studies.scenarios import (
 )
 from stsmc.pipeline.studies.sweep import RUNS_FILE, read_sweep_metadata
 from tests.conftest import edited_params
-from tests.process_control import act_when, signal_when, start
+from tests.process_control import act_when, interrupt_then_resume, start
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -272,26 +274,27 @@ def test_one_worker_gives_the_same_table_bit_for_bit(reference_table, tmp_path) 
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
 
 
-@pytest.mark.parametrize(("signum", "exit_code", "to_group"),
-                         [(signal.SIGINT, 130, True), (signal.SIGTERM, 143, False)],
+@pytest.mark.parametrize(("signum", "to_group"),  # exit codes 130, 143: 128 + signum
+                         [(signal.SIGINT, True), (signal.SIGTERM, False)],
                          ids=["SIGINT-to-group", "SIGTERM-to-parent"])
 def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
-    reference_table, tmp_path, signum, exit_code, to_group
+    reference_table, tmp_path, signum, to_group
 ) -> None:
     out = tmp_path / "interrupted"
-    process = start(sweep_args(out, "--workers", "1"), cwd="/")
-    # to the group as Ctrl-C in a terminal: every process of the group
-    stderr = signal_when(process, lambda: len(parts(out)) >= 1, "the first finished scenario",
-                         signum=signum, to_group=to_group, timeout=120)
-    assert process.returncode == exit_code, stderr
-    assert "Traceback" not in stderr and "interrupted" in stderr
-    finished = parts(out)
-    assert 1 <= len(finished) < SCENARIOS
-    assert not (out / RUNS_FILE).exists()
-    assert sorted(p.name for p in out.rglob("*") if p.is_file()) == [p.name for p in finished]
-    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"({SCENARIOS - len(finished)} scenarios computed now, {len(finished)} kept)" in resumed.stdout
+
+    def stopped(stderr: str) -> None:
+        assert "interrupted" in stderr
+        finished = parts(out)
+        assert 1 <= len(finished) < SCENARIOS
+        assert not (out / RUNS_FILE).exists()
+        assert sorted(p.name for p in out.rglob("*") if p.is_file()) == [p.name for p in finished]
+
+    # SIGINT to the group as Ctrl-C in a terminal (every process of it), SIGTERM to the parent
+    _, kept, resumed = interrupt_then_resume(
+        sweep_args(out, "--workers", "1"), lambda: run_sweep_cli(out, "--workers", "2", "--resume"),
+        lambda: len(parts(out)), 1, "the first finished scenario", signum=signum,
+        to_group=to_group, timeout=120, stopped=stopped)
+    assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
     assert not (out / "parts").exists()
 
@@ -396,6 +399,50 @@ def test_worker_killed_mid_sweep_is_replaced_and_every_row_comes_once(
     assert f"{SCENARIOS} scenarios, {SCENARIOS * len(RUNS)} runs" in stdout
     table = pd.read_parquet(out / RUNS_FILE)
     assert not table.duplicated(["scenario", "controller", "condition"]).any()
+    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A folder on a tmpfs of 400 KiB (two of the sweep's ≈ 164 KB parts), remounted larger by
+    calling the fixture's value; a real full disk needs root to mount, else the test is
+    skipped (test_engine's full-disk test runs everywhere)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("mounting a small tmpfs needs root (and mount)")
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=400k", "tmpfs", str(disk)],
+                             capture_output=True, text=True, check=False)
+    if mounted.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs: {mounted.stderr.strip()}")
+
+    def grow() -> None:
+        subprocess.run(["mount", "-o", "remount,size=64m", str(disk)], check=True)
+
+    try:
+        yield disk, grow
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def test_a_full_disk_mid_sweep_names_the_part_and_resume_goes_on(reference_table,
+                                                                  small_disk) -> None:
+    disk, grow = small_disk
+    out = disk / "sweep"
+    done = run_sweep_cli(out, "--workers", "1")
+    assert done.returncode == 1, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    match = re.fullmatch(r"error: no space left on device writing (\S+): (\d+) scenarios are kept; "
+                         r"free space and rerun with --resume", done.stderr.strip())
+    assert match, done.stderr
+    kept = int(match[2])
+    assert Path(match[1]).parent == out / "parts" and Path(match[1]).name.startswith("scenario-")
+    assert kept < SCENARIOS and len(parts(out)) == kept
+    assert not list((out / "parts").glob(".*.tmp"))  # the half-written part removed
+    grow()  # space freed
+    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
 
 

@@ -33,15 +33,18 @@ Faults, each one line (`StudyError`): a scheduler lost mid-study names its addre
 tasks are kept and that `--resume` goes on — distributed's own log records (its reconnection
 attempts, a page of tracebacks) are held while a session is connected (`HeldLogs`) and dropped
 when it fails, passed on when it ends well; a kept file that cannot be read back (a damaged
-part) is named with the way to recover.
+part) is named with the way to recover; a part that cannot be written (a full disk) names its
+file, how many tasks are kept and that `--resume` goes on from them.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import logging
 import re
+import signal
 import time
 from collections import Counter
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -232,22 +235,20 @@ class LocalWorkerSetup(WorkerPlugin):
     `setup` runs on the worker's event loop, in its main thread, also for a worker the nanny
     restarts. `teardown`, as the worker closes: the cluster's close waits for its processes
     to exit, and Python's shutdown would run full garbage collections over every object Drake,
-    numba and distributed made (closing a 2-worker cluster: 0.41–0.57 s, measured; 0.05 s
-    with this), so one collection there (finalizers still run), the rest frozen out of them."""
+    numba and distributed made, so one collection there (finalizers still run), the rest frozen
+    out of them (`shutdown.collect_and_freeze`). Measured: closing a 2-worker local
+    cluster 0.41–0.57 s without it, 0.14–0.18 s with it."""
 
     name = "stsmc-local-worker"
 
     def setup(self, worker: Any) -> None:
-        import signal
-
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
     def teardown(self, worker: Any) -> None:
-        import gc
+        from stsmc.pipeline.shutdown import collect_and_freeze
 
-        gc.collect()
-        gc.freeze()
+        collect_and_freeze()
 
 
 # A local cluster as light as it can be on the cores its workers simulate on. Dask's own
@@ -271,9 +272,6 @@ LOCAL_CLUSTER_CONFIG = {
 
 
 def _local_cluster(workers: int):
-    import logging
-    import signal
-
     import dask
     from distributed import LocalCluster
 
@@ -375,7 +373,6 @@ def _completed(client: Any, futures: Mapping[Any, int], task: str) -> Iterator[t
     """(key, result) of each future as it finishes. SIGINT / SIGTERM only set a flag here (a
     handler that raised could land inside Dask's event-loop thread and be lost — seen: Ctrl-C
     had no effect); the loop wakes every 0.1 s and raises `Interrupted` in the main thread."""
-    import signal
     from concurrent.futures import CancelledError
 
     from distributed import as_completed
@@ -417,7 +414,8 @@ class Session:
     store's finished tasks (read on entering; another study's parts refuse it there, before
     anything connects); without it the store's old parts are removed once the engine is up.
     `progress(done, total)` after the kept tasks of each batch and after each computed one;
-    `total` is the study's task count if known (else the tasks of the batches so far).
+    `total` is the study's task count if known (else the tasks of the batches so far); a study
+    that learns it only as it goes (a search's re-runs of its front) gives it to `run`.
     `kept` and `computed` count the session's tasks so far."""
 
     def __init__(self, store: PartStore, *, scheduler: str | None = None, workers: int = 1,
@@ -425,7 +423,7 @@ class Session:
                  progress: Progress | None = None, total: int | None = None):
         self.store, self.scheduler, self.workers = store, scheduler, workers
         self.connect_timeout_s, self.resume = connect_timeout_s, resume
-        self.progress, self.total = progress, total
+        self.progress, self._total = progress, total
         self.kept = self.computed = 0
         self._stored: dict[int, Any] = {}
         self._delivered: set[int] = set()
@@ -468,12 +466,25 @@ class Session:
                           f"{total} {task}s finished and are kept: run the same command with "
                           "--resume to go on")
 
+    def _unwritable(self, key: int, exc: OSError) -> StudyError:
+        """The one line for a part that cannot be written (a full disk): the file, how many
+        tasks are kept (every part written before it), and that --resume goes on from them."""
+        path = exc.filename or self.store.path(key)
+        reason = " ".join(str(exc.strerror or exc).split()) or type(exc).__name__
+        if exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            remedy = "free space and rerun with --resume"
+        else:
+            remedy = "rerun with --resume once it can be written"
+        return StudyError(f"{reason[:1].lower()}{reason[1:]} writing {path}: "
+                          f"{self.kept + self.computed} {self.store.task}s are kept; {remedy}")
+
     def _report(self, total: int) -> None:
         if self.progress:
             self.progress(self.kept + self.computed, total)
 
-    def run(self, tasks: Sequence[Task]) -> dict[int, Any]:
-        """{key: result} of every task, in `tasks`' order (module docstring)."""
+    def run(self, tasks: Sequence[Task], *, total: int | None = None) -> dict[int, Any]:
+        """{key: result} of every task, in `tasks`' order (module docstring). `total`, if
+        given, is the study's task count from this batch on (the progress callback's)."""
         keys = [task.key for task in tasks]
         again = sorted({k for k, n in Counter(keys).items() if n > 1} | (set(keys) & self._delivered))
         if again:
@@ -481,7 +492,9 @@ class Session:
         results = {key: self._stored.pop(key) for key in keys if key in self._stored}
         self.kept += len(results)
         todo = [task for task in tasks if task.key not in results]
-        total = self.total or len(self._delivered) + len(tasks)
+        if total is not None:
+            self._total = total
+        total = self._total or len(self._delivered) + len(tasks)
         self._report(total)
         if todo:
             client = self._client()
@@ -494,7 +507,10 @@ class Session:
                     for task in todo
                 }
                 for key, value in _completed(client, futures, self.store.task):
-                    self.store.add(key, value)
+                    try:
+                        self.store.add(key, value)
+                    except OSError as exc:
+                        raise self._unwritable(key, exc) from None
                     results[key] = value
                     self.computed += 1
                     self._report(total)
