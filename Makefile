@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test check bench lint clean constraints results verify-results sweep tune calibrate screenshot
+.PHONY: reproduce test check bench lint clean constraints results verify-results analyses sweep tune calibrate screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -62,6 +62,15 @@ verify-results: $(BIN)/.stsmc-installed
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	$(BIN)/stsmc verify --against-head
+
+# After a change to the claims, the reports or their figures only (the studies' runs do not
+# move: their units are verified), instead of `make results`: the studies recorded as they are,
+# then every stage after them (the sweep's claims, the tune's claims, the calibration's report,
+# the single runs, the report) run again from the committed tables; commit what changed.
+analyses: $(BIN)/.stsmc-installed
+	$(BIN)/stsmc verify --units-only
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 
 check: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json

@@ -16,10 +16,12 @@
 #   were computed from. Each row depends on the simulation sections, `report` (the metrics'
 #   settings) and `sweep`.
 # tune: each controller's design tuned with the same budget on the tune section's setups
-#   (SPEC §9); trials.parquet committed (cache: false), its claims and fronts' figures beside it.
+#   (SPEC §9); trials.parquet committed (cache: false). tune_claims: its claims and fronts'
+#   figures from trials.parquet alone (seconds), so a change to the claims reruns only it.
 # calibrate: the setup nearest the paper's Tables 1–2, searched over the sweep's factors (SPEC §10),
-#   warm-started from the committed sweep's nearest setups; trials.parquet, runs.parquet and
-#   best.yaml committed (cache: false), its summary, claims, tables and figures beside them.
+#   warm-started from the committed sweep's nearest setups; trials.parquet and runs.parquet
+#   committed (cache: false). calibrate_report: best.yaml (its six runs run again to check it),
+#   the summary, claims, tables and figures from those tables (≈ 30 s).
 # replay: per condition, a self-contained 3-D Meshcat replay (HTML) of the three controllers
 #   side by side; ≈ 4 MB each, so DVC outputs (git-ignored), like the logs.
 stages:
@@ -78,11 +80,29 @@ stages:
       - sweep.factors
       - sweep.torque_limit_sets
       - tune
-    metrics:
-      - results/tune/claims.json:
-          cache: false
     outs:
       - results/tune/trials.parquet:
+          cache: false
+
+  tune_claims:
+    cmd: stsmc tune --params params.yaml --out results/tune --analyse-only --quiet
+    deps:
+      - cli
+      - pipeline
+      - constraints.txt
+      - results/tune/trials.parquet
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep.seed
+      - sweep.factors
+      - sweep.torque_limit_sets
+      - tune
+    metrics:
+      - results/tune/claims.json:
           cache: false
     plots:
       - results/tune/figures:
@@ -106,16 +126,37 @@ stages:
       - sweep.factors
       - sweep.torque_limit_sets
       - calibrate
+    outs:
+      - results/calibration/trials.parquet:
+          cache: false
+      - results/calibration/runs.parquet:
+          cache: false
+
+  calibrate_report:
+    cmd: stsmc calibrate --params params.yaml --out results/calibration --analyse-only --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+      - results/calibration/trials.parquet
+      - results/calibration/runs.parquet
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep.seed
+      - sweep.factors
+      - sweep.torque_limit_sets
+      - calibrate
     metrics:
       - results/calibration/calibration.json:
           cache: false
       - results/calibration/claims.json:
           cache: false
     outs:
-      - results/calibration/trials.parquet:
-          cache: false
-      - results/calibration/runs.parquet:
-          cache: false
       - results/calibration/best.yaml:
           cache: false
       - results/calibration/tables:

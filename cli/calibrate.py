@@ -67,6 +67,11 @@ def register(app: typer.Typer) -> None:
         resume: Annotated[bool, typer.Option(
             "--resume", help="Keep the setups of the same calibration in --out; run the rest.")] = False,
         connect_timeout: ConnectTimeoutOption = 10.0,
+        analyse_only: Annotated[bool, typer.Option(
+            "--analyse-only", help="Search nothing: make best.yaml, calibration.json, "
+            "claims.json, tables/ and figures/ again from DIR's trials.parquet and runs.parquet "
+            "(the best setup's six runs are run again to check best.yaml; DVC's "
+            "calibrate_report stage).")] = False,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Search the scenario space for the setup nearest the paper's Tables 1–2; write its
@@ -93,6 +98,17 @@ def register(app: typer.Typer) -> None:
             params_ = with_values(params_, overrides, "--trials/--duration/--sampler/--fix")
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
+        if analyse_only:
+            try:
+                document = write_calibration(out, params_)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+            if not quiet:
+                best = document["best"]
+                typer.echo(f"{out}: best.yaml, calibration.json, claims.json, tables/, figures/ "
+                           f"from its tables; nearest the paper: trial {best['trial']} at "
+                           f"{best['distance']:.3f}")
+            return
         with progress_bar("setups", quiet=quiet) as progress:
             try:
                 result = run_calibration(params_, out=out, sweep_runs=sweep, workers=workers,

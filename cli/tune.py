@@ -45,6 +45,10 @@ def register(app: typer.Typer) -> None:
         resume: Annotated[bool, typer.Option(
             "--resume", help="Keep the trials of the same study in --out; run the rest.")] = False,
         connect_timeout: ConnectTimeoutOption = 10.0,
+        analyse_only: Annotated[bool, typer.Option(
+            "--analyse-only", help="Run nothing: make DIR/claims.json and DIR/figures/ again "
+            "from DIR/trials.parquet (a study of these parameters), e.g. after a change to the "
+            "claims (DVC's tune_claims stage).")] = False,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Tune every controller's design on each setup with the same budget; write
@@ -74,6 +78,22 @@ def register(app: typer.Typer) -> None:
                                   f"0 … {params_.sweep.scenarios - 1}: sweep.scenarios)")
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
+        if analyse_only:
+            from stsmc.pipeline.studies.tune import TRIALS_FILE, read_trials, tune_hash
+
+            trials_path = out / TRIALS_FILE
+            try:
+                _, metadata = read_trials(trials_path)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+            if metadata.get("tune_hash") != tune_hash(params_, setups):
+                raise fail(f"{trials_path}: a tune study of other parameters or setups: run "
+                           "`stsmc tune`", EXIT_FAILED)
+            document = write_tuned(trials_path, out)
+            if not quiet:
+                typer.echo(f"{out}/claims.json, {out}/figures/: {len(document['claims'])} claims "
+                           f"from {trials_path}")
+            return
         with progress_bar("trials", quiet=quiet) as progress:
             try:
                 result = run_tune(params_, out=out, setups=setups, workers=workers,

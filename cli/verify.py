@@ -37,9 +37,11 @@ TuneSamples = _sample_option("tune", "Trials", 6)
 CalibrationSamples = _sample_option("calibration", "Setups", 2)
 
 
-def _difference_text(difference) -> str:
+def _difference_text(report) -> str:
+    difference = report.largest_absolute
     if difference is None:
-        return "every value bit-identical"
+        return ("every value bit-identical" if report.identical == report.values
+                else "no number differs")
     return (f"largest difference {difference.absolute:.3g} ({difference.relative:.2g} relative; "
             f"allowed {difference.allowed:.3g}) in {difference.column} of {difference.unit}, "
             f"{difference.row}")
@@ -81,6 +83,9 @@ def register(app: typer.Typer) -> None:
         connect_timeout: ConnectTimeoutOption = 10.0,
         json_out: Annotated[Path | None, typer.Option(
             "--json", help="Also write the comparison as JSON here.", show_default=False)] = None,
+        units_only: Annotated[bool, typer.Option(
+            "--units-only", help="Compare the studies' units only, not the tune's and the "
+            "calibration's analyses (after a change to the claims: `make analyses`).")] = False,
         against_head: Annotated[bool, typer.Option(
             "--against-head", help="Instead: check that the files under --results differ from "
             "git HEAD in nothing but the source-revision stamps (after `dvc repro` or `stsmc "
@@ -113,14 +118,20 @@ def register(app: typer.Typer) -> None:
                 reports = verify_studies(
                     params_, results=results, samples=samples, seed=seed,
                     tolerances=tolerance_table, workers=workers, scheduler=scheduler,
-                    connect_timeout_s=connect_timeout, scratch=Path(scratch), progress=progress)
+                    connect_timeout_s=connect_timeout, scratch=Path(scratch),
+                    analyses=not units_only, progress=progress)
             except StudyError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
         for report in reports:
             verdict = "ok" if report.passed else f"{len(report.beyond)} BEYOND TOLERANCE"
+            if report.sensitive:
+                runs = len({(d.unit, d.row) for d in report.sensitive})
+                verdict += (f" ({len(report.sensitive)} switching-sensitive values of {runs} runs "
+                            "whose trajectory differs in the last bits, e.g. another CPU's, not "
+                            "judged)")
             typer.echo(f"{report.study} (computed at {report.revision}): {len(report.units)} "
                        f"units, {report.values} values, {report.identical} bit-identical; "
-                       f"{_difference_text(report.largest_absolute)}: {verdict}")
+                       f"{_difference_text(report)}: {verdict}")
         typer.echo(f"verify: {time.perf_counter() - start:.1f} s")
         if json_out is not None:
             from stsmc.pipeline.metrics import atomic_write_text
@@ -134,7 +145,9 @@ def register(app: typer.Typer) -> None:
                     "absolute": r.largest_absolute.absolute,
                     "relative": r.largest_absolute.relative,
                     "allowed": r.largest_absolute.allowed},
-                "beyond": [str(d) for d in r.beyond]} for r in reports], indent=2) + "\n")
+                "beyond": [str(d) for d in r.beyond],
+                "switching_sensitive": [str(d) for d in r.sensitive]} for r in reports],
+                indent=2) + "\n")
         failed = [d for r in reports for d in r.beyond]
         if failed:
             for difference in failed[:10]:

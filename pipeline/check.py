@@ -77,20 +77,29 @@ def normalise_tolerances(raw: Mapping[str, Any]) -> dict[str, Any]:
     validated (ValueError on unknown keys or negative/non-numeric tolerances)."""
     if not isinstance(raw, Mapping):
         raise ValueError("a tolerance file must hold a mapping")
-    unknown = set(raw) - {"default", "metrics"}
+    unknown = set(raw) - {"default", "metrics", "switching_sensitive"}
     if unknown:
         raise ValueError(f"tolerance file: unknown top-level keys {sorted(unknown)}")
     default = _tolerance_entry(raw.get("default", DEFAULT_TOLERANCE), "default")
     patterns = raw.get("metrics") or {}
     if not isinstance(patterns, Mapping):
         raise ValueError("tolerance file: `metrics` must be a mapping")
+    sensitive = raw.get("switching_sensitive") or []
+    if not isinstance(sensitive, list) or not all(isinstance(p, str) for p in sensitive):
+        raise ValueError("tolerance file: `switching_sensitive` must be a list of metric globs")
     return {
         "default": default,
         "metrics": {
             str(pattern): _tolerance_entry(entry, f"metrics.{pattern}")
             for pattern, entry in patterns.items()
         },
+        "switching_sensitive": list(sensitive),
     }
+
+
+def is_switching_sensitive(tolerances: Mapping[str, Any], metric: str) -> bool:
+    """`metric` matches one of the file's `switching_sensitive` globs."""
+    return any(fnmatch.fnmatchcase(metric, p) for p in tolerances.get("switching_sensitive", ()))
 
 
 def load_tolerances(path: Path) -> dict[str, Any]:

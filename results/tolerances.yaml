@@ -37,3 +37,16 @@ metrics:
   "nearest/*/scenario": {atol: 0.0}
   "nearest/summary/*": {atol: 0.0}
   "nearest/*": {rtol: 2.0e-3}
+# Metrics of a single sample or of the chattering once S ≈ 0, which another CPU's last bits can
+# move by far more than the tolerances above: a sgn(S) decision flipped in the steady state moves
+# the final error, a reaching time at the end of a run and the errors after T₀ of a chattering
+# run (seen between two machines: final_error_m ×0.4–2.5, average_error_steady_m 0.8 %, a joint's
+# reaching time 6.5 → 10 s, in certain runs whose whole-run errors agreed to 1e-7). `stsmc verify`
+# judges them only in a run whose other metrics are bit-identical to the committed ones (the same
+# trajectory: any difference is then the code's); in a run that differs in the last bits (another
+# CPU) they are reported, not judged, and its whole-run metrics are held to the tolerances above.
+switching_sensitive:
+  - "final_error_m*"
+  - "reaching_time_s*"
+  - "reached_sliding_band*"
+  - "*_steady*"

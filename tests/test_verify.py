@@ -92,6 +92,28 @@ def test_a_missing_value_and_a_changed_string_are_differences(sweep_unit: verify
     assert all(d.beyond for d in differences)
 
 
+def test_a_switching_sensitive_metric_is_judged_only_on_the_same_trajectory(
+        sweep_unit: verify.Unit) -> None:
+    # another CPU: the whole-run RMS differs in its last bits and the final error (one sample of
+    # the chattering) by 60 % — reported as switching-sensitive, not a failure; the same final
+    # error on a bit-identical trajectory is the code's doing — a failure
+    rows = sweep_unit.committed.to_dict("records")
+    first = rows[0]
+    other_cpu = [{**first, "rms_error_m": first["rms_error_m"] * (1 + 1e-13),
+                  "final_error_m": first["final_error_m"] * 1.6}, *rows[1:]]
+    _, _, differences = verify.compare_rows(sweep_unit, other_cpu, TOLERANCES)
+    final = next(d for d in differences if d.column == "final_error_m")
+    assert final.sensitive and not final.beyond
+    assert not any(d.beyond for d in differences)
+    same_trajectory = [{**first, "final_error_m": first["final_error_m"] * 1.6}, *rows[1:]]
+    _, _, differences = verify.compare_rows(sweep_unit, same_trajectory, TOLERANCES)
+    assert [d.column for d in differences if d.beyond] == ["final_error_m"]
+    # a whole-run metric beyond tolerance fails whatever the trajectory
+    moved = [{**first, "rms_error_m": first["rms_error_m"] * 1.01}, *rows[1:]]
+    _, _, differences = verify.compare_rows(sweep_unit, moved, TOLERANCES)
+    assert [d.column for d in differences if d.beyond] == ["rms_error_m"]
+
+
 def test_the_sample_is_seeded_and_distinct() -> None:
     first = verify.sample_indices(0, "sweep", 5, 128)
     assert first == verify.sample_indices(0, "sweep", 5, 128)

@@ -78,6 +78,9 @@ class Difference:
     fresh: Any
     allowed: float | None  # atol + rtol·|committed|; None for non-numbers
     beyond: bool  # outside the tolerance (or unequal, for non-numbers)
+    # outside it, but a switching-sensitive metric of a run that differs in the last bits (another
+    # CPU's trajectory): reported, not judged (results/tolerances.yaml's switching_sensitive)
+    sensitive: bool = False
 
     @property
     def absolute(self) -> float:
@@ -111,6 +114,7 @@ class StudyReport:
     beyond: tuple[Difference, ...]
     revision: str  # the source revision the study was computed at
     wall_s: float
+    sensitive: tuple[Difference, ...] = ()  # beyond tolerance, not judged (Difference.sensitive)
 
     @property
     def passed(self) -> bool:
@@ -133,8 +137,11 @@ def _plain(value: Any) -> Any:
 def compare_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]], tolerances: Mapping[str, Any],
                  ) -> tuple[int, int, list[Difference]]:
     """(values compared, identical, every difference) between a unit's committed rows and its
-    fresh ones, paired on `unit.keys`. A row or column on one side only is a difference."""
-    from stsmc.pipeline.check import tolerance_for
+    fresh ones, paired on `unit.keys`. A row or column on one side only is a difference. In a
+    row whose metrics other than the switching-sensitive ones are not all bit-identical (a
+    trajectory that differs in the last bits: another CPU), a switching-sensitive metric beyond
+    tolerance is marked `sensitive` instead of `beyond`."""
+    from stsmc.pipeline.check import is_switching_sensitive, tolerance_for
 
     skipped = STAMP_COLUMNS | WRITTEN_COLUMNS.get(unit.study, frozenset())
     committed = {tuple(_plain(row[k]) for k in unit.keys): row
@@ -154,7 +161,12 @@ def compare_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]], tolerances
         # fresh row must be missing (NaN) in the committed one too
         prefixes = WRITTEN_PREFIXES.get(unit.study, ())
         columns = (set(ours) | set(theirs)) - skipped - set(unit.keys)
-        for column in sorted(c for c in columns if not c.startswith(prefixes)):
+        columns = sorted(c for c in columns if not c.startswith(prefixes))
+        perturbed = any(
+            _plain(ours.get(c)) != _plain(theirs.get(c)) for c in columns
+            if not is_switching_sensitive(tolerances, c)
+            and not (_missing(_plain(ours.get(c))) and _missing(_plain(theirs.get(c)))))
+        for column in columns:
             a, b = _plain(ours.get(column)), _plain(theirs.get(column))
             compared += 1
             if _missing(a) and _missing(b):
@@ -168,8 +180,11 @@ def compare_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]], tolerances
                 controller, condition = (str(ours.get("controller", "")), str(ours.get("condition", "")))
                 tol = tolerance_for(tolerances, controller, condition, column)
                 allowed = tol["atol"] + tol["rtol"] * abs(a)
-                beyond = not (math.isfinite(a) and math.isfinite(b) and abs(b - a) <= allowed)
-                differences.append(Difference(unit.name, label, column, a, b, allowed, beyond))
+                beyond = not (abs(b - a) <= allowed if math.isfinite(a) and math.isfinite(b)
+                              else a == b)
+                sensitive = beyond and perturbed and is_switching_sensitive(tolerances, column)
+                differences.append(Difference(unit.name, label, column, a, b, allowed,
+                                              beyond and not sensitive, sensitive))
             elif a == b:
                 identical += 1
             else:
@@ -383,11 +398,13 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
 
 def _report(study: str, units: Sequence[str], compared: int, identical: int,
             differences: Sequence[Difference], revision: str, wall_s: float) -> StudyReport:
-    numeric = [d for d in differences if d.allowed is not None and math.isfinite(d.absolute)]
+    numeric = [d for d in differences if d.allowed is not None and math.isfinite(d.absolute)
+               and not d.sensitive]
     largest = max(numeric, key=lambda d: (d.absolute / d.allowed if d.allowed else math.inf),
                   default=None)
     return StudyReport(study, tuple(units), compared, identical, largest,
-                       tuple(d for d in differences if d.beyond), revision, wall_s)
+                       tuple(d for d in differences if d.beyond), revision, wall_s,
+                       tuple(d for d in differences if d.sensitive))
 
 
 # --------------------------------------------------------------------------------- the run
@@ -401,10 +418,11 @@ def committed_paths(results: Path) -> dict[str, Path]:
 
 def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int], seed: int,
                    tolerances: Mapping[str, Any], workers: int = 1, scheduler: str | None = None,
-                   connect_timeout_s: float = 10.0, scratch: Path,
+                   connect_timeout_s: float = 10.0, scratch: Path, analyses: bool = True,
                    progress: Callable[[int, int], None] | None = None) -> list[StudyReport]:
-    """Evaluate every study's sample (one Dask session for all) and compare; a study whose
-    committed files are absent is a VerificationError naming them."""
+    """Evaluate every study's sample (one Dask session for all) and compare, then (unless not
+    `analyses`) the tune's and the calibration's analyses; a study whose committed files are
+    absent is a VerificationError naming them."""
     import pandas as pd
 
     paths = committed_paths(results)
@@ -457,6 +475,8 @@ def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int],
             differences += found
         reports.append(_report(study, [u.name for u in units[study]], compared, identical,
                                differences, revisions[study], wall))
+    if not analyses:
+        return reports
     return reports + analysis_reports(params, results, tolerances, Path(scratch) / "analyses",
                                       chosen)
 
