@@ -5,6 +5,8 @@ run:
   - tsmc
   - esmc
   - hostsmc
+  - computed_torque
+  - boundary_layer
   conditions:
   - certain
   - uncertain
