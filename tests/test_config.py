@@ -41,7 +41,9 @@ _DELETE = object()
 def test_committed_params_load_and_hash_is_stable() -> None:
     params = load_params(PARAMS)
     assert params.simulation.control_period == 0.001
-    assert params.run.controllers == ["tsmc", "esmc", "hostsmc"]
+    # the paper's three and the two baselines: exactly dvc.yaml's simulate matrix (test_verify)
+    assert params.run.controllers == ["tsmc", "esmc", "hostsmc", "computed_torque",
+                                      "boundary_layer"]
     # the hash covers only what a simulation reads: the report section does not change it
     other = params.replace(report=dataclasses.replace(params.report, chattering_cutoff_hz=99.0))
     assert other.hash() == params.hash()

@@ -129,6 +129,7 @@ def test_report_writes_every_file(full_report):
         for ext in ("md", "csv")
     }  # fmt: skip
     figures = {f"figures/{stem}_{k}.png" for stem in FIGURE_STEMS for k in CONDITION_NAMES}
+    figures.add("figures/verdicts.png")  # every claim across the evidence (report.verdicts)
     assert set(snapshot(out_dir)) == {"metrics.json", "report.md"} | tables | figures
     assert not [p for p in out_dir.parent.iterdir() if p.name.startswith(".")]  # no temp left
 
@@ -202,7 +203,9 @@ def test_improvements_table_has_paper_and_ours(full_report):
 def test_report_md_verdicts_links_parameters(full_report):
     out_dir, _ = full_report
     text = (out_dir / "report.md").read_text()
-    verdict_rows = [line for line in text.splitlines() if line.startswith("| (")]
+    # the single run's own section (the table of every claim across the evidence comes first)
+    section = text.split("## Verdicts on the paper's claims")[1].split("\n## ")[0]
+    verdict_rows = [line for line in section.splitlines() if line.startswith("| (")]
     assert len(verdict_rows) == 6  # (a), (b), (c), each on the whole run, then t ≥ T₀
     assert all("**reproduced**" in row for row in verdict_rows), verdict_rows
     assert [row[5:].startswith(" t ≥ 0.25 s only:") for row in verdict_rows] == [

@@ -435,7 +435,7 @@ def test_same_parameters_give_identical_logs_and_metrics(
                        "-j", "1")
     assert result.returncode == 0, result.stderr
     names = sorted(p.name for p in short_logs.iterdir())
-    assert len(names) == 6
+    assert len(names) == 10  # params run: the paper's three and the two baselines × 2 conditions
     assert sorted(p.name for p in again.iterdir()) == names
     for name in names:
         assert (again / name).read_bytes() == (short_logs / name).read_bytes(), name

@@ -236,8 +236,9 @@ def forest_plot(rows: Sequence[Evidence], path: Path) -> None:
     axis.set_ylim(-0.6, len(rows) - 0.4)
     axis.set_xlabel("share of scenarios / setups where the claim holds, with its 95 % interval")
     axis.grid(True, axis="x", alpha=0.3)
-    axis.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=8,
-                frameon=False)
+    if labelled:  # no study and no single-run verdict: an empty plot says so in its rows
+        axis.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=8,
+                    frameon=False)
     figure.suptitle("Every claim across all the evidence (verdict on the right)")
     figure.subplots_adjust(left=0.33, right=0.9, top=1 - 0.85 / height, bottom=0.75 / height)
     save_figure(figure, path)

@@ -459,7 +459,12 @@ def read_calibration_table(path: Path):
 
 def best_params(params: Params, trial_row: Mapping[str, Any]) -> Params:
     """The best setup as a complete parameter file's Params (`params`: `study_params`')."""
+    from stsmc.pipeline.config import with_values
+    from stsmc.pipeline.paper import PAPER_CONTROLLER_NAMES
+
     coordinates = {k.removeprefix(COORDINATE_PREFIX): float(v) for k, v in trial_row.items()
                    if k.startswith(COORDINATE_PREFIX)}
-    return calibration_scenario(params, int(trial_row["trial"]), coordinates).params
+    best = calibration_scenario(params, int(trial_row["trial"]), coordinates).params
+    # `stsmc run --params best.yaml` runs the 12 cells' controllers, the paper's three
+    return with_values(best, {"run.controllers": list(PAPER_CONTROLLER_NAMES)}, "best.yaml")
 
