@@ -5,8 +5,6 @@ run:
   - tsmc
   - esmc
   - hostsmc
-  - computed_torque
-  - boundary_layer
   conditions:
   - certain
   - uncertain
