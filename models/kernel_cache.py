@@ -17,8 +17,10 @@ from pathlib import Path
 _ROOT = Path(__file__).resolve().parents[1]
 KERNEL_SOURCES = (
     _ROOT / "models" / "rigid_body.py",
+    _ROOT / "models" / "forward_dynamics.py",
     _ROOT / "pipeline" / "controllers" / "laws.py",
     _ROOT / "pipeline" / "controllers" / "compiled.py",
+    _ROOT / "pipeline" / "twin.py",
 )
 
 

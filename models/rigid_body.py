@@ -184,9 +184,21 @@ def inverse_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_
                           rotor_inertia, gravity, q, v, a, gravity_scale, tau):
     """`inverse_dynamics` written into `tau` (the per-step kernel's record row: no copy)."""
     n = q.shape[0]
-    rotation = np.empty((n, 3, 3))  # R_{M_{i−1} M_i}(q_i)
-    force = np.empty((n, 3))  # m_i · a_cm,i in M_i
-    torque = np.empty((n, 3))  # I_cm,i ω̇_i + ω_i × I_cm,i ω_i in M_i
+    inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, v, a, gravity_scale, tau,
+                          np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)))
+
+
+@njit(cache=True)
+def inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, v, a, gravity_scale, tau, rotation, force,
+                          torque):
+    """`inverse_dynamics_into` on caller-owned work arrays (no allocation: the twin's forward
+    dynamics runs it three times per integration step). On return `rotation[i]` holds
+    R_{M_{i−1} M_i}(q_i), which the composite-rigid-body pass reuses
+    (`stsmc.models.forward_dynamics`). Work arrays: rotation (n, 3, 3); force (n, 3),
+    m_i · a_cm,i in M_i; torque (n, 3), I_cm,i ω̇_i + ω_i × I_cm,i ω_i in M_i."""
+    n = q.shape[0]
     # the base accelerates upwards at −g: gravity as an inertial force (one pass for both)
     w0 = w1 = w2 = 0.0  # ω of the previous body, in its frame
     wd0 = wd1 = wd2 = 0.0  # ω̇ likewise

@@ -301,24 +301,29 @@ class ControllerAdapter(LeafSystem):
         self._step = self._plant_state = None
 
     def _describe_failure(self, k: int) -> str:
-        t = self.run.times[k]
-        row = self.run.record[k]
-        q, tau, q_d = row[POSITION], row[TORQUE], self.run.reference[0, k]
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q))):
-            return f"non-finite state or torque at t = {t:.3f} s"
-        error = np.abs(q - q_d)
-        if error.max() > self._max_joint_error:
-            j = int(error.argmax())
-            return (
-                f"joint error |q−q_d| of j{j + 1} = {error[j]:.6g} rad exceeds "
-                f"{self._max_joint_error:g} rad at t = {t:.3f} s"
-            )
-        peak = np.abs(tau)
-        j = int(peak.argmax())
+        return describe_failure(self.run, k)
+
+
+def describe_failure(run: RunBuffers, k: int) -> str:
+    """Why recorded step k of a run is out of bounds (the divergence test of `within_bounds`)."""
+    t = run.times[k]
+    row = run.record[k]
+    q, tau, q_d = row[POSITION], row[TORQUE], run.reference[0, k]
+    if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(q))):
+        return f"non-finite state or torque at t = {t:.3f} s"
+    error = np.abs(q - q_d)
+    if error.max() > run.max_joint_error:
+        j = int(error.argmax())
         return (
-            f"torque |τ| of j{j + 1} = {peak[j]:.6g} N·m exceeds {self._max_torque:g} N·m "
-            f"at t = {t:.3f} s"
+            f"joint error |q−q_d| of j{j + 1} = {error[j]:.6g} rad exceeds "
+            f"{run.max_joint_error:g} rad at t = {t:.3f} s"
         )
+    peak = np.abs(tau)
+    j = int(peak.argmax())
+    return (
+        f"torque |τ| of j{j + 1} = {peak[j]:.6g} N·m exceeds {run.max_torque:g} N·m "
+        f"at t = {t:.3f} s"
+    )
 
 
 def _simulator(diagram, sim) -> Simulator:
@@ -488,36 +493,12 @@ def simulate_run(
         status, message = ("error" if adapter.errors else "diverged"), adapter.failure
 
     n = adapter.count - (1 if adapter.errors else 0)  # the step that raised recorded no τ
-    run = adapter.run
-    record = run.record[:n]
-    t = run.times[:n].copy()
-    q, qdot = record[:, POSITION].copy(), record[:, VELOCITY].copy()
-    tau = record[:, TORQUE].copy()
-    ref_q, ref_v = run.reference[0, :n].copy(), run.reference[1, :n].copy()
-    lambda_start = time.perf_counter()
-    if lambda_unknown:
-        lambda_true = np.full_like(q, np.nan)
-    elif condition.is_nominal:  # the certain plant is the nominal model: λ ≡ 0
-        lambda_true = np.zeros_like(q)
-    else:
-        lambda_true = TrueUncertainty(nominal, compiled_model(variation), forces)(t, q, qdot, tau)
-    lambda_time = time.perf_counter() - lambda_start
-    observer = adapter.has_observer
-    log = RunLog(
-        t=t,
-        q=q,
-        q_d=ref_q,
-        qdot=qdot,
-        qdot_d=ref_v,
-        tau=tau,
-        sliding=record[:, SLIDING].copy(),
-        velocity_estimate=record[:, VELOCITY_ESTIMATE].copy(),
-        lambda_true=lambda_true,
-        p=output_position(q),
-        p_d=output_position(ref_q),
-        z1=record[:, RECORD_Z1].copy() if observer else None,
-        z2=record[:, RECORD_Z2].copy() if observer else None,
-        z3=record[:, RECORD_Z3].copy() if observer else None,
+    def uncertainty() -> TrueUncertainty:
+        return TrueUncertainty(nominal, compiled_model(variation), forces)
+
+    log, lambda_time = run_log(
+        adapter.run, n, certain=condition.is_nominal,
+        uncertainty=None if lambda_unknown else uncertainty, has_observer=adapter.has_observer,
         metadata={
             **(metadata or {}),
             "controller": controller_name,
@@ -531,3 +512,43 @@ def simulate_run(
     wall = time.perf_counter() - start
     return RunOutcome(log=log, wall_time=wall, status=status, message=message,
                       simulation_time=simulation_time, lambda_time=lambda_time)
+
+
+def run_log(run: RunBuffers, n: int, *, certain: bool,
+            uncertainty: Callable[[], TrueUncertainty] | None, has_observer: bool,
+            metadata: dict) -> tuple[RunLog, float]:
+    """The `RunLog` of a run's first n recorded steps (Drake's and the compiled twin's), and
+    the time [s] its true λ took. λ ≡ 0 when `certain` (the true plant is the nominal model);
+    otherwise `uncertainty()` gives the `TrueUncertainty` to evaluate on the samples, or λ is
+    unknown (NaN) when it is None."""
+    record = run.record[:n]
+    t = run.times[:n].copy()
+    q, qdot = record[:, POSITION].copy(), record[:, VELOCITY].copy()
+    tau = record[:, TORQUE].copy()
+    ref_q, ref_v = run.reference[0, :n].copy(), run.reference[1, :n].copy()
+    lambda_start = time.perf_counter()
+    if certain:
+        lambda_true = np.zeros_like(q)
+    elif uncertainty is None:
+        lambda_true = np.full_like(q, np.nan)
+    else:
+        lambda_true = uncertainty()(t, q, qdot, tau)
+    lambda_time = time.perf_counter() - lambda_start
+    log = RunLog(
+        t=t,
+        q=q,
+        q_d=ref_q,
+        qdot=qdot,
+        qdot_d=ref_v,
+        tau=tau,
+        sliding=record[:, SLIDING].copy(),
+        velocity_estimate=record[:, VELOCITY_ESTIMATE].copy(),
+        lambda_true=lambda_true,
+        p=output_position(q),
+        p_d=output_position(ref_q),
+        z1=record[:, RECORD_Z1].copy() if has_observer else None,
+        z2=record[:, RECORD_Z2].copy() if has_observer else None,
+        z3=record[:, RECORD_Z3].copy() if has_observer else None,
+        metadata=metadata,
+    )
+    return log, lambda_time
