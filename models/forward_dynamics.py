@@ -25,15 +25,23 @@ import numpy as np
 from numba import njit
 
 from stsmc.models.kernel_cache import use_source_keyed_cache
-from stsmc.models.rigid_body import inverse_dynamics_work
+from stsmc.models.rigid_body import KinematicTree, inverse_dynamics_work
 
 use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
 
 
 class ForwardDynamicsWork:
-    """The work arrays of `forward_dynamics_into` for an n-joint chain, made once per run."""
+    """The work arrays of `forward_dynamics_into` for one `KinematicTree`, made once per run,
+    and each body's constant inertia about its own joint frame (the composites start from it)."""
 
-    def __init__(self, n: int) -> None:
+    def __init__(self, tree: KinematicTree) -> None:
+        n = tree.num_joints
+        mass, com = tree.mass, tree.center_of_mass
+        # h = m·c and J_O = I_cm − m [c]×² = I_cm + m(|c|² 1 − c cᵀ), about M_i's origin, in M_i
+        self.body_moment = mass[:, None] * com
+        self.body_inertia = tree.inertia + mass[:, None, None] * (
+            np.einsum("i,jk->ijk", np.einsum("ij,ij->i", com, com), np.eye(3))
+            - np.einsum("ij,ik->ijk", com, com))
         self.rotation = np.empty((n, 3, 3))  # R_{M_{i−1}M_i}(q_i), from the bias pass
         self.force = np.empty((n, 3))  # the bias pass's per-body force
         self.torque = np.empty((n, 3))  # the bias pass's per-body moment
@@ -43,60 +51,54 @@ class ForwardDynamicsWork:
         self.composite_mass = np.empty(n)  # of bodies i … n−1 [kg]
         self.composite_moment = np.empty((n, 3))  # their first moment m·c about M_i, in M_i [kg·m]
         self.composite_inertia = np.empty((n, 3, 3))  # their inertia about M_i's origin, in M_i
+        self.scratch = np.empty((4, 3))  # R·J and R·h of one composite
 
     def arrays(self) -> tuple[np.ndarray, ...]:
         """In the kernels' argument order."""
-        return (self.rotation, self.force, self.torque, self.zero, self.bias, self.mass_matrix,
-                self.composite_mass, self.composite_moment, self.composite_inertia)
+        return (self.body_moment, self.body_inertia, self.rotation, self.force, self.torque,
+                self.zero, self.bias, self.mass_matrix, self.composite_mass,
+                self.composite_moment, self.composite_inertia, self.scratch)
 
 
-@njit(cache=True)
-def composite_mass_matrix_into(joint_position, axis, mass, center_of_mass, inertia, rotor_inertia,
-                               rotation, composite_mass, composite_moment, composite_inertia,
-                               mass_matrix):
+@njit(cache=True, inline="always")
+def composite_mass_matrix_into(joint_position, axis, mass, body_moment, body_inertia,
+                               rotor_inertia, rotation, composite_mass, composite_moment,
+                               composite_inertia, scratch, mass_matrix):
     """M(q) by the composite-rigid-body algorithm, from the rotations R_{M_{i−1}M_i}(q_i) of
-    the current q (`rotation`, as the bias pass leaves them)."""
+    the current q (`rotation`, as the bias pass leaves them) and each body's constant first
+    moment and inertia about its own joint frame (`ForwardDynamicsWork`); `scratch`: (4, 3)."""
     n = mass.shape[0]
     # Composite inertias, tip to base. A body of mass m, first moment h = m·c and inertia J_O about
     # a point O, seen from O' with O = O' + p: h' = h + m p and
     # J_O' = J_O − ([h]×[p]× + [p]×[h]× + m [p]×[p]×), with [a]×[b]× = b aᵀ − (a·b) 1.
     for i in range(n - 1, -1, -1):
         m = mass[i]
-        c0, c1, c2 = center_of_mass[i, 0], center_of_mass[i, 1], center_of_mass[i, 2]
-        h0, h1, h2 = m * c0, m * c1, m * c2
+        h0, h1, h2 = body_moment[i, 0], body_moment[i, 1], body_moment[i, 2]
         J = composite_inertia[i]
-        cc = c0 * c0 + c1 * c1 + c2 * c2
-        for r in range(3):  # body i alone, about M_i: I_cm − m [c]×² = I_cm + m(|c|² 1 − c cᵀ)
-            cr = center_of_mass[i, r]
-            for s in range(3):
-                J[r, s] = inertia[i, r, s] - m * cr * center_of_mass[i, s]
-            J[r, r] += m * cc
+        J[:, :] = body_inertia[i]
         if i < n - 1:  # add bodies i+1 … n−1, carried from M_{i+1} into M_i
             R = rotation[i + 1]
-            p0, p1, p2 = joint_position[i + 1, 0], joint_position[i + 1, 1], joint_position[i + 1, 2]
+            p = joint_position[i + 1]
             mc = composite_mass[i + 1]
             hc = composite_moment[i + 1]
             Jc = composite_inertia[i + 1]
-            # R h_c: the child's first moment about M_{i+1}, in M_i
-            u0 = R[0, 0] * hc[0] + R[0, 1] * hc[1] + R[0, 2] * hc[2]
-            u1 = R[1, 0] * hc[0] + R[1, 1] * hc[1] + R[1, 2] * hc[2]
-            u2 = R[2, 0] * hc[0] + R[2, 1] * hc[1] + R[2, 2] * hc[2]
-            u = (u0, u1, u2)
-            p = (p0, p1, p2)
-            up = u0 * p0 + u1 * p1 + u2 * p2
-            pp = p0 * p0 + p1 * p1 + p2 * p2
-            for r in range(3):
-                for s in range(3):
-                    rotated = 0.0  # (R J_c Rᵀ)[r, s]
-                    for a in range(3):
-                        row = R[r, 0] * Jc[0, a] + R[r, 1] * Jc[1, a] + R[r, 2] * Jc[2, a]
-                        rotated += row * R[s, a]
+            for r in range(3):  # rows 0–2: R J_c; row 3: u = R h_c (h_c about M_{i+1}, in M_i)
+                for a in range(3):
+                    scratch[r, a] = R[r, 0] * Jc[0, a] + R[r, 1] * Jc[1, a] + R[r, 2] * Jc[2, a]
+                scratch[3, r] = R[r, 0] * hc[0] + R[r, 1] * hc[1] + R[r, 2] * hc[2]
+            u = scratch[3]
+            up = u[0] * p[0] + u[1] * p[1] + u[2] * p[2]
+            pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+            for r in range(3):  # the upper triangle of (R J_c) Rᵀ − shift (symmetric)
+                for s in range(r, 3):
+                    rotated = scratch[r, 0] * R[s, 0] + scratch[r, 1] * R[s, 1] + scratch[r, 2] * R[s, 2]
                     shift = p[r] * u[s] + u[r] * p[s] + mc * p[r] * p[s]
                     J[r, s] += rotated - shift
                 J[r, r] += 2.0 * up + mc * pp
-            h0 += u0 + mc * p0
-            h1 += u1 + mc * p1
-            h2 += u2 + mc * p2
+            J[1, 0], J[2, 0], J[2, 1] = J[0, 1], J[0, 2], J[1, 2]
+            h0 += u[0] + mc * p[0]
+            h1 += u[1] + mc * p[1]
+            h2 += u[2] + mc * p[2]
             m += mc
         composite_mass[i] = m
         composite_moment[i, 0], composite_moment[i, 1], composite_moment[i, 2] = h0, h1, h2
@@ -126,7 +128,7 @@ def composite_mass_matrix_into(joint_position, axis, mass, center_of_mass, inert
                 axis[j, 0] * n0 + axis[j, 1] * n1 + axis[j, 2] * n2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def cholesky_solve_into(matrix, rhs, solution):
     """Solve matrix · solution = rhs for a symmetric positive-definite matrix, overwriting its
     lower triangle with the Cholesky factor L (M = L Lᵀ). A matrix that is not positive
@@ -157,15 +159,17 @@ def cholesky_solve_into(matrix, rhs, solution):
 
 @njit(cache=True)
 def forward_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
-                          rotor_inertia, gravity, q, v, generalized_force, rotation, force, torque,
-                          zero, bias, mass_matrix, composite_mass, composite_moment,
-                          composite_inertia, acceleration):
-    """q̈ = M(q)⁻¹(f − C(q, v)v − g(q)) into `acceleration`, f = `generalized_force`."""
+                          rotor_inertia, gravity, q, v, generalized_force, body_moment,
+                          body_inertia, rotation, force, torque, zero, bias, mass_matrix,
+                          composite_mass, composite_moment, composite_inertia, scratch,
+                          acceleration):
+    """q̈ = M(q)⁻¹(f − C(q, v)v − g(q)) into `acceleration`, f = `generalized_force`; the tree's
+    arrays (`KinematicTree.arrays` order), then `ForwardDynamicsWork.arrays()`."""
     inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
                           rotor_inertia, gravity, q, v, zero, 1.0, bias, rotation, force, torque)
-    composite_mass_matrix_into(joint_position, axis, mass, center_of_mass, inertia, rotor_inertia,
-                               rotation, composite_mass, composite_moment, composite_inertia,
-                               mass_matrix)
+    composite_mass_matrix_into(joint_position, axis, mass, body_moment, body_inertia,
+                               rotor_inertia, rotation, composite_mass, composite_moment,
+                               composite_inertia, scratch, mass_matrix)
     for i in range(q.shape[0]):
         bias[i] = generalized_force[i] - bias[i]
     cholesky_solve_into(mass_matrix, bias, acceleration)

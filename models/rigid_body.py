@@ -189,7 +189,7 @@ def inverse_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_
                           np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
                           rotor_inertia, gravity, q, v, a, gravity_scale, tau, rotation, force,
                           torque):
@@ -197,7 +197,11 @@ def inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_
     dynamics runs it three times per integration step). On return `rotation[i]` holds
     R_{M_{i−1} M_i}(q_i), which the composite-rigid-body pass reuses
     (`stsmc.models.forward_dynamics`). Work arrays: rotation (n, 3, 3); force (n, 3),
-    m_i · a_cm,i in M_i; torque (n, 3), I_cm,i ω̇_i + ω_i × I_cm,i ω_i in M_i."""
+    m_i · a_cm,i in M_i; torque (n, 3), I_cm,i ω̇_i + ω_i × I_cm,i ω_i in M_i.
+
+    Inlined into its callers, which saves the reference counting of its 16 array arguments per
+    call (≈ 1 µs of a twin's three-stage step); numba cannot inline a call with *args, so call
+    it with the arguments spelled out. Inlining does not change a bit (no fastmath)."""
     n = q.shape[0]
     # the base accelerates upwards at −g: gravity as an inertial force (one pass for both)
     w0 = w1 = w2 = 0.0  # ω of the previous body, in its frame

@@ -88,11 +88,12 @@ def next_sample_time(t, period):
     return next_t
 
 
-@njit(cache=True)
-def plant_derivative_into(t, x, tau, plant_tree, forces, has_friction, has_disturbance, work,
+@njit(cache=True, inline="always")
+def plant_derivative_into(t, x, tau, plant, forces, has_friction, has_disturbance, work,
                           generalized_force, derivative):
     """ẋ = (q̇, q̈) of the true plant at (t, x) under the held actuation τ:
-    M q̈ = τ − A sin(ω t + φ) − (F_c tanh(q̇/v_s) + B q̇) − C q̇ − g."""
+    M q̈ = τ − A sin(ω t + φ) − (F_c tanh(q̇/v_s) + B q̇) − C q̇ − g. `plant`: the true tree's
+    arrays (`KinematicTree.arrays` order); `work`: `ForwardDynamicsWork.arrays()`."""
     n = tau.shape[0]
     q, v = x[:n], x[n:]
     for i in range(n):
@@ -104,32 +105,28 @@ def plant_derivative_into(t, x, tau, plant_tree, forces, has_friction, has_distu
             f += -(forces[COULOMB, i] * s + forces[VISCOUS, i] * v[i])
         generalized_force[i] = f
         derivative[i] = v[i]  # q̇ = v for revolute joints
-    (rotation, force, torque, zero, bias, mass_matrix, composite_mass, composite_moment,
-     composite_inertia) = work
-    forward_dynamics_into(*unpack_tree(plant_tree, n), q, v, generalized_force, rotation, force,
-                          torque, zero, bias, mass_matrix, composite_mass, composite_moment,
-                          composite_inertia, derivative[n:])
+    forward_dynamics_into(*plant, q, v, generalized_force, *work, derivative[n:])
 
 
 @njit(cache=True)
-def rk3_step(t0, h, x, tau, plant_tree, forces, has_friction, has_disturbance, work, stages):
+def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, stages):
     """One step of Drake's `RungeKutta3Integrator::DoStep` in place on x, in its order:
     x_a = x₀ + (h/2)ẋ₀ at t₀ + h/2; x_b = (x₀ + (−h)ẋ₀) + (2h)ẋ_a at t₀ + h;
     x₁ = ((x₀ + (h/6)ẋ₀) + (4·h/6)ẋ_a) + (h/6)ẋ_b."""
     x0, xs, d0, da, db, generalized_force = stages
-    plant_derivative_into(t0, x, tau, plant_tree, forces, has_friction, has_disturbance, work,
+    plant_derivative_into(t0, x, tau, plant, forces, has_friction, has_disturbance, work,
                           generalized_force, d0)
     half = h / 2
     for i in range(x.shape[0]):
         x0[i] = x[i]
         xs[i] = x[i] + half * d0[i]
-    plant_derivative_into(t0 + half, xs, tau, plant_tree, forces, has_friction, has_disturbance,
+    plant_derivative_into(t0 + half, xs, tau, plant, forces, has_friction, has_disturbance,
                           work, generalized_force, da)
     twice = 2 * h
     for i in range(x.shape[0]):
         xs[i] = x0[i] + (-h) * d0[i]
         xs[i] = xs[i] + twice * da[i]
-    plant_derivative_into(t0 + h, xs, tau, plant_tree, forces, has_friction, has_disturbance,
+    plant_derivative_into(t0 + h, xs, tau, plant, forces, has_friction, has_disturbance,
                           work, generalized_force, db)
     h6 = h / 6.0
     four_h6 = 4 * h6
@@ -140,7 +137,7 @@ def rk3_step(t0, h, x, tau, plant_tree, forces, has_friction, has_disturbance, w
 
 
 @njit(cache=True)
-def integrate_to_next_sample(t, x, tau, control_period, max_step, plant_tree, forces,
+def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
                              has_friction, has_disturbance, work, stages):
     """Integrate x from control instant t to the next one with τ held, in Drake's fixed steps
     (`IntegrateNoFurtherThanTime`: max_step unless the next event is within 1.01·max_step, then
@@ -150,7 +147,7 @@ def integrate_to_next_sample(t, x, tau, control_period, max_step, plant_tree, fo
         target = event
         if t + max_step * STRETCH_FACTOR < event:
             target = t + max_step
-        rk3_step(t, target - t, x, tau, plant_tree, forces, has_friction, has_disturbance, work,
+        rk3_step(t, target - t, x, tau, plant, forces, has_friction, has_disturbance, work,
                  stages)
         t = target  # Drake sets the context's time to the target, not t + h
         if target == event:
@@ -164,13 +161,16 @@ def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, reco
     """Control steps first … last−1 from the state x at time t (the instant of step `first`):
     at each, the controller's compiled step, then the plant to the next instant under its τ.
     Returns (steps taken so far, time reached, ok); ok is False when step k diverged, which
-    stops the run there with k + 1 recorded steps, as the Drake adapter's termination does."""
+    stops the run there with k + 1 recorded steps, as the Drake adapter's termination does.
+    `plant_tree` is packed (`KinematicTree.packed`); the kernels below take it unpacked, once
+    here rather than at every derivative (≈ 0.5 µs each)."""
+    plant = unpack_tree(plant_tree, x.shape[0] // 2)
     for k in range(first, last):
         if not control_step(kind, k, x, times, t, record, reference, noise, resolution, gains,
                             state, nominal_tree, max_joint_error, max_torque):
             return k + 1, t, False
         t = integrate_to_next_sample(t, x, record[k, TORQUE], control_period, max_step,
-                                     plant_tree, forces, has_friction, has_disturbance, work,
+                                     plant, forces, has_friction, has_disturbance, work,
                                      stages)
     return last, t, True
 
@@ -272,7 +272,7 @@ def simulate_run_twin(
     x = np.concatenate([q0, np.zeros(NUM_JOINTS)])
     has_friction = bool(forces.viscous.any() or forces.coulomb.any())  # DoorHinges in Drake
     has_disturbance = bool(forces.amplitude.any())  # a Sine source in Drake
-    work = ForwardDynamicsWork(NUM_JOINTS).arrays()
+    work = ForwardDynamicsWork(plant.tree).arrays()
     stages = tuple(np.empty(2 * NUM_JOINTS) for _ in range(5)) + (np.empty(NUM_JOINTS),)
     kernel_arguments = (
         kind, controller_gains, controller_state, nominal_tree, run.times, run.record,
