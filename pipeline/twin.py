@@ -24,9 +24,10 @@ What is the same, and where it comes from:
 
 What differs: Drake's plant solves its dynamics by the articulated-body algorithm, the twin by a
 composite-rigid-body M and a Cholesky solve: the same equations in another order of round-off.
-A switching law amplifies that last bit where S crosses 0, so trajectories agree to ≈ 1e-12 rad
-until the first sample where sgn S differs and only statistically after it; tests/test_twin.py
-measures both, and the whole-run metrics stay within results/tolerances.yaml.
+A switching law amplifies that last bit where S crosses 0, so trajectories agree to round-off
+(measured ≤ 2e-10 rad over 10 s) until the first sample where sgn S differs, and only
+statistically after it; tests/test_twin.py measures both, and the whole-run metrics stay within
+results/tolerances.yaml.
 
 What the twin refuses (`TwinUnsupported`, a `ParamsError`, so a caller can fall back to Drake):
 a controller without the built-in compiled step (a plugin), an integrator other than fixed-step
@@ -105,7 +106,15 @@ def plant_derivative_into(t, x, tau, plant, forces, has_friction, has_disturbanc
             f += -(forces[COULOMB, i] * s + forces[VISCOUS, i] * v[i])
         generalized_force[i] = f
         derivative[i] = v[i]  # q̇ = v for revolute joints
-    forward_dynamics_into(*plant, q, v, generalized_force, *work, derivative[n:])
+    (joint_rotation, joint_position, axis, mass, center_of_mass, inertia, rotor_inertia,
+     gravity) = plant
+    (body_moment, body_inertia, rotation, force, torque, zero, bias, mass_matrix, composite_mass,
+     composite_moment, composite_inertia, scratch) = work
+    forward_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, v, generalized_force, body_moment,
+                          body_inertia, rotation, force, torque, zero, bias, mass_matrix,
+                          composite_mass, composite_moment, composite_inertia, scratch,
+                          derivative[n:])
 
 
 @njit(cache=True)

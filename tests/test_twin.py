@@ -8,9 +8,11 @@ of `metrics.run_metrics` within results/tolerances.yaml of Drake's, and its q(t)
 
 Why 1e-9 rad: both integrate the same equations with the same RK3 steps in the same order; the
 only difference is the round-off of the forward dynamics (Drake's articulated-body algorithm,
-the twin's composite-rigid-body M and Cholesky solve, ≈ 1e-16 relative per evaluation). Measured,
-that keeps |Δq| ≤ ≈ 1e-12 rad over 10 s; 1e-9 leaves three orders of margin and is still six
-below the runs' tracking errors (≈ 1e-3 rad). After a sign flip of S the switching laws take
+the twin's composite-rigid-body M and Cholesky solve, ≈ 1e-16 relative per evaluation). Measured
+over the 10 s default runs: |Δq| ≤ 1e-13 rad for TSMC and the baselines, 7e-11 (ESMC) and 2e-10
+(HOSTSMC) uncertain, where the observer feeds the round-off back; 1e-9 leaves a margin of 5 over
+the largest and is six orders below the runs' tracking errors (≈ 1e-3 rad). On this machine no
+default run has a sign flip of S within its 10 s, so q agrees over the whole run. After a sign flip of S the switching laws take
 different branches and the trajectories agree only statistically: that is what the metric
 tolerances (made for last-bit differences between CPUs, results/tolerances.yaml) judge.
 """
@@ -116,7 +118,7 @@ def test_the_twin_reproduces_each_default_run(params, gains, controller, conditi
 def test_the_twin_reproduces_noise_encoder_torque_limit_and_a_slower_control_period(params) -> None:
     """What the controllers measure and apply, beyond the paper: Gaussian noise and encoder
     rounding on the measured q (the same pre-drawn noise rows), a torque limit that clips in the
-    reaching phase (60 N·m: the default runs start at ≈ 100 N·m on joint 2), and Ts = 2 ms with
+    reaching phase (60 N·m, below the runs' peak torque: asserted), and Ts = 2 ms with
     max_step 1 ms (two integration steps per control period). 3 s: the reaching phase, where
     the limit bites, and two seconds of sliding."""
     changed = with_values(params, {
