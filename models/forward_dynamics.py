@@ -71,34 +71,43 @@ def composite_mass_matrix_into(joint_position, axis, mass, body_moment, body_ine
     # Composite inertias, tip to base. A body of mass m, first moment h = m·c and inertia J_O about
     # a point O, seen from O' with O = O' + p: h' = h + m p and
     # J_O' = J_O − ([h]×[p]× + [p]×[h]× + m [p]×[p]×), with [a]×[b]× = b aᵀ − (a·b) 1.
+    # (Indexing the 3-D arrays in place, not through per-body views: a view costs a reference
+    # count, ≈ 0.3 µs per pass in all.)
     for i in range(n - 1, -1, -1):
         m = mass[i]
         h0, h1, h2 = body_moment[i, 0], body_moment[i, 1], body_moment[i, 2]
-        J = composite_inertia[i]
-        J[:, :] = body_inertia[i]
+        for r in range(3):
+            for s in range(3):
+                composite_inertia[i, r, s] = body_inertia[i, r, s]
         if i < n - 1:  # add bodies i+1 … n−1, carried from M_{i+1} into M_i
-            R = rotation[i + 1]
-            p = joint_position[i + 1]
-            mc = composite_mass[i + 1]
-            hc = composite_moment[i + 1]
-            Jc = composite_inertia[i + 1]
+            c = i + 1
+            mc = composite_mass[c]
             for r in range(3):  # rows 0–2: R J_c; row 3: u = R h_c (h_c about M_{i+1}, in M_i)
                 for a in range(3):
-                    scratch[r, a] = R[r, 0] * Jc[0, a] + R[r, 1] * Jc[1, a] + R[r, 2] * Jc[2, a]
-                scratch[3, r] = R[r, 0] * hc[0] + R[r, 1] * hc[1] + R[r, 2] * hc[2]
-            u = scratch[3]
-            up = u[0] * p[0] + u[1] * p[1] + u[2] * p[2]
-            pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+                    scratch[r, a] = (rotation[c, r, 0] * composite_inertia[c, 0, a]
+                                     + rotation[c, r, 1] * composite_inertia[c, 1, a]
+                                     + rotation[c, r, 2] * composite_inertia[c, 2, a])
+                scratch[3, r] = (rotation[c, r, 0] * composite_moment[c, 0]
+                                 + rotation[c, r, 1] * composite_moment[c, 1]
+                                 + rotation[c, r, 2] * composite_moment[c, 2])
+            p0, p1, p2 = joint_position[c, 0], joint_position[c, 1], joint_position[c, 2]
+            u0, u1, u2 = scratch[3, 0], scratch[3, 1], scratch[3, 2]
+            up = u0 * p0 + u1 * p1 + u2 * p2
+            pp = p0 * p0 + p1 * p1 + p2 * p2
             for r in range(3):  # the upper triangle of (R J_c) Rᵀ − shift (symmetric)
                 for s in range(r, 3):
-                    rotated = scratch[r, 0] * R[s, 0] + scratch[r, 1] * R[s, 1] + scratch[r, 2] * R[s, 2]
-                    shift = p[r] * u[s] + u[r] * p[s] + mc * p[r] * p[s]
-                    J[r, s] += rotated - shift
-                J[r, r] += 2.0 * up + mc * pp
-            J[1, 0], J[2, 0], J[2, 1] = J[0, 1], J[0, 2], J[1, 2]
-            h0 += u[0] + mc * p[0]
-            h1 += u[1] + mc * p[1]
-            h2 += u[2] + mc * p[2]
+                    rotated = (scratch[r, 0] * rotation[c, s, 0] + scratch[r, 1] * rotation[c, s, 1]
+                               + scratch[r, 2] * rotation[c, s, 2])
+                    shift = (joint_position[c, r] * scratch[3, s] + scratch[3, r] * joint_position[c, s]
+                             + mc * joint_position[c, r] * joint_position[c, s])
+                    composite_inertia[i, r, s] += rotated - shift
+                composite_inertia[i, r, r] += 2.0 * up + mc * pp
+            composite_inertia[i, 1, 0] = composite_inertia[i, 0, 1]
+            composite_inertia[i, 2, 0] = composite_inertia[i, 0, 2]
+            composite_inertia[i, 2, 1] = composite_inertia[i, 1, 2]
+            h0 += u0 + mc * p0
+            h1 += u1 + mc * p1
+            h2 += u2 + mc * p2
             m += mc
         composite_mass[i] = m
         composite_moment[i, 0], composite_moment[i, 1], composite_moment[i, 2] = h0, h1, h2
@@ -107,26 +116,27 @@ def composite_mass_matrix_into(joint_position, axis, mass, body_moment, body_ine
     # component along each joint axis j ≤ i is M_ji.
     for i in range(n):
         k0, k1, k2 = axis[i, 0], axis[i, 1], axis[i, 2]
-        J = composite_inertia[i]
         h0, h1, h2 = composite_moment[i, 0], composite_moment[i, 1], composite_moment[i, 2]
-        n0 = J[0, 0] * k0 + J[0, 1] * k1 + J[0, 2] * k2
-        n1 = J[1, 0] * k0 + J[1, 1] * k1 + J[1, 2] * k2
-        n2 = J[2, 0] * k0 + J[2, 1] * k1 + J[2, 2] * k2
+        n0 = composite_inertia[i, 0, 0] * k0 + composite_inertia[i, 0, 1] * k1 + composite_inertia[i, 0, 2] * k2
+        n1 = composite_inertia[i, 1, 0] * k0 + composite_inertia[i, 1, 1] * k1 + composite_inertia[i, 1, 2] * k2
+        n2 = composite_inertia[i, 2, 0] * k0 + composite_inertia[i, 2, 1] * k1 + composite_inertia[i, 2, 2] * k2
         f0, f1, f2 = k1 * h2 - k2 * h1, k2 * h0 - k0 * h2, k0 * h1 - k1 * h0
         mass_matrix[i, i] = k0 * n0 + k1 * n1 + k2 * n2 + rotor_inertia[i]
         for j in range(i - 1, -1, -1):  # into M_j, moment about its origin
-            R = rotation[j + 1]
-            p0, p1, p2 = joint_position[j + 1, 0], joint_position[j + 1, 1], joint_position[j + 1, 2]
-            g0 = R[0, 0] * f0 + R[0, 1] * f1 + R[0, 2] * f2
-            g1 = R[1, 0] * f0 + R[1, 1] * f1 + R[1, 2] * f2
-            g2 = R[2, 0] * f0 + R[2, 1] * f1 + R[2, 2] * f2
-            m0 = R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2 + (p1 * g2 - p2 * g1)
-            m1 = R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2 + (p2 * g0 - p0 * g2)
-            m2 = R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2 + (p0 * g1 - p1 * g0)
+            c = j + 1
+            p0, p1, p2 = joint_position[c, 0], joint_position[c, 1], joint_position[c, 2]
+            g0 = rotation[c, 0, 0] * f0 + rotation[c, 0, 1] * f1 + rotation[c, 0, 2] * f2
+            g1 = rotation[c, 1, 0] * f0 + rotation[c, 1, 1] * f1 + rotation[c, 1, 2] * f2
+            g2 = rotation[c, 2, 0] * f0 + rotation[c, 2, 1] * f1 + rotation[c, 2, 2] * f2
+            m0 = (rotation[c, 0, 0] * n0 + rotation[c, 0, 1] * n1 + rotation[c, 0, 2] * n2
+                  + (p1 * g2 - p2 * g1))
+            m1 = (rotation[c, 1, 0] * n0 + rotation[c, 1, 1] * n1 + rotation[c, 1, 2] * n2
+                  + (p2 * g0 - p0 * g2))
+            m2 = (rotation[c, 2, 0] * n0 + rotation[c, 2, 1] * n1 + rotation[c, 2, 2] * n2
+                  + (p0 * g1 - p1 * g0))
             f0, f1, f2, n0, n1, n2 = g0, g1, g2, m0, m1, m2
             mass_matrix[j, i] = mass_matrix[i, j] = (
                 axis[j, 0] * n0 + axis[j, 1] * n1 + axis[j, 2] * n2)
-
 
 @njit(cache=True, inline="always")
 def cholesky_solve_into(matrix, rhs, solution):
