@@ -29,6 +29,13 @@ A switching law amplifies that last bit where S crosses 0, so trajectories agree
 statistically after it; tests/test_twin.py measures both, and the whole-run metrics stay within
 results/tolerances.yaml.
 
+One path is not replicated: Drake's integrator raising (a "diverged: integration failed"
+outcome), which fixed-step RK3 does not do; in the twin a blown-up state turns NaN and the next
+control step reports it as a non-finite state.
+
+Speed (benchmarks/bench_engine.py): ≈ 9 µs a 1 ms step on a loaded 2-core machine, 0.13–0.15×
+Drake's floor there (the plant alone at constant torque).
+
 What the twin refuses (`TwinUnsupported`, a `ParamsError`, so a caller can fall back to Drake):
 a controller without the built-in compiled step (a plugin), an integrator other than fixed-step
 `runge_kutta3` (`simulation.error_control: true` or another scheme).
