@@ -167,14 +167,19 @@ def cholesky_solve_into(matrix, rhs, solution):
         solution[i] = s / matrix[i, i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def forward_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
                           rotor_inertia, gravity, q, v, generalized_force, body_moment,
                           body_inertia, rotation, force, torque, zero, bias, mass_matrix,
                           composite_mass, composite_moment, composite_inertia, scratch,
                           acceleration):
     """q̈ = M(q)⁻¹(f − C(q, v)v − g(q)) into `acceleration`, f = `generalized_force`; the tree's
-    arrays (`KinematicTree.arrays` order), then `ForwardDynamicsWork.arrays()`."""
+    arrays (`KinematicTree.arrays` order), then `ForwardDynamicsWork.arrays()`.
+
+    The three passes are inlined here (numba's `inline="always"`: no reference counting of their
+    array arguments, ≈ 40 % of a derivative's time otherwise); this function itself is not
+    inlined into the RK3 step's three stages, which would triple the code numba types: the
+    first compile took ≈ 100 s instead of ≈ 27 s, for an RK3 step of 7.1 instead of 7.2 µs."""
     inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
                           rotor_inertia, gravity, q, v, zero, 1.0, bias, rotation, force, torque)
     composite_mass_matrix_into(joint_position, axis, mass, body_moment, body_inertia,
