@@ -25,11 +25,12 @@ SHORT_DURATION = 0.5  # s of simulated time per run of the shared session run (5
 # `make test` runs on pytest-xdist with `--dist loadscope --no-loadscope-reorder`: each module
 # goes whole to the next free worker, in collection order. These modules hold most of the
 # suite's time (s of test time, measured on 2 cores: dvc ≈ 110 before it ran `stsmc reproduce`
-# too, sweep ≈ 108, calibrate ≈ 95, verify ≈ 90, tune ≈ 78, claims_cli ≈ 70, example_plugin
-# ≈ 31, regression ≈ 28, robustness ≈ 28), so they go first and the short ones fill in after;
-# none is left to run alone at the end.
+# too, sweep ≈ 108, calibrate ≈ 95, verify ≈ 90, tune ≈ 78, claims_cli ≈ 70, twin ≈ 45 (its
+# Drake runs; ≈ 27 s more when its kernels compile), example_plugin ≈ 31, regression ≈ 28,
+# robustness ≈ 28), so they go first and the short ones fill in after; none is left to run
+# alone at the end.
 LONGEST_MODULES_FIRST = ("test_dvc", "test_sweep", "test_calibrate", "test_verify", "test_tune",
-                         "test_claims_cli", "test_example_plugin", "test_regression",
+                         "test_claims_cli", "test_twin", "test_example_plugin", "test_regression",
                          "test_robustness")
 
 
