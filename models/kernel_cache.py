@@ -20,7 +20,7 @@ KERNEL_SOURCES = (
     _ROOT / "models" / "forward_dynamics.py",
     _ROOT / "pipeline" / "controllers" / "laws.py",
     _ROOT / "pipeline" / "controllers" / "compiled.py",
-    _ROOT / "pipeline" / "twin.py",
+    _ROOT / "pipeline" / "twin_loop.py",
 )
 
 

@@ -32,7 +32,8 @@ from stsmc.pipeline.design import resolve_gains
 from stsmc.pipeline.interfaces import BUILTIN_CONTROLLER_NAMES, CONDITION_NAMES
 from stsmc.pipeline.metrics import run_metrics
 from stsmc.pipeline.simulate import compiled_model, plant_variation, simulate_run
-from stsmc.pipeline.twin import TwinUnsupported, next_sample_time, simulate_run_twin
+from stsmc.pipeline.twin import TwinUnsupported, simulate_run_twin
+from stsmc.pipeline.twin_loop import next_sample_time
 
 REPO = Path(__file__).resolve().parents[1]
 TOLERANCES = load_tolerances(REPO / "results" / "tolerances.yaml")

@@ -1,0 +1,130 @@
+"""The compiled twin's kernels (`stsmc.pipeline.twin`): the true plant's derivative, Drake's
+fixed-step RK3 step and its step boundaries, and the closed loop that calls the controllers'
+compiled step at every control instant. In a file of their own so that an edit of the twin's
+Python side does not invalidate the numba cache of every kernel (models/kernel_cache.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from stsmc.models.forward_dynamics import forward_dynamics_into
+from stsmc.models.kernel_cache import use_source_keyed_cache
+from stsmc.models.rigid_body import unpack_tree
+from stsmc.pipeline.controllers.compiled import TORQUE, control_step
+
+use_source_keyed_cache()  # before any @njit(cache=True) below (models/kernel_cache.py)
+
+# Drake's `IntegratorBase::get_stretch_factor()`: a step that would end within this many
+# max_steps of the next event ends on the event instead.
+STRETCH_FACTOR = 1.01
+# rows of the `forces` array the kernels take (n values each)
+VISCOUS, COULOMB, SMOOTHING, NEGATIVE_AMPLITUDE, OMEGA, PHASE = range(6)
+FORCE_ROWS = 6
+
+
+@njit(cache=True)
+def next_sample_time(t, period):
+    """The first control instant after t: Drake's `GetNextSampleTime` for offset 0."""
+    next_k = math.ceil(t / period)
+    next_t = next_k * period
+    if next_t <= t:
+        next_t = (next_k + 1) * period
+    return next_t
+
+
+@njit(cache=True, inline="always")
+def plant_derivative_into(t, x, tau, plant, forces, has_friction, has_disturbance, work,
+                          generalized_force, derivative):
+    """ẋ = (q̇, q̈) of the true plant at (t, x) under the held actuation τ:
+    M q̈ = τ − A sin(ω t + φ) − (F_c tanh(q̇/v_s) + B q̇) − C q̇ − g. `plant`: the true tree's
+    arrays (`KinematicTree.arrays` order); `work`: `ForwardDynamicsWork.arrays()`."""
+    n = tau.shape[0]
+    q, v = x[:n], x[n:]
+    for i in range(n):
+        f = tau[i]
+        if has_disturbance:  # Drake's Sine(−A, ω, φ): (−A)·sin(ω t + φ)
+            f += forces[NEGATIVE_AMPLITUDE, i] * np.sin(forces[OMEGA, i] * t + forces[PHASE, i])
+        if has_friction:  # DoorHinge: −(F_c·s + F_static·doublet + B·q̇), F_static = 0
+            s = np.tanh(v[i] / forces[SMOOTHING, i])
+            f += -(forces[COULOMB, i] * s + forces[VISCOUS, i] * v[i])
+        generalized_force[i] = f
+        derivative[i] = v[i]  # q̇ = v for revolute joints
+    (joint_rotation, joint_position, axis, mass, center_of_mass, inertia, rotor_inertia,
+     gravity) = plant
+    (body_moment, body_inertia, rotation, force, torque, zero, bias, mass_matrix, composite_mass,
+     composite_moment, composite_inertia, scratch) = work
+    forward_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, v, generalized_force, body_moment,
+                          body_inertia, rotation, force, torque, zero, bias, mass_matrix,
+                          composite_mass, composite_moment, composite_inertia, scratch,
+                          derivative[n:])
+
+
+@njit(cache=True)
+def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, stages):
+    """One step of Drake's `RungeKutta3Integrator::DoStep` in place on x, in its order:
+    x_a = x₀ + (h/2)ẋ₀ at t₀ + h/2; x_b = (x₀ + (−h)ẋ₀) + (2h)ẋ_a at t₀ + h;
+    x₁ = ((x₀ + (h/6)ẋ₀) + (4·h/6)ẋ_a) + (h/6)ẋ_b."""
+    x0, xs, d0, da, db, generalized_force = stages
+    plant_derivative_into(t0, x, tau, plant, forces, has_friction, has_disturbance, work,
+                          generalized_force, d0)
+    half = h / 2
+    for i in range(x.shape[0]):
+        x0[i] = x[i]
+        xs[i] = x[i] + half * d0[i]
+    plant_derivative_into(t0 + half, xs, tau, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, da)
+    twice = 2 * h
+    for i in range(x.shape[0]):
+        xs[i] = x0[i] + (-h) * d0[i]
+        xs[i] = xs[i] + twice * da[i]
+    plant_derivative_into(t0 + h, xs, tau, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, db)
+    h6 = h / 6.0
+    four_h6 = 4 * h6
+    for i in range(x.shape[0]):
+        x[i] = x0[i] + h6 * d0[i]
+        x[i] = x[i] + four_h6 * da[i]
+        x[i] = x[i] + h6 * db[i]
+
+
+@njit(cache=True)
+def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
+                             has_friction, has_disturbance, work, stages):
+    """Integrate x from control instant t to the next one with τ held, in Drake's fixed steps
+    (`IntegrateNoFurtherThanTime`: max_step unless the next event is within 1.01·max_step, then
+    the step ends on it); returns the time reached (exactly the next instant)."""
+    while True:
+        event = next_sample_time(t, control_period)
+        target = event
+        if t + max_step * STRETCH_FACTOR < event:
+            target = t + max_step
+        rk3_step(t, target - t, x, tau, plant, forces, has_friction, has_disturbance, work,
+                 stages)
+        t = target  # Drake sets the context's time to the target, not t + h
+        if target == event:
+            return t
+
+
+@njit(cache=True)
+def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, record, reference,
+                noise, resolution, max_joint_error, max_torque, control_period, max_step,
+                plant_tree, forces, has_friction, has_disturbance, work, stages):
+    """Control steps first … last−1 from the state x at time t (the instant of step `first`):
+    at each, the controller's compiled step, then the plant to the next instant under its τ.
+    Returns (steps taken so far, time reached, ok); ok is False when step k diverged, which
+    stops the run there with k + 1 recorded steps, as the Drake adapter's termination does.
+    `plant_tree` is packed (`KinematicTree.packed`); the kernels below take it unpacked, once
+    here rather than at every derivative (≈ 0.5 µs each)."""
+    plant = unpack_tree(plant_tree, x.shape[0] // 2)
+    for k in range(first, last):
+        if not control_step(kind, k, x, times, t, record, reference, noise, resolution, gains,
+                            state, nominal_tree, max_joint_error, max_torque):
+            return k + 1, t, False
+        t = integrate_to_next_sample(t, x, record[k, TORQUE], control_period, max_step,
+                                     plant, forces, has_friction, has_disturbance, work,
+                                     stages)
+    return last, t, True
