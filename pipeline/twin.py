@@ -34,8 +34,8 @@ One path is not replicated: Drake's integrator raising (a "diverged: integration
 outcome), which fixed-step RK3 does not do; in the twin a blown-up state turns NaN and the next
 control step reports it as a non-finite state.
 
-Speed (benchmarks/bench_engine.py): ≈ 10 µs a 1 ms step on a loaded 2-core machine, 0.11–0.17×
-Drake's floor there (the plant alone at constant torque).
+Speed (benchmarks/bench_engine.py): ≈ 10 µs a 1 ms step on a loaded 2-core machine,
+0.095–0.17× Drake's floor there (the plant alone at constant torque).
 
 What the twin refuses (`TwinUnsupported`, a `ParamsError`, so a caller can fall back to Drake):
 a controller without the built-in compiled step (a plugin), an integrator other than fixed-step
