@@ -1,0 +1,212 @@
+"""A compiled twin of one Drake run (SPEC §12): the same closed loop as `simulate.simulate_run`,
+stepped by one numba kernel (`twin_loop.py`) instead of Drake's Simulator, returning the same
+`RunOutcome`.
+
+What is the same, and where it comes from:
+- the true plant: `simulate.compiled_model(variation)`, the `KinematicTree` read off the Drake
+  plant the run's diagram parses (payload, link-mass scale, reflected rotor inertia Jm·G²,
+  gravity), no second copy of any parameter; its forward dynamics by `models/forward_dynamics.py`;
+- friction, exactly Drake's `DoorHinge` torque law with the config `simulate.JointForces` gives
+  it (multibody/tree/door_hinge.cc, `CalcHingeFrictionalTorque`, no spring, no catch, no static
+  friction): −(F_c tanh(q̇/v_s) + B q̇); the disturbance, exactly Drake's time-based `Sine` with
+  amplitude −A: −A sin(ω t + φ) on the applied generalized force;
+- the controller: the run's own controller object and its compiled step
+  (`controllers.compiled.control_step`: measurement noise and encoder, law, torque limit,
+  observer, record row, divergence test), called at every control instant t_k with the state
+  there, its τ_k held over [t_k, t_{k+1}) (zero-order hold);
+- the integrator: Drake's fixed-step RK3 (`RungeKutta3Integrator::DoStep`, Kutta's third-order
+  tableau c = (0, ½, 1), a₂₁ = ½, a₃₁ = −1, a₃₂ = 2, b = (⅙, ⅔, ⅙)), written in its
+  floating-point order, and the step boundaries of `IntegratorBase::IntegrateNoFurtherThanTime`
+  under `Simulator::AdvanceTo`: steps of max_step, except that a step reaching within
+  1.01·max_step of the next control instant is stretched (or shrunk) to end exactly on it; the
+  control instants by `LeafSystem`'s `GetNextSampleTime` (ceil(t/Ts)·Ts);
+- the log: the same `RunLog` arrays (`simulate.run_log`), so `metrics.run_metrics` scores both
+  with the same code; the true λ, when asked, by the same `simulate.TrueUncertainty`.
+
+What differs: Drake's plant solves its dynamics by the articulated-body algorithm, the twin by a
+composite-rigid-body M and a Cholesky solve: the same equations in another order of round-off.
+A switching law amplifies that last bit where S crosses 0, so trajectories agree to round-off
+(measured ≤ 2e-10 rad over 10 s) until the first sample where sgn S differs, and only
+statistically after it; tests/test_twin.py measures both, and the whole-run metrics stay within
+results/tolerances.yaml.
+
+One path is not replicated: Drake's integrator raising (a "diverged: integration failed"
+outcome), which fixed-step RK3 does not do; in the twin a blown-up state turns NaN and the next
+control step reports it as a non-finite state.
+
+Speed (benchmarks/bench_engine.py): ≈ 10 µs a 1 ms step on a loaded 2-core machine,
+0.095–0.17× Drake's floor there (the plant alone at constant torque).
+
+What the twin refuses (`TwinUnsupported`, a `ParamsError`, so a caller can fall back to Drake):
+a controller without the built-in compiled step (a plugin), an integrator other than fixed-step
+`runge_kutta3` (`simulation.error_control: true` or another scheme).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from stsmc.models.forward_dynamics import ForwardDynamicsWork
+from stsmc.pipeline.config import Params, ParamsError
+from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS
+from stsmc.pipeline.interfaces import RunBuffers
+from stsmc.pipeline.reference import Reference
+from stsmc.pipeline.simulate import (
+    NUM_JOINTS,
+    JointForces,
+    Measurement,
+    RunOutcome,
+    TrueUncertainty,
+    compiled_model,
+    describe_failure,
+    plant_variation,
+    run_log,
+)
+from stsmc.pipeline.twin_loop import (
+    COULOMB,
+    FORCE_ROWS,
+    NEGATIVE_AMPLITUDE,
+    OMEGA,
+    PHASE,
+    SMOOTHING,
+    VISCOUS,
+    closed_loop,
+)
+
+
+class TwinUnsupported(ParamsError):
+    """The twin cannot run this (controller, settings): run it on Drake (`simulate_run`)."""
+
+
+# --- the run -------------------------------------------------------------------------------
+
+
+def check_supported(params: Params) -> None:
+    """Raise `TwinUnsupported` unless the run's integrator is the one the twin replicates."""
+    sim = params.simulation
+    if sim.integrator != "runge_kutta3" or sim.error_control:
+        raise TwinUnsupported(
+            f"{params.source}: the compiled twin replicates fixed-step runge_kutta3 only "
+            f"(simulation.integrator {sim.integrator!r}, error_control {sim.error_control}): "
+            "run it on Drake (simulate_run)")
+
+
+def compiled_controller_parts(controller, name: str):
+    """(kind, gains, state, packed nominal tree) of a controller the twin can step, or
+    `TwinUnsupported`: only the built-in compiled step, unchanged, on the compiled model."""
+    from stsmc.pipeline.controllers.base import SlidingModeController
+
+    packed_tree = getattr(getattr(controller, "model", None), "packed_tree", None)
+    if (not isinstance(controller, SlidingModeController)
+            or type(controller).compiled_step is not SlidingModeController.compiled_step
+            or type(controller).step is not SlidingModeController.step
+            or packed_tree is None):
+        raise TwinUnsupported(
+            f"controller {name!r} has no built-in compiled step: the compiled twin cannot run "
+            "it; run it on Drake (simulate_run)")
+    controller._check_ready()
+    return controller.kind, controller.gains, controller.state, packed_tree
+
+
+def plant_forces(forces: JointForces) -> np.ndarray:
+    """The condition's friction and disturbance numbers as the kernels' `forces` rows."""
+    rows = np.zeros((FORCE_ROWS, NUM_JOINTS))
+    rows[VISCOUS], rows[COULOMB] = forces.viscous, forces.coulomb
+    rows[SMOOTHING] = forces.smoothing
+    rows[NEGATIVE_AMPLITUDE] = -forces.amplitude  # the Sine source's amplitude (simulate.py)
+    rows[OMEGA], rows[PHASE] = forces.omega, forces.phase
+    return rows
+
+
+def simulate_run_twin(
+    *,
+    params: Params,
+    controller_name: str,
+    condition_name: str,
+    gains: dict,
+    metadata: dict | None = None,
+    progress: Callable[[float], None] | None = None,
+    true_uncertainty: bool = False,
+) -> RunOutcome:
+    """`simulate.simulate_run` on the compiled twin: the same arguments, the same `RunOutcome`
+    (status "ok" or "diverged", the same log arrays and metadata). `simulation_time` is the
+    kernel's time. Raises `TwinUnsupported` (a ParamsError) for what only Drake runs — a
+    plugin controller or a controller without the built-in compiled step, an integrator
+    other than fixed-step RK3 — so a caller falls back to `simulate_run`.
+
+    `true_uncertainty` defaults to False (studies do without λ); True computes λ exactly as
+    `simulate_run` does (`TrueUncertainty`, from the logged samples)."""
+    from stsmc.pipeline.controllers import make_controller
+    from stsmc.pipeline.controllers.registry import is_plugin
+
+    start = time.perf_counter()
+    check_supported(params)
+    if is_plugin(controller_name):
+        raise TwinUnsupported(
+            f"controller {controller_name!r} is a plugin: the compiled twin runs only the "
+            "built-in compiled steps; run it on Drake (simulate_run)")
+    sim = params.simulation
+    duration, Ts = sim.duration, sim.control_period
+    steps = math.floor(duration / Ts + 1e-9)
+    condition = params.conditions.get(condition_name)
+    reference = Reference(params.reference)
+    nominal = compiled_model()
+    forces = JointForces(condition)
+    variation = plant_variation(condition)
+    q0 = reference.initial_position()
+    controller = make_controller(controller_name, nominal, gains,
+                                 torque_limit=params.controllers.torque_limit)
+    controller.reset(q0)
+    kind, controller_gains, controller_state, nominal_tree = compiled_controller_parts(
+        controller, controller_name)
+    plant = nominal if condition.is_nominal else compiled_model(variation)
+
+    measurement = Measurement(sim.measurement, steps=steps, seed=sim.seed)
+    samples = reference(np.arange(steps) * Ts)  # as the Drake adapter computes them
+    run = RunBuffers(
+        times=np.zeros(steps),
+        record=np.full((steps, RECORD_CHANNELS, NUM_JOINTS), np.nan),
+        reference=np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a])),
+        noise=measurement.noise,
+        resolution=measurement.resolution,
+        max_joint_error=float(sim.divergence.max_joint_error),
+        max_torque=float(sim.divergence.max_torque),
+    )
+    x = np.concatenate([q0, np.zeros(NUM_JOINTS)])
+    has_friction = bool(forces.viscous.any() or forces.coulomb.any())  # DoorHinges in Drake
+    has_disturbance = bool(forces.amplitude.any())  # a Sine source in Drake
+    work = ForwardDynamicsWork(plant.tree).arrays()
+    stages = tuple(np.empty(2 * NUM_JOINTS) for _ in range(5)) + (np.empty(NUM_JOINTS),)
+    kernel_arguments = (
+        kind, controller_gains, controller_state, nominal_tree, run.times, run.record,
+        run.reference, run.noise, run.resolution, run.max_joint_error, run.max_torque,
+        float(Ts), float(sim.max_step), plant.packed_tree, plant_forces(forces), has_friction,
+        has_disturbance, work, stages)
+
+    simulation_start = time.perf_counter()
+    # in chunks of 0.5 s only to report progress, as simulate_run does: the kernel's loop
+    # restarts on the same state and instant, so chunking does not change a bit
+    chunk_steps = max(1, round(0.5 / Ts))
+    count, t, ok = 0, 0.0, True
+    while ok and count < steps:
+        count, t, ok = closed_loop(count, min(steps, count + chunk_steps), t, x,
+                                   *kernel_arguments)
+        if progress is not None:
+            progress(count / steps)
+    simulation_time = time.perf_counter() - simulation_start
+    status, message = "ok", ""
+    if not ok:
+        status, message = "diverged", describe_failure(run, count - 1)
+
+    log, lambda_time = run_log(
+        run, count, certain=condition.is_nominal,
+        uncertainty=(lambda: TrueUncertainty(nominal, plant, forces)) if true_uncertainty else None,
+        has_observer=bool(controller.has_observer),
+        metadata={**(metadata or {}), "controller": controller_name, "condition": condition_name,
+                  "duration_s": duration, "status": status, "message": message})
+    return RunOutcome(log=log, wall_time=time.perf_counter() - start, status=status,
+                      message=message, simulation_time=simulation_time, lambda_time=lambda_time)
