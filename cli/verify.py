@@ -26,15 +26,15 @@ from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params
 
 
-def _sample_option(study: str, unit: str, default: int):
+def _sample_option(study: str, unit: str):
     return Annotated[int, typer.Option(
         f"--{study}", help=f"{unit} of the committed {study} to evaluate again (0: leave it out).",
         min=0)]
 
 
-SweepSamples = _sample_option("sweep", "Scenarios", 3)
-TuneSamples = _sample_option("tune", "Trials", 6)
-CalibrationSamples = _sample_option("calibration", "Setups", 2)
+SweepSamples = _sample_option("sweep", "Scenarios")
+TuneSamples = _sample_option("tune", "Trials")
+CalibrationSamples = _sample_option("calibration", "Setups")
 
 
 def _difference_text(report) -> str:

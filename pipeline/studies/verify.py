@@ -49,7 +49,6 @@ STAMP_COLUMNS = frozenset({"package_version", "git_revision"})  # where, not wha
 WRITTEN_COLUMNS = {"calibration": frozenset({"origin"}),
                    "tune": frozenset({"setup", "controller", "trial", "rule_designed", "on_front"})}
 WRITTEN_PREFIXES = {"tune": ("design_",)}
-DEFAULT_SAMPLES = {"sweep": 3, "tune": 6, "calibration": 2}  # ≈ 1 min on 2 cores
 SEED_TAG = 0x5E7F  # keeps the verification's sample apart from the studies' own seeds
 
 
@@ -384,13 +383,13 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
         write_calibration(folder, params)
         n = same = 0
         found: list[Difference] = []
-        for name in (SUMMARY_FILE, CLAIMS_FILE):
-            committed = json.loads((paths["calibration"] / name).read_text(encoding="utf-8"))
+        committed = {name: json.loads((paths["calibration"] / name).read_text(encoding="utf-8"))
+                     for name in (SUMMARY_FILE, CLAIMS_FILE)}
+        for name, document in committed.items():
             fresh = json.loads((folder / name).read_text(encoding="utf-8"))
-            m, s, f = compare_documents(f"calibration {name}", committed, fresh, tolerances)
+            m, s, f = compare_documents(f"calibration {name}", document, fresh, tolerances)
             n, same, found = n + m, same + s, found + f
-        revision = json.loads((paths["calibration"] / SUMMARY_FILE).read_text(
-            encoding="utf-8")).get("provenance", {}).get("git_revision")
+        revision = committed[SUMMARY_FILE].get("provenance", {}).get("git_revision")
         reports.append(_report("calibration analysis", (SUMMARY_FILE, CLAIMS_FILE), n, same, found,
                                str(revision), time.perf_counter() - start))
     return reports
@@ -465,11 +464,10 @@ def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int],
                               | {"condition": unit.committed.iloc[0]["condition"]}]
             n, same, found = compare_rows(unit, fresh_rows, tolerances)
             if study == "calibration":
+                fresh_summary = calibration_summary_rows(unit, fresh_rows)
                 summary = Unit(study, unit.name, unit.task,
-                               pd.DataFrame([{k: unit.extra.get(k) for k in
-                                              calibration_summary_rows(unit, fresh_rows)[0]}]), ())
-                m, same2, found2 = compare_rows(summary, calibration_summary_rows(unit, fresh_rows),
-                                                tolerances)
+                               pd.DataFrame([{k: unit.extra.get(k) for k in fresh_summary[0]}]), ())
+                m, same2, found2 = compare_rows(summary, fresh_summary, tolerances)
                 n, same, found = n + m, same + same2, found + found2
             compared, identical = compared + n, identical + same
             differences += found
