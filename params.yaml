@@ -206,3 +206,23 @@ calibrate:
   near_distance: 0.5      # -, the claims near the paper: every evaluated setup within this distance (a typical cell within ×1.65)
   around: 32              # -, setups sampled around the best (Sobol in a box), for the claims there
   around_radius: 0.05     # -, the box's half-width in the unit cube of every searched factor
+
+infer:
+  # `stsmc infer` (SPEC §13): which setups give the paper's Tables 1–2? ABC-SMC (pyabc) over the
+  # scenario space: the prior is every factor sweep.factors varies (each replaced by its entry in
+  # `priors`) and the initial error's direction per joint; the discrepancy is SPEC §10's distance
+  # of a setup's six paired runs. Generation 0 keeps the prior's setups whose six runs finish; each
+  # next ε is a weighted quantile of the last generation's distances.
+  seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
+  population: 200         # -, setups accepted per generation (particles)
+  max_generations: 8      # -, generations at most (0: the prior)
+  budget_runs: 12000      # runs, at most this many for the search (6 per setup: 2 000 setups)
+  minimum_epsilon: 0.22   # -, stop at this distance (a typical cell within 25 %, the issue's target)
+  epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
+  epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances
+  duration: 5.0           # s, simulated time of every run (the issue's widened calibration's)
+  fixed: {}               # factor: value held, not inferred
+  priors:                 # the scenario space widened where the paper's error shape lies (SPEC §8, §13)
+    sliding_slope: {distribution: log_uniform, low: 0.1, high: 50.0}                           # 1/s, α
+    control_period: {distribution: choice, values: [0.0005, 0.001, 0.002, 0.005, 0.01, 0.02]}  # s, Ts
+  versus: [computed_torque, boundary_layer]   # run on the posterior's setups (4 runs each, outside the budget)

@@ -20,6 +20,7 @@ from stsmc.cli import (
     claims,
     controllers,
     gains,
+    infer,
     inspect,
     model,
     replay,
@@ -70,7 +71,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-for module in (reproduce, run, sweep, tune, calibrate, claims, report, replay, check, verify,
+for module in (reproduce, run, sweep, tune, calibrate, infer, claims, report, replay, check, verify,
                inspect, gains, model, controllers):
     module.register(app)
 

@@ -8,7 +8,7 @@ top-level section belongs to one pipeline stage.
 The schema is split by what it configures, and this package re-exports the public names
 (`from stsmc.pipeline.config import …` is the way in): `base` (ParamsError, the fields'
 bounds), `simulation` (simulation, reference, conditions, run), `controllers`, `report`,
-`studies` (sweep and its factors, tune, calibrate), `params` (Params), `loading` (YAML →
+`studies` (sweep and its factors, tune, calibrate, infer), `params` (Params), `loading` (YAML →
 Params, the overrides) and `validation` (the cross-field checks).
 """
 
@@ -49,6 +49,7 @@ from stsmc.pipeline.config.studies import (
     CalibrateConfig,
     FactorsConfig,
     FactorSpec,
+    InferConfig,
     SweepConfig,
     TorqueLimitSet,
     TuneConfig,
@@ -56,8 +57,10 @@ from stsmc.pipeline.config.studies import (
 )
 from stsmc.pipeline.config.validation import (
     check_names,
+    prior_factors,
     validate,
     validate_calibrate,
+    validate_infer,
     validate_sweep,
 )
 
@@ -79,6 +82,7 @@ __all__ = [
     "FactorSpec",
     "FactorsConfig",
     "HostsmcConfig",
+    "InferConfig",
     "MeasurementConfig",
     "ObserverConfig",
     "Params",
@@ -97,8 +101,10 @@ __all__ = [
     "load_params",
     "params_from_dict",
     "plugin_config",
+    "prior_factors",
     "validate",
     "validate_calibrate",
+    "validate_infer",
     "validate_sweep",
     "vec",
     "with_duration",

@@ -16,7 +16,7 @@ from stsmc.pipeline.config.simulation import (
     RunConfig,
     SimulationConfig,
 )
-from stsmc.pipeline.config.studies import CalibrateConfig, SweepConfig, TuneConfig
+from stsmc.pipeline.config.studies import CalibrateConfig, InferConfig, SweepConfig, TuneConfig
 
 SIMULATION_SECTIONS = ("simulation", "reference", "conditions", "controllers")
 
@@ -32,6 +32,7 @@ class Params:
     sweep: SweepConfig
     tune: TuneConfig
     calibrate: CalibrateConfig
+    infer: InferConfig
     source: str = field(default="", compare=False)  # the file it came from (for messages)
 
     def to_dict(self) -> dict[str, Any]:

@@ -1,5 +1,5 @@
 """The sections of the studies over many runs: `sweep` (the scenario space: its factors, each a
-`FactorSpec`, and the torque-limit sets), `tune` and `calibrate`."""
+`FactorSpec`, and the torque-limit sets), `tune`, `calibrate` and `infer`."""
 
 from __future__ import annotations
 
@@ -224,3 +224,32 @@ class CalibrateConfig:
     # best (a Sobol sample in a box of the unit cube), for the claims there
     around_radius: float = field(metadata=_positive(max=0.5))  # -, the box's half-width in
     # the unit cube of every searched factor
+
+
+@dataclass(frozen=True)
+class InferConfig:
+    """`stsmc infer` (SPEC §13): ABC-SMC over the scenario space. The prior is the distribution of
+    every factor the sweep varies (`sweep.factors`, each replaced by its `priors` entry if it has
+    one) and the initial error's direction per joint (½ each sign); the discrepancy is the
+    distance to Tables 1–2 (SPEC §10) of a setup's six paired runs."""
+
+    seed: int = field(metadata={"min": 0})  # -, seeds each generation's proposals (with the
+    # generation's index) and the baselines' design factors on the posterior's setups
+    population: int = field(metadata={"min": 1, "max": 100_000})  # -, setups accepted per
+    # generation (particles)
+    max_generations: int = field(metadata={"min": 1, "max": 1000})  # -, generations at most
+    # (generation 0 is the prior's finished setups)
+    budget_runs: int = field(metadata={"min": 6})  # runs, at most this many simulated runs for
+    # the search, 6 per setup (a generation that would exceed it is abandoned, not stored)
+    minimum_epsilon: float = field(metadata=_nonneg())  # -, stop once a generation's ε (a
+    # distance) is at or below this
+    epsilon_drop: float = field(metadata={"min": 0.0, "max": 1.0})  # -, "ε stops falling": stop
+    # when the next generation's ε would be less than this fraction below the last one's
+    epsilon_quantile: float = field(metadata=_positive(max=1.0))  # -, the next generation's ε:
+    # this weighted quantile of the last one's distances (0.5: the median, pyabc's default)
+    duration: float = field(metadata=_positive(max=3600.0))  # s, simulated time of every run
+    fixed: dict[str, Any]  # factor → value held, not inferred (e.g. reference_family: sinusoid)
+    priors: dict[str, Any]  # factor → its prior, replacing sweep.factors' distribution (a
+    # uniform / log_uniform range or a choice, in the factor's units: e.g. a wider range)
+    versus: list[str]  # controllers beside the paper's three run on the posterior's setups, for
+    # HOSTSMC against them (4 runs per particle, outside budget_runs; [] for none)

@@ -3,8 +3,12 @@ run by every load)."""
 
 from __future__ import annotations
 
+import dataclasses
+from typing import Any
+
 from stsmc.pipeline.config.base import ParamsError
 from stsmc.pipeline.config.params import Params
+from stsmc.pipeline.config.studies import PLUGIN_FACTORS, FactorsConfig, FactorSpec
 from stsmc.pipeline.interfaces import CONDITION_NAMES
 
 
@@ -83,16 +87,23 @@ def validate_sweep(params: Params) -> None:
 
 def validate_calibrate(params: Params) -> None:
     """calibrate.fixed names factors that the sweep varies, each with a value in its range."""
-    src = params.source or "<params>"
-    factors = params.sweep.factors
+    check_held_factors(params.calibrate.fixed, params.sweep.factors, "calibrate.fixed",
+                       params.source or "<params>", space="the sweep")
+    validate_infer(params)
+
+
+def check_held_factors(fixed: dict[str, Any], factors: FactorsConfig, key: str, src: str, *,
+                       space: str) -> None:
+    """Each factor held in `fixed` (the section `key`) is one `factors` varies (`space` names
+    where they come from), held at a value in its range."""
     names = factors.names()
-    for name, value in params.calibrate.fixed.items():
-        where = f"{src}: calibrate.fixed.{name}"
+    for name, value in fixed.items():
+        where = f"{src}: {key}.{name}"
         if name not in names:
             raise ParamsError(f"{where}: unknown factor (allowed: {', '.join(names)})")
         spec = factors.spec(name)
         if not spec.varies:
-            raise ParamsError(f"{where}: the sweep holds this factor fixed already")
+            raise ParamsError(f"{where}: {space} holds this factor fixed already")
         if spec.distribution == "choice":
             if value not in spec.values:
                 raise ParamsError(f"{where}: {value!r} is not one of "
@@ -100,3 +111,65 @@ def validate_calibrate(params: Params) -> None:
         elif (isinstance(value, bool) or not isinstance(value, int | float)
               or not spec.low <= value <= spec.high):
             raise ParamsError(f"{where}: {value!r} is not a number in [{spec.low:g}, {spec.high:g}]")
+
+
+def _factor_meta() -> dict[str, dict[str, Any]]:
+    """Every factor's value bounds (`FactorSpec.from_params`' metadata): the built-in factors'
+    fields, then the registered plugins' design factors."""
+    from stsmc.pipeline.controllers.registry import plugin_design_factors
+
+    meta = {f.name: dict(f.metadata) for f in dataclasses.fields(FactorsConfig)
+            if f.name != PLUGIN_FACTORS}
+    meta.update({name: dict(m) for name, (_, _, m) in plugin_design_factors().items()})
+    return meta
+
+
+def prior_factors(params: Params) -> FactorsConfig:
+    """The inference's prior: `sweep.factors` with each factor of `infer.priors` replaced by its
+    distribution there (checked like a sweep factor: one line naming infer.priors.<name>)."""
+    src = params.source or "<params>"
+    factors = params.sweep.factors
+    names, meta = factors.names(), _factor_meta()
+    builtin, plugins = {}, dict(factors.plugin_factors)
+    for name, data in params.infer.priors.items():
+        key = f"infer.priors.{name}"
+        if name not in names:
+            raise ParamsError(f"{src}: {key}: unknown factor (allowed: {', '.join(names)})")
+        if not isinstance(data, dict):
+            raise ParamsError(f"{src}: {key}: a prior is a distribution ({{distribution: uniform | "
+                              "log_uniform, low, high}} or {distribution: choice, values}); to hold "
+                              "a factor at one value use infer.fixed")
+        spec = FactorSpec.from_params(data, key, meta[name], src)
+        if name in plugins:
+            plugins[name] = spec
+        else:
+            builtin[name] = spec
+    return dataclasses.replace(factors, **builtin, plugin_factors=plugins)
+
+
+def validate_infer(params: Params) -> None:
+    """infer.priors: distributions of known factors within their bounds, a scenario space whose
+    families stay inside the joint limits (as the sweep's must); infer.fixed: factors that prior
+    varies, at values in its ranges; infer.versus: registered controllers beside the paper's
+    three. Checked on a copy of `params` with the prior as its sweep factors (no reload)."""
+    from stsmc.pipeline.controllers.registry import controller_names
+    from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
+
+    src = params.source or "<params>"
+    prior = prior_factors(params)
+    widened = dataclasses.replace(params, sweep=dataclasses.replace(params.sweep, factors=prior))
+    names = [s.name for s in params.sweep.torque_limit_sets]
+    for value in prior.torque_limit.values:
+        if value != "none" and value not in names:
+            raise ParamsError(f"{src}: infer.priors.torque_limit: unknown set {value!r} "
+                              f"(allowed: none, {', '.join(names) or 'no sets defined'})")
+    if params.infer.priors:
+        from stsmc.pipeline.studies.scenarios import check_scenario_space
+
+        check_scenario_space(widened, source=f"{src}: infer.priors")
+    check_held_factors(params.infer.fixed, prior, "infer.fixed", src, space="the prior")
+    others = tuple(c for c in controller_names() if c not in PAPER_CONTROLLER_NAMES)
+    for name in params.infer.versus:
+        if name not in others:
+            raise ParamsError(f"{src}: infer.versus: {name!r} is not a registered controller "
+                              f"beside the paper's three (allowed: {', '.join(others)})")

@@ -1,0 +1,124 @@
+"""`stsmc infer`: which setups give the paper's Tables 1–2? ABC-SMC on Dask (SPEC §13)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stsmc.cli.calibrate import parse_fixed
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ConnectTimeoutOption,
+    ParamsOption,
+    ProgressQuietOption,
+    SchedulerOption,
+    WorkersOption,
+    check_duration_option,
+    check_workers_option,
+    fail,
+    handles_errors,
+)
+from stsmc.cli.run import default_jobs
+from stsmc.pipeline.config import ParamsError, load_params
+
+
+def _check_counts(population: int | None, generations: int | None, budget: int | None) -> None:
+    for value, option, what in ((population, "--population", "setups a generation"),
+                                (generations, "--generations", "generations"),
+                                (budget, "--budget", "runs")):
+        if value is not None and value < 1:
+            raise ParamsError(f"{option} must be a positive number of {what}, got {value}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command()
+    @handles_errors
+    def infer(
+        params: ParamsOption = Path("params.yaml"),
+        population: Annotated[int | None, typer.Option(
+            "--population", "-n", help="Setups accepted per generation (overrides "
+            "infer.population).", show_default=False)] = None,
+        generations: Annotated[int | None, typer.Option(
+            "--generations", "-g", help="Generations at most (overrides infer.max_generations).",
+            show_default=False)] = None,
+        budget: Annotated[int | None, typer.Option(
+            "--budget", "-b", help="Runs at most for the search, 6 per setup (overrides "
+            "infer.budget_runs).", show_default=False)] = None,
+        duration: Annotated[float | None, typer.Option(
+            "--duration", "-d", help="Simulated seconds per run (overrides infer.duration).",
+            show_default=False)] = None,
+        fix: Annotated[list[str] | None, typer.Option(
+            "--fix", help="Hold a factor, NAME=VALUE (repeatable; adds to infer.fixed).",
+            show_default=False)] = None,
+        workers: WorkersOption = default_jobs(),
+        scheduler: SchedulerOption = None,
+        out: Annotated[Path, typer.Option(
+            "--out", "-o", help="Folder for history.db, runs.parquet, inference.json, "
+            "posterior.parquet, best.yaml, tables/ and figures/.")] = Path("results/inference"),
+        resume: Annotated[bool, typer.Option(
+            "--resume", help="Go on with the inference in --out (its history and parts); "
+            "without it an existing history is refused.")] = False,
+        connect_timeout: ConnectTimeoutOption = 10.0,
+        analyse_only: Annotated[bool, typer.Option(
+            "--analyse-only", help="Infer nothing: make inference.json, posterior.parquet, "
+            "best.yaml, tables/ and figures/ again from DIR's history.db and runs.parquet (the "
+            "best setup's six runs are run again to check best.yaml; DVC's infer_report "
+            "stage).")] = False,
+        quiet: ProgressQuietOption = False,
+    ) -> None:
+        """Which setups give the paper's Tables 1–2? ABC-SMC over the scenario space: the
+        posterior's setups, each factor's marginal, the best setup (best.yaml) and each claim's
+        posterior probability."""
+        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        from stsmc.pipeline.studies.infer import HISTORY_FILE, run_inference, with_overrides
+        from stsmc.pipeline.studies.inferred import write_inference
+
+        _check_counts(population, generations, budget)
+        check_duration_option(duration)
+        check_workers_option(workers)
+        params_ = with_overrides(load_params(params), population=population,
+                                 generations=generations, budget_runs=budget, duration=duration,
+                                 fixed=parse_fixed(fix) if fix else None)
+        if out.exists() and not out.is_dir():
+            raise fail(f"{out}: --out must be a folder")
+        if analyse_only:
+            try:
+                document = write_inference(out, params_)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+            if not quiet:
+                typer.echo(f"{out}: inference.json, posterior.parquet, best.yaml, tables/, "
+                           f"figures/ from its history; best particle {document['best']['key']} "
+                           f"at {document['best']['distance']:.3f}")
+            return
+        if (out / HISTORY_FILE).exists() and not resume:
+            raise fail(f"{out / HISTORY_FILE}: an inference is there already: run with --resume "
+                       "to go on with it, or delete it (or choose another --out) to start over")
+        with progress_bar("setups (of the budget)", quiet=quiet) as progress:
+            try:
+                result = run_inference(params_, out=out, workers=workers, scheduler=scheduler,
+                                       connect_timeout_s=connect_timeout, resume=resume,
+                                       progress=progress)
+                document = write_inference(out, params_, stop=result.outcome.stop)
+            except StudyError as exc:
+                raise fail(str(exc), EXIT_FAILED) from None
+        post, best = document["posterior"], document["best"]
+        typer.echo(f"{out}: {len(document['generations'])} generations, {document['runs_spent']} "
+                   f"runs ({result.computed} tasks computed now, {result.kept} kept), "
+                   f"{result.wall_s:.1f} s wall; stopped: {document['stop']['text']}")
+        for row in document["generations"]:
+            epsilon = "any finished" if row["epsilon"] is None else f"{row['epsilon']:.4f}"
+            typer.echo(f"  generation {row['generation']}: ε {epsilon}, {row['particles']} of "
+                       f"{row['proposed']} accepted ({row['evaluated']} evaluated), n_eff "
+                       f"{row['n_eff']:.0f}")
+        identified = document["marginals"]["identified"]
+        typer.echo(f"  posterior: n_eff {post['n_eff']:.0f}; identified: "
+                   f"{', '.join(identified) or 'none'}; best particle {best['key']} at "
+                   f"{best['distance']:.3f} → {out}/best.yaml")
+        for name in ("paper/error_ranking", "paper/hostsmc_insensitivity", "paper/chattering_ranking"):
+            entry = document["claims"][name]
+            if entry["probability"] is not None:
+                typer.echo(f"  P({name.split('/')[-1]}) = {entry['probability']:.2f} ± "
+                           f"{entry['standard_error']:.2f}")

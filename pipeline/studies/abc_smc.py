@@ -1,0 +1,476 @@
+"""ABC-SMC on the studies' engine, deterministic: pyabc's algorithm with a sampler of our own.
+
+What pyabc does here. `pyabc.ABCSMC` holds the algorithm (Toni et al. 2009; Del Moral, Doucet &
+Jasra 2012; Klinger, Rickert & Hasenauer 2018): generation 0 samples the prior, each later one
+proposes from the last population perturbed by a multivariate normal kernel
+(`MultivariateNormalTransition`: the population's weighted covariance times Silverman's
+bandwidth factor), keeps a proposal whose distance is within ε_t (`UniformAcceptor`) and weighs
+it by prior density / proposal density; ε_{t+1} is a weighted quantile of generation t's
+distances (`QuantileEpsilon`). The history is pyabc's SQLite database (`pyabc.History`).
+
+The parameter space is a unit cube: every dimension's prior is uniform on [0, 1] (a study maps
+a coordinate to its factor, e.g. by `FactorSpec.value_at`, so that the prior is exactly the
+factors' distributions). Generation 0's ε is the largest float: it keeps every proposal whose
+distance is finite (a study's +∞ is an evaluation that did not finish).
+
+Why a sampler of our own (`EngineSampler`). pyabc's parallel samplers accept the first n
+proposals to *finish*, and reseed numpy in each worker from the operating system
+(`np.random.seed()` in sampler/multicore.py, multicore_evaluation_parallel.py, eps_mixin.py),
+so the same seed gives another posterior on every run — measured with
+benchmarks/pyabc_sampler_determinism.py (a toy model, population 50, 3 generations, the global
+RNG seeded): MulticoreEvalParallelSampler(n_procs=2) and DaskDistributedSampler on 2 local
+workers gave a different posterior and evaluation count in each of two runs (239 vs 253, 237 vs
+277 evaluations), the SingleCoreSampler the same one twice. Ours keeps pyabc's proposal,
+acceptance and weighting code, and makes the order its own:
+1. at the start of generation t, numpy's global RandomState is seeded by (seed, t) alone
+   (`generation_seed`);
+2. proposal j is drawn by calling pyabc's `simulate_one` with the model in "propose" mode: the
+   model raises as soon as it is called, so only the proposal has been drawn (the RNG state
+   before it is kept). A batch is proposals j … j+B−1, drawn in that order;
+3. the batch is evaluated by `evaluate` (a study: on the engine's Dask session, in any order, on
+   any number of workers, what an interrupted run kept given back) — each proposal j of
+   generation t under the key t·KEY_STRIDE + j;
+4. the batch is accepted in proposal order: the RNG state before proposal j is set again and
+   `simulate_one` called with the model in "replay" mode (it returns j's evaluated distance,
+   after checking that the very same proposal was drawn), so pyabc decides acceptance and
+   weight; the generation ends at its n-th acceptance.
+The population of generation t is thus a function of (seed, t, the stored generations before it)
+and the model alone. The batch sizes (`batch_size`: the acceptances still needed over the
+acceptance rate seen so far) only decide how many evaluations past the n-th acceptance are
+spent for nothing (at most one batch's tail a generation); pyabc's count of the generation's
+evaluations (the database's `samples`) is the proposals up to the n-th acceptance, this study's
+record (`stsmc_generations`) also every one evaluated.
+
+numpy's global RNG, which pyabc forces: the priors' `scipy.stats` draws (random_state None is
+numpy's global RandomState), `MultivariateNormalTransition.rvs_single` (np.random.choice,
+np.random.multivariate_normal) and `random_choice.fast_random_choice` (np.random.rand; several
+models only) draw from it, and its own samplers reseed it. Here it is seeded at each generation
+(step 1) and set back to each proposal's state (step 4); nothing else this configuration runs
+draws from it (the transition is fitted by a weighted covariance, ε by a weighted quantile, the
+population size is constant, the acceptor uniform). It is left as the last replay set it.
+
+Resume. The database holds every finished generation; pyabc goes on from it (`ABCSMC.load`),
+fitting the transition to the stored last population as in one go (there too it is read back
+from the database). pyabc's `QuantileEpsilon` with a numeric initial ε would restart from that
+initial ε on a resumed run (it computes a next ε only in `update`): `ResumableQuantileEpsilon`
+computes it in `initialize` from the stored last population, from the numbers `update` would
+have used. Within a generation, step 3 gives back what was kept: an interrupt loses at most
+the evaluations in flight.
+
+Stopping, decided from the database alone before each generation (so a resumed run stops where
+one in one go does; `stop_reason`): the number of generations, ε ≤ minimum_epsilon, "ε stops
+falling" — the next ε (the quantile of the last generation's distances, what pyabc will use) is
+less than `epsilon_drop` (a fraction) below the last —, the budget of evaluations spent, or the
+next generation's expected evaluations (`expected_rate`) beyond what is left of it. A generation
+that reaches the budget all the same is abandoned: pyabc stores complete populations only; its
+evaluations are recorded (`stsmc_generations`, complete 0).
+
+This module knows nothing of robots: `evaluate` maps [(key, θ)] to {key: distance}, θ a dict of
+coordinates (the tests pass a plain function of θ). Its own records live in tables of its own in
+the same SQLite file: the study's identity (`stsmc_identity`) and every generation's
+evaluations (`stsmc_generations`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import sqlite3
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyabc
+from pyabc.epsilon import QuantileEpsilon
+from pyabc.weighted_statistics import weighted_quantile
+
+from stsmc.pipeline.studies.engine import StudyError
+
+INITIAL_EPSILON = sys.float_info.max  # generation 0's ε: every finite distance is accepted
+KEY_STRIDE = 10_000_000  # key of proposal j of generation t: t·KEY_STRIDE + j (j < KEY_STRIDE)
+ABC_ID = 1  # the one analysis in a history database
+STOP_REASONS = {
+    "generations": "the maximum number of generations",
+    "minimum_epsilon": "ε at or below the minimum",
+    "epsilon_stalled": "ε stopped falling",
+    "budget": "the budget of evaluations spent",
+    "budget_expected": "the next generation would not fit in what is left of the budget",
+    "abandoned": "a generation reached the budget and was abandoned",
+}
+
+Evaluate = Callable[[Sequence[tuple[int, dict[str, float]]]], Mapping[int, float]]
+
+for _name in ("ABC", "ABC.History", "ABC.Sampler", "ABC.Epsilon", "ABC.Distance",
+              "ABC.Transition", "ABC.Acceptor", "ABC.Population"):
+    logging.getLogger(_name).setLevel(logging.WARNING)  # its per-generation INFO lines
+
+
+@dataclass(frozen=True)
+class AbcSettings:
+    seed: int  # -, with the generation index, seeds its proposals
+    population: int  # -, accepted particles per generation
+    max_generations: int  # -, generations at most (0 is the prior's)
+    max_evaluations: int  # -, budget: evaluations at most, every one evaluated counted
+    minimum_epsilon: float  # -, stop once a generation's ε is at or below this distance
+    epsilon_drop: float  # -, stop when the next ε would be less than this fraction below the last
+    epsilon_quantile: float  # -, the next ε: this weighted quantile of the last distances
+
+
+def generation_seed(seed: int, t: int) -> int:
+    """The seed of numpy's global RandomState at the start of generation t (< 2³²)."""
+    text = f"infer/{seed}/{t}".encode()
+    return int.from_bytes(hashlib.sha256(text).digest()[:4], "little")
+
+
+def proposal_key(t: int, j: int) -> int:
+    if not 0 <= j < KEY_STRIDE:
+        raise StudyError(f"generation {t}: more than {KEY_STRIDE} proposals")
+    return t * KEY_STRIDE + j
+
+
+def distance_of(x: Mapping[str, Any], x_0: Mapping[str, Any]) -> float:
+    """pyabc's distance: the model's own (its summary statistics carry it)."""
+    return float(x["distance"])
+
+
+class _Proposed(Exception):
+    """Raised by the model in propose mode: the proposal has been drawn."""
+
+    def __init__(self, theta: tuple[float, ...]):
+        super().__init__("proposed")
+        self.theta = theta
+
+
+class ReplayModel(pyabc.Model):
+    """pyabc's model: in "propose" mode it raises with the proposal it is called at; in "replay"
+    mode it returns the evaluated distance of the proposal set by `replay` (and its key), after
+    checking that pyabc drew that very proposal again."""
+
+    def __init__(self, dimensions: Sequence[str]):
+        super().__init__(name="setup")
+        self.dimensions = tuple(dimensions)
+        self._replay: tuple[tuple[float, ...], int, float] | None = None
+
+    def theta(self, pars: Mapping[str, float]) -> tuple[float, ...]:
+        return tuple(float(pars[name]) for name in self.dimensions)
+
+    def replay(self, theta: tuple[float, ...], key: int, distance: float) -> None:
+        self._replay = (theta, key, distance)
+
+    def sample(self, pars):
+        theta = self.theta(pars)
+        if self._replay is None:
+            raise _Proposed(theta)
+        expected, key, distance = self._replay
+        self._replay = None
+        if theta != expected:  # a bug: the RNG state did not give the same proposal back
+            raise AssertionError(f"proposal {key} drawn again differs: {theta} vs {expected}")
+        return {"distance": float(distance), "key": int(key)}
+
+
+def expected_rate(rates: Sequence[float], quantile: float) -> float:
+    """The next generation's expected acceptance rate from the stored ones (oldest first): the
+    last one's — for generation 1 the quantile times generation 0's, whose ε accepted every
+    finished setup while generation 1's keeps about that share of them."""
+    if not rates:
+        return 1.0
+    return max(rates[-1] * (quantile if len(rates) == 1 else 1.0), 1.0e-6)
+
+
+def batch_size(needed: int, accepted: int, evaluated: int, first_rate: float) -> int:
+    """Proposals of the next batch: the acceptances still `needed` over the rate seen so far in
+    the generation (`first_rate` before any evaluation); doubling the evaluations when none was
+    accepted yet."""
+    if evaluated and not accepted:
+        return evaluated
+    rate = accepted / evaluated if evaluated else first_rate
+    return max(1, math.ceil(needed / rate))
+
+
+class EngineSampler(pyabc.sampler.Sampler):
+    """pyabc's sampler on an `evaluate` of batches (module docstring, steps 1–4). Before each
+    generation the driver sets `first_rate` (the expected acceptance rate) and `left` (the
+    evaluations left in the budget); after it, `proposed` (pyabc's count) and `evaluated`."""
+
+    def __init__(self, evaluate: Evaluate, model: ReplayModel, seed: int):
+        super().__init__()
+        self.evaluate, self.model, self.seed = evaluate, model, seed
+        self.first_rate, self.left = 1.0, 0
+        self.proposed = self.evaluated = 0
+
+    def _propose(self, simulate_one: Callable[[], Any]) -> tuple[float, ...]:
+        try:
+            simulate_one()
+        except _Proposed as proposal:
+            return proposal.theta
+        raise AssertionError("pyabc's simulate_one did not call the model")
+
+    def sample_until_n_accepted(self, n, simulate_one, t, *, max_eval=np.inf, all_accepted=False,
+                                ana_vars=None):
+        if t < 0:  # ResumableQuantileEpsilon needs no calibration sample from the prior
+            raise AssertionError("pyabc asked for a calibration sample")
+        np.random.seed(generation_seed(self.seed, t))
+        sample = self._create_empty_sample()
+        names = self.model.dimensions
+        accepted = evaluated = 0
+        proposed = None
+        while proposed is None and evaluated < self.left:
+            size = min(batch_size(n - accepted, accepted, evaluated, self.first_rate),
+                       self.left - evaluated)
+            batch = []
+            for j in range(evaluated, evaluated + size):
+                before = np.random.get_state()
+                batch.append((proposal_key(t, j), self._propose(simulate_one), before))
+            after = np.random.get_state()
+            distances = self.evaluate([(key, dict(zip(names, theta, strict=True)))
+                                       for key, theta, _ in batch])
+            for position, (key, theta, before) in enumerate(batch):
+                np.random.set_state(before)
+                self.model.replay(theta, key, distances[key])
+                particle = simulate_one()
+                sample.append(particle)
+                if particle.accepted:
+                    accepted += 1
+                    if accepted == n:
+                        proposed = evaluated + position + 1
+                        break
+            evaluated += size
+            if proposed is None:
+                np.random.set_state(after)
+        if proposed is None:  # the budget ran out first: pyabc stores nothing of it
+            sample.ok = False
+            proposed = evaluated
+        self.nr_evaluations_ = self.proposed = proposed
+        self.evaluated = evaluated
+        return sample
+
+
+class ResumableQuantileEpsilon(QuantileEpsilon):
+    """pyabc's weighted-quantile ε whose `initialize` at a resumed generation t > 0 computes ε_t
+    from the stored generation t−1, as `update` does in one go (module docstring)."""
+
+    def __init__(self, initial_epsilon: float, alpha: float):
+        super().__init__(initial_epsilon=initial_epsilon, alpha=alpha, weighted=True)
+
+    def initialize(self, t, get_weighted_distances, get_all_records, max_nr_populations,
+                   acceptor_config):
+        if t > 0:
+            self._update(t, get_weighted_distances())
+
+
+# --------------------------------------------------------------------------------- the database
+
+
+def database_url(path: Path) -> str:
+    return f"sqlite:///{Path(path).resolve()}"
+
+
+class HistoryExists(StudyError):
+    """A history is where a new analysis would start (not resumed): refused, never overwritten."""
+
+
+def damaged(path: Path, exc: BaseException) -> StudyError:
+    detail = " ".join(str(exc).split()) or type(exc).__name__
+    return StudyError(f"{path}: damaged, cannot be read ({detail}): delete it and the parts/ "
+                      "beside it to start over (the setups already evaluated there are "
+                      "computed again), or restore it from a copy and run with --resume")
+
+
+def read_identity(path: Path) -> dict[str, Any] | None:
+    """The identity a history database was made with (None if it has none: not an analysis of
+    this module); a file that is not a readable SQLite database is a StudyError (`damaged`)."""
+    try:
+        db = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True)
+        try:
+            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE "
+                                                   "type = 'table'")}
+            if "stsmc_identity" not in tables:
+                return None
+            row = db.execute("SELECT value FROM stsmc_identity WHERE name = 'identity'").fetchone()
+        finally:
+            db.close()
+    except sqlite3.Error as exc:
+        raise damaged(path, exc) from None
+    if row is None:
+        return None
+    try:
+        return json.loads(row[0])
+    except ValueError as exc:
+        raise damaged(path, exc) from None
+
+
+def _records(path: Path) -> sqlite3.Connection:
+    db = sqlite3.connect(Path(path).resolve())
+    db.execute("CREATE TABLE IF NOT EXISTS stsmc_identity (name TEXT PRIMARY KEY, value TEXT "
+               "NOT NULL)")
+    db.execute("CREATE TABLE IF NOT EXISTS stsmc_generations (attempt INTEGER PRIMARY KEY, "
+               "t INTEGER NOT NULL, proposed INTEGER NOT NULL, evaluated INTEGER NOT NULL, "
+               "complete INTEGER NOT NULL)")
+    return db
+
+
+def write_identity(path: Path, identity: Mapping[str, Any]) -> None:
+    db = _records(path)
+    try:
+        with db:
+            db.execute("INSERT OR REPLACE INTO stsmc_identity VALUES ('identity', ?)",
+                       (json.dumps(identity, sort_keys=True),))
+    finally:
+        db.close()
+
+
+def record_generation(path: Path, t: int, proposed: int, evaluated: int, complete: bool) -> None:
+    db = _records(path)
+    try:
+        with db:
+            db.execute("INSERT INTO stsmc_generations (t, proposed, evaluated, complete) "
+                       "VALUES (?, ?, ?, ?)", (t, proposed, evaluated, int(complete)))
+    finally:
+        db.close()
+
+
+def generation_records(path: Path) -> list[dict[str, int]]:
+    """Every generation's attempt (t, proposed, evaluated, complete), in order."""
+    db = _records(path)
+    try:
+        rows = db.execute("SELECT t, proposed, evaluated, complete FROM stsmc_generations "
+                          "ORDER BY attempt").fetchall()
+    finally:
+        db.close()
+    return [{"t": t, "proposed": p, "evaluated": e, "complete": bool(c)} for t, p, e, c in rows]
+
+
+@dataclass(frozen=True)
+class Generation:
+    t: int
+    epsilon: float  # the threshold its particles are within
+    proposed: int  # pyabc's count: proposals up to the population's last acceptance
+    particles: int
+    acceptance_rate: float  # particles / proposed
+    effective_size: float  # (Σw)²/Σw²
+
+
+def generations(history: Any) -> list[Generation]:
+    """The stored generations, oldest first."""
+    frame = history.get_all_populations()
+    frame = frame[frame["t"] >= 0].sort_values("t")
+    found = []
+    for row in frame.itertuples():
+        w = np.asarray(history.get_weighted_distances(int(row.t))["w"], dtype=float)
+        found.append(Generation(int(row.t), float(row.epsilon), int(row.samples), int(row.particles),
+                                int(row.particles) / int(row.samples),
+                                float(w.sum() ** 2 / np.square(w).sum())))
+    return found
+
+
+def next_epsilon(history: Any, t: int, quantile: float) -> float:
+    """The ε pyabc gives generation t+1: the weighted quantile of generation t's distances
+    (`QuantileEpsilon._update`'s computation)."""
+    frame = history.get_weighted_distances(t)
+    weights = frame["w"].to_numpy(dtype=float)
+    return float(weighted_quantile(points=frame["distance"].to_numpy(), weights=weights / weights.sum(),
+                                   alpha=quantile))
+
+
+def stop_reason(history: Any, records: Sequence[Mapping[str, int]],
+                settings: AbcSettings) -> str | None:
+    """Why no further generation is run (a key of STOP_REASONS), or None; from the database."""
+    stored = generations(history)
+    spent = sum(r["evaluated"] for r in records)
+    if records and not records[-1]["complete"] and spent >= settings.max_evaluations:
+        return "abandoned"
+    if len(stored) >= settings.max_generations:
+        return "generations"
+    if spent >= settings.max_evaluations:
+        return "budget"
+    if stored:
+        last = stored[-1]
+        if last.epsilon <= settings.minimum_epsilon:
+            return "minimum_epsilon"
+        drop = (last.epsilon - next_epsilon(history, last.t, settings.epsilon_quantile)) / last.epsilon
+        if drop < settings.epsilon_drop:
+            return "epsilon_stalled"
+    rate = expected_rate([g.acceptance_rate for g in stored], settings.epsilon_quantile)
+    if settings.population / rate > settings.max_evaluations - spent:
+        return "budget_expected"
+    return None
+
+
+# --------------------------------------------------------------------------------- the driver
+
+
+@dataclass(frozen=True)
+class AbcOutcome:
+    generations: list[Generation]  # every stored one
+    stop: str  # a key of STOP_REASONS
+    records: list[dict[str, int]]  # every generation's attempt (generation_records)
+
+
+def open_history(path: Path, identity: Mapping[str, Any], *, resume: bool) -> bool:
+    """Whether `path` holds an analysis to go on with (checked to be this one's); without
+    `resume` an existing file is refused (HistoryExists)."""
+    path = Path(path)
+    if not path.exists():
+        return False
+    if not resume:
+        raise HistoryExists(f"{path}: an inference is there already: run with --resume to go on "
+                            "with it, or delete it (or choose another --out) to start over")
+    theirs = read_identity(path)
+    if theirs is None:
+        raise StudyError(f"{path}: not a history of `stsmc infer` (no stsmc_identity table): "
+                         "delete it or choose another --out")
+    if theirs != dict(identity):
+        differs = sorted(k for k in {*theirs, *identity} if theirs.get(k) != identity.get(k))
+        raise StudyError(f"{path}: --resume: the history of another inference ({', '.join(differs)} "
+                         "differ): delete it and the parts/ beside it, or choose another --out, "
+                         "to start over")
+    return True
+
+
+def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate, path: Path,
+            identity: Mapping[str, Any], *, resume: bool = False) -> AbcOutcome:
+    """Run (or go on with) the analysis in the SQLite file `path` (module docstring)."""
+    import sqlalchemy
+
+    path = Path(path)
+    existing = open_history(path, identity, resume=resume)
+    model = ReplayModel(dimensions)
+    sampler = EngineSampler(evaluate, model, settings.seed)
+    prior = pyabc.Distribution(**{name: pyabc.RV("uniform", 0.0, 1.0) for name in dimensions})
+    abc = pyabc.ABCSMC(model, prior, distance_of, population_size=settings.population,
+                       transitions=pyabc.MultivariateNormalTransition(),
+                       eps=ResumableQuantileEpsilon(INITIAL_EPSILON, settings.epsilon_quantile),
+                       sampler=sampler, acceptor=pyabc.UniformAcceptor())
+    try:
+        if existing:
+            history = abc.load(database_url(path), ABC_ID)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            history = abc.new(database_url(path), {})
+            write_identity(path, identity)
+        stop = stop_reason(history, generation_records(path), settings)
+        if stop is None:
+            t = abc.initialize_components_before_run(
+                minimum_epsilon=settings.minimum_epsilon, max_nr_populations=settings.max_generations,
+                min_acceptance_rate=0.0, max_total_nr_simulations=np.inf, max_walltime=None,
+                min_eps_diff=0.0)
+        while stop is None:
+            records = generation_records(path)
+            stored = generations(history)
+            sampler.first_rate = expected_rate([g.acceptance_rate for g in stored],
+                                               settings.epsilon_quantile)
+            sampler.left = settings.max_evaluations - sum(r["evaluated"] for r in records)
+            done = abc.run_generation(t=t)
+            record_generation(path, t, sampler.proposed, sampler.evaluated, done["successful"])
+            stop = stop_reason(history, generation_records(path), settings)
+            t += 1
+        history.done(end_time=datetime.now())
+        return AbcOutcome(generations(history), stop, generation_records(path))
+    except (sqlalchemy.exc.SQLAlchemyError, sqlite3.Error) as exc:
+        raise damaged(path, exc) from None

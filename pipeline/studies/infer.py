@@ -1,0 +1,386 @@
+"""`stsmc infer`: which setups give the paper's Tables 1–2? ABC-SMC (SPEC §13) on the studies'
+engine.
+
+The space and the prior. A setup is what a calibration trial is (calibrate.py): every factor
+the sweep varies, setup and design, plus the initial error's sign on each joint — here with
+`infer.priors` replacing the sweep's distribution of the factors it names (the space widened
+where the paper's error shape lies, SPEC §8) and `infer.fixed` holding factors out of it
+(`study_params`). Its coordinates are the calibration's unit cube (`calibrate.dimensions`), each
+mapped by its factor's `FactorSpec.value_at` (a choice: equal bins; a direction: + at ≥ ½), so
+pyabc's prior — uniform on [0, 1] in every coordinate — is exactly the factors' distributions
+and ½ for each sign. The baselines' and plugins' design factors are not in it: the 12 cells are
+the paper's three's.
+
+The discrepancy is the calibration's: a setup's six paired runs (`evaluate_setup`, the Dask
+task, which calls `calibrate.evaluate_setup`: the one place to thread an engine through) read
+by `calibrate.evaluated` — SPEC §10's distance (`claims.paper_distance`), +∞ when one of the six
+did not finish. Every setup shares the calibration's measurement-noise realisation (seeded by
+calibrate.seed: common random numbers), so a setup has the same distance in both studies.
+
+The sampler is `abc_smc`'s: generation t's proposals drawn from an RNG seeded by (infer.seed, t),
+evaluated in batches on the engine's `Session` in any order, accepted in proposal order — the
+posterior is the same bytes for any number of workers, in one go or resumed. Proposal j of
+generation t is the task t·KEY_STRIDE + j; its six rows are a part in DIR/parts/ (the sweep's
+Parquet rows with page checksums), so an interrupted or killed run goes on with `--resume` from
+the database and the parts, losing at most the setups in flight.
+
+After the search, the controllers of `infer.versus` (the textbook baselines) run on the final
+population's setups, for the claims of HOSTSMC against them. Their own design factors do not
+enter the distance, so their posterior is their prior: drawn per particle from
+`SeedSequence((infer.seed, VERSUS_STREAM), spawn_key=(key,))`; each such task is keyed
+VERSUS_OFFSET + the particle's key. These runs (4 per particle) are outside the budget.
+
+Files: DIR/history.db — pyabc's SQLite history (every generation's particles, weights,
+distances, ε) with this study's identity and each generation's evaluations in tables of its own
+(`abc_smc`) — and DIR/runs.parquet: every run of the final population's setups (the paper's
+three and `versus`), the sweep's columns, `scenario` = the particle's proposal key. The
+analysis (`inferred.py`) reads these two alone. Without `--resume` an existing history is
+refused; with it, the same parameters (budget, generations and stopping thresholds may change:
+they are not part of the identity) go on from it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stsmc.pipeline.config import SIMULATION_SECTIONS, Params
+from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
+
+HISTORY_FILE = "history.db"
+RUNS_FILE = "runs.parquet"
+PARTS_DIR = "parts"
+PARQUET_METADATA_KEY = b"stsmc.infer"
+RUNS_PER_SETUP = 6  # the paper's three × certain/uncertain: what budget_runs counts
+ORIGIN = "inference"  # calibrate.evaluated's origin of every setup here
+VERSUS_STREAM = 29  # SeedSequence((infer.seed, VERSUS_STREAM), spawn_key=(key,)): a particle's
+# baseline design factors
+VERSUS_OFFSET = 10**15  # task key of the baselines' runs on particle `key`: VERSUS_OFFSET + key
+STOPPING_KEYS = ("max_generations", "budget_runs", "minimum_epsilon", "epsilon_drop")  # not in
+# the identity: `--resume` with a larger budget or more generations goes on from the history
+
+
+# --------------------------------------------------------------------------------- the space
+
+
+def study_params(params: Params) -> Params:
+    """`params` as every setup of the inference reads them: sweep.factors with infer.priors in
+    place, calibrate.fixed = infer.fixed (what `calibrate.setup_values` holds), sweep.duration =
+    infer.duration, the paper's three in both conditions."""
+    from stsmc.pipeline.config import with_values
+    from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES
+
+    settings = params.infer
+    values: dict[str, Any] = {"sweep.duration": settings.duration,
+                              "sweep.controllers": list(PAPER_CONTROLLER_NAMES),
+                              "sweep.conditions": list(CONDITION_NAMES),
+                              "calibrate.fixed": dict(settings.fixed)}
+    values.update({f"sweep.factors.{name}": prior for name, prior in settings.priors.items()})
+    return with_values(params, values, "the infer section")
+
+
+def dimensions(study: Params) -> list[str]:
+    """The unit cube's coordinates (`study`: `study_params`' output): the calibration's."""
+    from stsmc.pipeline.studies.calibrate import dimensions as calibration_dimensions
+
+    return calibration_dimensions(study)
+
+
+def versus_params(study: Params) -> Params:
+    """`study` running the controllers of infer.versus instead of the paper's three."""
+    from stsmc.pipeline.config import with_values
+
+    return with_values(study, {"sweep.controllers": list(study.infer.versus)}, "infer.versus")
+
+
+def versus_factors(study: Params) -> list[str]:
+    """The design factors of infer.versus' controllers that the prior varies and the particles
+    do not carry (e.g. the boundary layer's width, not its α), in the file's order."""
+    from stsmc.pipeline.studies.scenarios import controller_design_factors, varying_factors
+
+    carried = set(dimensions(study)) | set(study.calibrate.fixed)
+    wanted = {f for c in study.infer.versus for f in controller_design_factors(c)}
+    return [n for n in varying_factors(study.sweep.factors) if n in wanted and n not in carried]
+
+
+def versus_coordinates(study: Params, key: int, names: list[str]) -> dict[str, float]:
+    """Particle `key`'s coordinates of the baselines' design factors `names`: drawn from their
+    prior (uniform in the cube), seeded by (infer.seed, VERSUS_STREAM) and the key alone."""
+    seed = np.random.SeedSequence((study.infer.seed, VERSUS_STREAM), spawn_key=(int(key),))
+    draws = np.random.default_rng(seed).random(len(names))
+    return {name: float(u) for name, u in zip(names, draws, strict=True)}
+
+
+# --------------------------------------------------------------------------------- the task
+
+
+def evaluate_setup(params_data: dict[str, Any], source: str, key: int,
+                   coordinates: dict[str, float], provenance: dict[str, str]) -> list[dict[str, Any]]:
+    """The Dask task: one setup's runs (those of the parameters' sweep.controllers, both
+    conditions) at `coordinates` of the cube, as the sweep's rows with `scenario` = `key`: the
+    calibration's evaluation of a setup."""
+    from stsmc.pipeline.studies.calibrate import evaluate_setup as calibration_evaluation
+
+    return calibration_evaluation(params_data, source, key, coordinates, provenance)
+
+
+# --------------------------------------------------------------------------------- identity
+
+
+def infer_hash(study: Params) -> str:
+    """Everything the history and the runs depend on but the stopping rule (`study`:
+    `study_params`' output): the simulation sections, report, the sweep's seed, factors (the
+    prior) and torque-limit sets, the calibration's seed (the noise) and the infer section."""
+    data = study.to_dict()
+    identity = {key: data[key] for key in (*SIMULATION_SECTIONS, "report")}
+    identity["sweep"] = {k: data["sweep"][k] for k in ("seed", "factors", "torque_limit_sets")}
+    identity["noise_seed"] = data["calibrate"]["seed"]
+    identity["infer"] = {k: v for k, v in data["infer"].items() if k not in STOPPING_KEYS}
+    return identity_hash(identity)
+
+
+def params_identity(params: Params) -> str:
+    """What an inference's results depend on in a parameter file (the code aside)."""
+    return infer_hash(study_params(params))
+
+
+def store_identity(study: Params) -> dict[str, Any]:
+    """The history's and the parts' identity: the parameters, the code (the files' hash), and
+    the versions of what draws the proposals (pyabc, numpy's RNG and LAPACK, scipy)."""
+    import numpy
+    import pyabc
+    import scipy
+
+    from stsmc.pipeline.provenance import source_hash
+
+    return {"infer_hash": infer_hash(study), "source_hash": source_hash(),
+            "pyabc": pyabc.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__}
+
+
+def abc_settings(params: Params):
+    from stsmc.pipeline.studies.abc_smc import AbcSettings
+
+    settings = params.infer
+    return AbcSettings(seed=settings.seed, population=settings.population,
+                       max_generations=settings.max_generations,
+                       max_evaluations=settings.budget_runs // RUNS_PER_SETUP,
+                       minimum_epsilon=settings.minimum_epsilon,
+                       epsilon_drop=settings.epsilon_drop,
+                       epsilon_quantile=settings.epsilon_quantile)
+
+
+# --------------------------------------------------------------------------------- the study
+
+
+@dataclass
+class InferenceResult:
+    out: Path
+    outcome: Any  # abc_smc.AbcOutcome
+    particles: int  # of the final population
+    kept: int  # tasks given back by the parts (or runs.parquet)
+    computed: int  # tasks computed by this call
+    wall_s: float
+
+
+def final_population(history_path: Path) -> tuple[int, list[int]]:
+    """(t, the particles' proposal keys, ascending) of the last stored generation."""
+    import pyabc
+
+    from stsmc.pipeline.studies.abc_smc import database_url
+
+    history = pyabc.History(database_url(history_path), create=False)
+    t = int(history.max_t)
+    if t < 0:
+        raise StudyError(f"{history_path}: no generation finished (nothing to analyse)")
+    _, statistics = history.get_weighted_sum_stats(t)
+    return t, sorted(int(s["key"]) for s in statistics)
+
+
+def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str | None = None,
+                  connect_timeout_s: float = 10.0, resume: bool = False,
+                  progress: Callable[[int, int], None] | None = None) -> InferenceResult:
+    """Run (or go on with) the inference into `out`: history.db and runs.parquet."""
+    from stsmc.pipeline.studies import abc_smc
+    from stsmc.pipeline.studies.calibrate import _check_coordinates, evaluated
+    from stsmc.pipeline.studies.scenarios import factor_names
+    from stsmc.pipeline.studies.sweep import RowsParquet, sweep_provenance
+
+    start = time.perf_counter()
+    study = study_params(params)
+    out = Path(out)
+    history_path = out / HISTORY_FILE
+    identity = store_identity(study)
+    abc_smc.open_history(history_path, identity, resume=resume)  # refuse before connecting
+    settings = abc_settings(study)
+    names = dimensions(study)
+    factors = factor_names(study.sweep.factors)
+    provenance = sweep_provenance(study)
+    store = PartStore(out / PARTS_DIR, identity, format=RowsParquet(tuple(factors)), task="setup",
+                      study="inference")
+    data, source = study.to_dict(), study.source or "<params>"
+    asked: set[int] = set()
+
+    with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
+                 resume=resume, progress=progress, total=settings.max_evaluations) as session:
+
+        def evaluate(batch) -> dict[int, float]:
+            tasks = [Task(key, evaluate_setup, (data, source, key, dict(theta), provenance))
+                     for key, theta in batch]
+            results = session.run(tasks)
+            asked.update(results)
+            distances = {}
+            for key, theta in batch:
+                entry = evaluated(key, ORIGIN, theta, results[key])
+                _check_coordinates(entry, store)  # a kept part must be this proposal's
+                distances[key] = entry.distance
+            return distances
+
+        outcome = abc_smc.run_abc(names, settings, evaluate, history_path, identity, resume=resume)
+        t, keys = final_population(history_path)
+        kept_table = _kept_runs(out / RUNS_FILE, identity) if resume else {}
+        frames = _particle_runs(session, store, asked, keys, kept_table, data, source, provenance)
+        frames += _versus_runs(session, study, keys, kept_table, provenance)
+        kept, computed = session.kept + len(keys) * bool(kept_table), session.computed
+    write_runs(out / RUNS_FILE, frames, study, identity, t)
+    store.remove()
+    return InferenceResult(out=out, outcome=outcome, particles=len(keys), kept=kept,
+                           computed=computed, wall_s=time.perf_counter() - start)
+
+
+def _kept_runs(path: Path, identity: Mapping[str, Any]) -> dict[int, Any]:
+    """{key: its rows} of a runs.parquet this inference wrote (a resumed, finished one)."""
+    if not path.is_file():
+        return {}
+    frame, metadata = read_runs(path)
+    if metadata.get("identity") != dict(identity):
+        return {}
+    return {int(key): rows for key, rows in frame.groupby("scenario", sort=True)}
+
+
+def _particle_runs(session: Session, store: PartStore, asked: set[int], keys: list[int],
+                   kept_table: Mapping[int, Any], data: dict[str, Any], source: str,
+                   provenance: dict[str, str]) -> list[Any]:
+    """The six rows of each particle: from runs.parquet (a finished inference resumed), from
+    its part when this session evaluated it (a task is asked once a session), else from the
+    session (kept parts given back, the rest computed)."""
+    import pandas as pd
+
+    from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
+
+    frames: dict[int, Any] = {}
+    todo = []
+    for key in keys:
+        rows = kept_table.get(key)
+        if rows is not None and set(rows["controller"]) >= set(PAPER_CONTROLLER_NAMES):
+            frames[key] = rows[rows["controller"].isin(PAPER_CONTROLLER_NAMES)]
+        elif key in asked:
+            _, frames[key] = store.read(store.path(key))
+        else:
+            todo.append(key)
+    if todo:
+        # the coordinates are the stored particle's; the task recomputes the six runs exactly
+        coordinates = _particle_coordinates(store.folder.parent / HISTORY_FILE)
+        results = session.run([Task(k, evaluate_setup, (data, source, k, coordinates[k], provenance))
+                               for k in todo])
+        frames.update({k: pd.DataFrame(results[k]) for k in todo})
+    return [frames[key] for key in keys]
+
+
+def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
+    """{key: coordinates} of the last stored generation's particles."""
+    import pyabc
+
+    from stsmc.pipeline.studies.abc_smc import database_url
+
+    history = pyabc.History(database_url(history_path), create=False)
+    population = history.get_population(int(history.max_t))
+    return {int(p.sum_stat["key"]): {n: float(v) for n, v in p.parameter.items()}
+            for p in population.particles}
+
+
+def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: Mapping[int, Any],
+                 provenance: dict[str, str]) -> list[Any]:
+    """infer.versus' runs on every particle's setup (module docstring)."""
+    import pandas as pd
+
+    if not study.infer.versus:
+        return []
+    versus = versus_params(study)
+    data, source = versus.to_dict(), versus.source or "<params>"
+    extra = versus_factors(study)
+    coordinates = _particle_coordinates(session.store.folder.parent / HISTORY_FILE)
+    frames, todo = {}, []
+    for key in keys:
+        rows = kept_table.get(key)
+        if rows is not None and set(rows["controller"]) >= set(study.infer.versus):
+            frames[key] = rows[rows["controller"].isin(study.infer.versus)]
+        else:
+            todo.append(key)
+    tasks = [Task(VERSUS_OFFSET + k, evaluate_setup,
+                  (data, source, k, {**coordinates[k], **versus_coordinates(study, k, extra)},
+                   provenance)) for k in todo]
+    results = session.run(tasks) if tasks else {}
+    frames.update({k: pd.DataFrame(results[VERSUS_OFFSET + k]) for k in todo})
+    return [frames[key] for key in keys]
+
+
+# --------------------------------------------------------------------------------- runs.parquet
+
+
+def runs_metadata(study: Params, identity: Mapping[str, Any], t: int) -> dict[str, Any]:
+    from stsmc.pipeline.provenance import package_version, source_revision
+    from stsmc.pipeline.studies.scenarios import factor_names
+
+    data = study.to_dict()
+    return {"identity": dict(identity), "params_identity": infer_hash(study),
+            "package_version": package_version(), "git_revision": source_revision(),
+            "infer": data["infer"], "sweep": data["sweep"],
+            "factors": factor_names(study.sweep.factors), "dimensions": dimensions(study),
+            "versus_factors": versus_factors(study), "generation": t}
+
+
+def write_runs(path: Path, frames: list[Any], study: Params, identity: Mapping[str, Any],
+               t: int) -> None:
+    """runs.parquet (atomic): every run of the final population, in the sweep's row order."""
+    import pandas as pd
+
+    from stsmc.pipeline.metrics import atomic_file
+    from stsmc.pipeline.studies.scenarios import factor_names
+    from stsmc.pipeline.studies.sweep import rows_frame, write_parquet
+
+    rows = pd.concat(frames, ignore_index=True).to_dict("records")
+    frame = rows_frame(rows, factor_names(study.sweep.factors))
+    with atomic_file(path, "wb") as stream:
+        write_parquet(frame, stream, runs_metadata(study, identity, t), key=PARQUET_METADATA_KEY)
+
+
+def read_runs(path: Path):
+    """(frame, metadata) of an inference's runs.parquet; StudyError (one line) if not one."""
+    from stsmc.pipeline.studies.sweep import read_parquet_table
+
+    return read_parquet_table(path, key=PARQUET_METADATA_KEY, what="inference")
+
+
+def with_overrides(params: Params, *, population: int | None = None,
+                   generations: int | None = None, budget_runs: int | None = None,
+                   duration: float | None = None, fixed: Mapping[str, Any] | None = None) -> Params:
+    """`params` with the command line's overrides of the infer section, checked like the file."""
+    from stsmc.pipeline.config import with_values
+
+    values, options = {}, []
+    for key, value, option in (("population", population, "--population"),
+                               ("max_generations", generations, "--generations"),
+                               ("budget_runs", budget_runs, "--budget"),
+                               ("duration", duration, "--duration")):
+        if value is not None:
+            values[f"infer.{key}"] = value
+            options.append(f"{option} {value:g}")
+    if fixed:
+        values["infer.fixed"] = {**params.infer.fixed, **fixed}
+        options.append("--fix")
+    return with_values(params, values, " ".join(options)) if values else params
