@@ -32,6 +32,30 @@ CalibrationOption = Annotated[Path | None, typer.Option(
     "from `stsmc calibrate`, are linked as OUT/calibration/).")]
 
 
+InferenceOption = Annotated[Path | None, typer.Option(
+    "--inference", "-i", show_default=False,
+    help="An inference's inference.json: add the \"What the paper's tables imply\" section (its "
+    "files, from `stsmc infer`, are linked as OUT/inference/).")]
+
+
+def load_inference(params_path: Path, summary: Path) -> dict:
+    """inference.json, which must be an inference of these parameters (one line if not)."""
+    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.infer import params_identity
+    from stsmc.pipeline.studies.inferred import read_summary
+
+    try:
+        document = read_summary(summary)
+    except StudyError as exc:
+        raise ParamsError(str(exc)) from None
+    expected = params_identity(load_params(params_path))
+    found = document["provenance"].get("params_identity")
+    if found != expected:
+        raise ParamsError(f"{summary}: an inference of other parameters (identity {found}, "
+                          f"these give {expected}): run `stsmc infer`")
+    return document
+
+
 def load_calibration(params_path: Path, summary: Path) -> dict:
     """calibration.json (with claims.json beside it), which must be a calibration of these
     parameters (one line if not)."""
@@ -70,7 +94,7 @@ def load_tuned_analysis(params_path: Path, trials: Path):
 
 def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False,
                  sweep_runs: Path | None = None, tune_trials: Path | None = None,
-                 calibration: Path | None = None) -> dict:
+                 calibration: Path | None = None, inference: Path | None = None) -> dict:
     """Read every log in `logs_dir`, write the report into `out_dir` (atomically); with
     `sweep_runs`, the report includes that sweep's claims."""
     from stsmc.cli.claims import load_sweep_analysis
@@ -82,6 +106,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
     sweep = None if sweep_runs is None else load_sweep_analysis(params_path, sweep_runs)
     tuned = None if tune_trials is None else load_tuned_analysis(params_path, tune_trials)
     calibrated = None if calibration is None else load_calibration(params_path, calibration)
+    inferred = None if inference is None else load_inference(params_path, inference)
     logs = read_run_logs(logs_dir)
     # A log can be readable yet unusable for metrics (e.g. a run that diverged at its first
     # step has one sample): refuse it here, naming the file, before anything is written.
@@ -101,6 +126,7 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
         sweep=sweep,
         tuned=tuned,
         calibration=calibrated,
+        inference=inferred,
     )
     if not quiet:
         typer.echo(f"report: {len(logs)} runs from {logs_dir} → {out_dir}/report.md, "
@@ -140,9 +166,10 @@ def register(app: typer.Typer) -> None:
         sweep: SweepOption = None,
         tune: TuneOption = None,
         calibration: CalibrationOption = None,
+        inference: InferenceOption = None,
     ) -> None:
         """Compute metrics from the logs; write tables, figures and report.md."""
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
         build_report(params, logs, out, sweep_runs=sweep, tune_trials=tune,
-                     calibration=calibration)
+                     calibration=calibration, inference=inference)

@@ -54,9 +54,10 @@ def committed_study(path: Path, check, section: str) -> Path | None:
 def committed_studies(params_path: Path, out_dir: Path) -> dict[str, Path | None]:
     """The committed sweep (OUT/sweep/runs.parquet, `make sweep`: "Over the scenario space"),
     tune study (OUT/tune/trials.parquet, `make tune`: "Tuned with the same budget") and
-    calibration (OUT/calibration/calibration.json, `make calibrate`: "Nearest the paper") of
+    calibration (OUT/calibration/calibration.json, `make calibrate`: "Nearest the paper") and
+    inference (OUT/inference/inference.json, `make infer`: "What the paper's tables imply") of
     these parameters, as `build_report`'s keywords."""
-    from stsmc.cli.report import load_calibration, load_tuned_analysis
+    from stsmc.cli.report import load_calibration, load_inference, load_tuned_analysis
     from stsmc.pipeline.config import load_params
     from stsmc.pipeline.studies.claims import check_made_with, read_sweep_table
 
@@ -72,6 +73,9 @@ def committed_studies(params_path: Path, out_dir: Path) -> dict[str, Path | None
         "calibration": committed_study(out_dir / "calibration" / "calibration.json",
                                        lambda summary: load_calibration(params_path, summary),
                                        "the calibration's section"),
+        "inference": committed_study(out_dir / "inference" / "inference.json",
+                                     lambda summary: load_inference(params_path, summary),
+                                     "the inference's section"),
     }
 
 

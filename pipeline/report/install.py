@@ -37,6 +37,7 @@ OWNED_ENTRIES = ("metrics.json", "tables", "figures", "report.md")
 SWEEP_LINK = "sweep"  # the sweep folder as report.md links it (results/sweep beside report.md)
 TUNE_LINK = "tune"  # likewise the tune study's folder (results/tune)
 CALIBRATION_LINK = "calibration"  # and the calibration's (results/calibration)
+INFERENCE_LINK = "inference"  # and the inference's (results/inference)
 VERDICTS_FIGURE = "verdicts.png"  # the forest plot of every claim across the evidence
 
 
@@ -99,6 +100,7 @@ def write_report(
     sweep: SweepAnalysis | None = None,
     tuned: Any = None,
     calibration: Mapping[str, Any] | None = None,
+    inference: Mapping[str, Any] | None = None,
     progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Write metrics.json, tables/, figures/ and report.md into `out_dir` as a whole and
@@ -108,7 +110,9 @@ def write_report(
     folder `out_dir/sweep`, written by `studies.install.write_sweep_claims`); `tuned`: a tune
     study's `studies.tuned.TunedAnalysis`, for "Tuned with the same budget" (linking to
     `out_dir/tune`); `calibration`: a calibration's calibration.json (`studies.calibrated.
-    read_summary`), for "Nearest the paper" (linking to `out_dir/calibration`); `progress(message)`
+    read_summary`), for "Nearest the paper" (linking to `out_dir/calibration`); `inference`: an
+    inference's inference.json (`studies.inferred.read_summary`), for "What the paper's tables
+    imply" (linking to `out_dir/inference`); `progress(message)`
     is called before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
     out_dir = Path(out_dir)
 
@@ -159,6 +163,11 @@ def write_report(
 
             calibration_section = calibration_section_markdown(
                 calibration, CALIBRATION_LINK).splitlines()
+        inference_section = None
+        if inference is not None:
+            from stsmc.pipeline.studies.inferred import inference_section_markdown
+
+            inference_section = inference_section_markdown(inference, INFERENCE_LINK).splitlines()
         from stsmc.pipeline.report.baselines import baselines_section_markdown
 
         baselines = baselines_section_markdown(metrics, unavailable, sweep=sweep, tuned=tuned,
@@ -174,6 +183,7 @@ def write_report(
             folder / "report.md",
             report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
                             sweep_section=section, calibration_section=calibration_section,
+                            inference_section=inference_section,
                             tuned_section=tuned_section, baselines_section=baselines,
                             evidence=evidence, evidence_figure=f"figures/{VERDICTS_FIGURE}"),
         )

@@ -163,6 +163,7 @@ def report_markdown(
     *,
     sweep_section: Sequence[str] | None = None,
     calibration_section: Sequence[str] | None = None,
+    inference_section: Sequence[str] | None = None,
     tuned_section: Sequence[str] | None = None,
     baselines_section: Sequence[str] | None = None,
     evidence: Sequence[Any] | None = None,
@@ -172,6 +173,7 @@ def report_markdown(
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
     `calibration_section` (`studies.calibrated.calibration_section_markdown`), then
+    `inference_section` (`studies.inferred.inference_section_markdown`), then
     `tuned_section` (lines of `studies.tuned.tuned_section_markdown`), then `baselines_section`
     ("Against the textbook baselines", `report.baselines.baselines_section_markdown`);
     `evidence` (`report.verdicts.evidence_rows`) first, as the table of every claim across all
@@ -212,6 +214,8 @@ def report_markdown(
         lines += [*sweep_section, ""]
     if calibration_section:
         lines += [*calibration_section, ""]
+    if inference_section:
+        lines += [*inference_section, ""]
     if tuned_section:
         lines += [*tuned_section, ""]
     if baselines_section:

@@ -622,8 +622,8 @@ def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
         + (f"The tables identify {len(identified)} of the {len(factors)} factors — "
            f"{', '.join(identified)} — " if identified else "The tables identify none of the factors ")
         + f"({margins['criterion']}; [marginals]({link}/figures/marginals.png), "
-        f"[inference.json]({link}/inference.json)); every other factor's posterior is its prior "
-        "within the Monte Carlo error.",
+        f"[inference.json]({link}/inference.json)); the others' posteriors are not that far from "
+        "their priors.",
         "",
     ]
     if identified:
@@ -653,8 +653,13 @@ def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
         for group, words in (("errors", "RMS and average error"), ("chattering", "chattering")):
             lines.append(f"| HOSTSMC < {label(other)}: {words}, both conditions | "
                          f"{_probability_text(claims.get(f'versus/{other}/{group}'))} |")
-    resisting = ", ".join(best["resisting_cells"])
-    lines += ["", f"The cells that resist most at the best setup: {resisting}. Every claim's part "
+    from stsmc.pipeline.studies.calibrated import _cell_words
+
+    resisting = ", ".join(f"{_cell_words(c)} (ours/paper {best['cells'][c]['ratio']:.2f})"
+                          for c in best["resisting_cells"])
+    lines += ["", f"The cells that resist most at the best setup: {resisting}; its error-shape "
+              f"floor (calibration.json's `error_shape`) is "
+              f"{best['error_shape']['distance_floor']:.2f}. Every claim's part "
               f"is in [claims]({link}/tables/claims.md); ε per generation in "
               f"[generations]({link}/tables/generations.md)."]
     return "\n".join(lines)

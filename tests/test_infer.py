@@ -1,0 +1,502 @@
+"""`stsmc infer` (SPEC §13): ABC-SMC over the scenario space.
+
+The ABC core (`abc_smc`) with an injected model — a plain function of θ — against a case whose
+posterior is known exactly, its batching, interrupt and resume and budget rules; the weighted
+statistics of the analysis against hand computations; then a tiny inference (2 generations of 4
+setups, 1 s runs) on real Dask worker processes — the same posterior bytes with 1 and 2 workers
+and after SIGINT then --resume — whose best.yaml `stsmc run` reruns to 1e-12, and the report's
+section; bad input is one line, exit 2; a damaged history one line, exit 1."""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.process_control import interrupt_then_resume
+
+REPO = Path(__file__).resolve().parents[1]
+STSMC = Path(sys.executable).with_name("stsmc")
+TINY = {"population": 4, "max_generations": 2, "budget_runs": 600, "duration": 1.0,
+        "minimum_epsilon": 0.0, "epsilon_drop": 0.0}
+
+
+def core_settings(**changes):
+    from stsmc.pipeline.studies.abc_smc import AbcSettings
+
+    values = {"seed": 3, "population": 200, "max_generations": 3, "max_evaluations": 100_000,
+              "minimum_epsilon": 0.0, "epsilon_drop": 0.0, "epsilon_quantile": 0.5, **changes}
+    return AbcSettings(**values)
+
+
+def distance_model(target: float, log: list[int] | None = None):
+    """evaluate(batch) of the model |θ − target| on one coordinate `x`; `log` gets each batch's
+    size."""
+
+    def evaluate(batch):
+        if log is not None:
+            log.append(len(batch))
+        return {key: abs(theta["x"] - target) for key, theta in batch}
+
+    return evaluate
+
+
+def stored_populations(path: Path) -> list[tuple]:
+    """Every stored generation's particles as (t, ε, samples, key, x, w, d), from the database."""
+    import pyabc
+
+    from stsmc.pipeline.studies.abc_smc import database_url
+
+    history = pyabc.History(database_url(path), create=False)
+    found = []
+    for row in history.get_all_populations().itertuples():
+        if row.t < 0:
+            continue
+        for particle in history.get_population(int(row.t)).particles:
+            found.append((int(row.t), float(row.epsilon), int(row.samples),
+                          int(particle.sum_stat["key"]), tuple(sorted(particle.parameter.items())),
+                          float(particle.weight), float(particle.distance)))
+    return found
+
+
+# --------------------------------------------------------------------------------- the ABC core
+
+
+def test_posterior_is_the_exact_one_of_a_uniform_prior_and_a_distance(tmp_path) -> None:
+    """Prior U(0, 1), distance |θ − θ*|: the ABC posterior within ε is exactly uniform on
+    [θ* − ε, θ* + ε] ∩ [0, 1]. θ* = 0.05 puts the prior's edge inside that interval at every
+    generation (ε_1 ≈ 0.24, ε_2 ≈ 0.12), so the importance weights must undo both the proposals'
+    Gaussian kernel and the truncation at 0. Tolerances: the weighted mean and variance within 4
+    Monte Carlo standard errors of the truncated uniform's (n_eff draws: a 6·10⁻⁵ chance each to
+    fail by chance), the weighted KS distance to its CDF within 2 × 1.36/√n_eff (the 95 % KS
+    value, doubled for the particles' dependence through resampling)."""
+    from stsmc.pipeline.studies.abc_smc import run_abc
+    from stsmc.pipeline.studies.inferred import effective_size
+
+    target = 0.05
+    outcome = run_abc(["x"], core_settings(), distance_model(target), tmp_path / "h.db", {"case": 1})
+    assert outcome.stop == "generations" and len(outcome.generations) == 3
+    last = [p for p in stored_populations(tmp_path / "h.db") if p[0] == 2]
+    epsilon = last[0][1]
+    x = np.array([dict(p[4])["x"] for p in last])
+    w = np.array([p[5] for p in last])
+    assert len(x) == 200 and math.isclose(w.sum(), 1.0, rel_tol=1e-12)
+    assert np.all(np.abs(x - target) <= epsilon)  # accepted within ε: exact
+    low, high = max(0.0, target - epsilon), target + epsilon
+    assert low == 0.0 and target + epsilon < 1.0  # the truncated case
+    mean, variance = (low + high) / 2, (high - low) ** 2 / 12
+    n_eff = effective_size(w)
+    assert n_eff > 150
+    found_mean = float(np.sum(w * x))
+    found_variance = float(np.sum(w * (x - found_mean) ** 2))
+    assert abs(found_mean - mean) < 4 * math.sqrt(variance / n_eff)
+    # var of (x − μ)² for a uniform of width L: L⁴/80 − (L²/12)² = L⁴/180
+    assert abs(found_variance - variance) < 4 * math.sqrt((high - low) ** 4 / 180 / n_eff)
+    order = np.argsort(x)
+    cumulative = np.cumsum(w[order])
+    expected = (x[order] - low) / (high - low)
+    assert np.max(np.abs(cumulative - expected)) < 2 * 1.36 / math.sqrt(n_eff)
+    # the proposals of later generations are not uniform: unweighted, the truncated interval's
+    # mass near 0 (where the kernel leaks out of the prior) is under-represented — the weights
+    # are what makes the answer right, so the test above can tell
+    assert np.std(w) > 0.05 / len(w)
+
+
+def test_batches_decide_nothing_but_the_wasted_tail(tmp_path) -> None:
+    """The population is a function of (seed, generation) and the model alone: a first batch
+    expected to hold every acceptance (the default) or one expected to hold a tenth of them give
+    the same particles, weights and pyabc counts."""
+    from stsmc.pipeline.studies import abc_smc
+    from stsmc.pipeline.studies.abc_smc import run_abc
+
+    settings = core_settings(population=50)
+    run_abc(["x"], settings, distance_model(0.4), tmp_path / "a.db", {"case": 2})
+    original = abc_smc.batch_size
+    sizes: list[int] = []
+    try:
+        abc_smc.batch_size = lambda needed, *rest: max(1, original(needed, *rest) // 10)
+        run_abc(["x"], settings, distance_model(0.4, sizes), tmp_path / "b.db", {"case": 2})
+    finally:
+        abc_smc.batch_size = original
+    assert len(sizes) > 3 * 3  # many more, smaller batches
+    assert stored_populations(tmp_path / "a.db") == stored_populations(tmp_path / "b.db")
+
+
+def test_interrupted_then_resumed_gives_the_same_history(tmp_path) -> None:
+    """An evaluation that raises (as Ctrl-C does) mid-generation 2, then the same analysis with
+    resume and the evaluations kept: the same stored generations as in one go (the resumed ε is
+    computed from the database, the proposals redrawn from the generation's seed)."""
+    from stsmc.pipeline.studies.abc_smc import run_abc
+
+    settings = core_settings(population=60)
+    run_abc(["x", "y"], settings, _two_factor_model({}), tmp_path / "once.db", {"case": 3})
+    kept: dict[int, float] = {}
+    with pytest.raises(KeyboardInterrupt):
+        run_abc(["x", "y"], settings, _two_factor_model(kept, stop_after=260),
+                tmp_path / "resumed.db", {"case": 3})
+    interrupted = {t for t, *_ in stored_populations(tmp_path / "resumed.db")}
+    assert interrupted == {0, 1}  # generations 0 and 1 stored, 2 in progress (60 + ≈120 + …)
+    asked: list[int] = []
+    run_abc(["x", "y"], settings, _two_factor_model(kept, asked=asked), tmp_path / "resumed.db",
+            {"case": 3}, resume=True)
+    assert stored_populations(tmp_path / "once.db") == stored_populations(tmp_path / "resumed.db")
+    assert any(key in kept for key in asked)  # the kept evaluations were asked again, not lost
+
+
+def _two_factor_model(kept: dict[int, float], *, stop_after: int | None = None,
+                      asked: list[int] | None = None):
+    """|x − 0.3| + 0.5·|y − 0.7|, remembering every evaluation in `kept` (the engine's parts);
+    raising KeyboardInterrupt once `stop_after` evaluations were made."""
+
+    def evaluate(batch):
+        found = {}
+        for key, theta in batch:
+            if asked is not None:
+                asked.append(key)
+            if key not in kept:
+                if stop_after is not None and len(kept) >= stop_after:
+                    raise KeyboardInterrupt
+                kept[key] = abs(theta["x"] - 0.3) + 0.5 * abs(theta["y"] - 0.7)
+            found[key] = kept[key]
+        return found
+
+    return evaluate
+
+
+def test_a_resumed_run_with_a_larger_budget_goes_on_as_one_run(tmp_path) -> None:
+    """The stopping rule is not part of the identity: 2 generations, then --resume with 3, is
+    the 3-generation analysis."""
+    from stsmc.pipeline.studies.abc_smc import run_abc
+
+    run_abc(["x"], core_settings(population=40), distance_model(0.6), tmp_path / "a.db", {"case": 4})
+    first = run_abc(["x"], core_settings(population=40, max_generations=2), distance_model(0.6),
+                    tmp_path / "b.db", {"case": 4})
+    assert first.stop == "generations" and len(first.generations) == 2
+    run_abc(["x"], core_settings(population=40), distance_model(0.6), tmp_path / "b.db",
+            {"case": 4}, resume=True)
+    assert stored_populations(tmp_path / "a.db") == stored_populations(tmp_path / "b.db")
+
+
+def test_stopping_rules(tmp_path) -> None:
+    """ε stops falling: with a model whose distance is never below 0.2, the next ε's drop below
+    10 % stops it (before that generation runs); the budget: a generation expected not to fit is
+    not started; one that does not fit anyway is abandoned, recorded, not stored; the minimum ε."""
+    from stsmc.pipeline.studies import abc_smc
+    from stsmc.pipeline.studies.abc_smc import generation_records, run_abc
+
+    def floor(batch):
+        return {key: 0.2 + abs(theta["x"] - 0.5) ** 4 for key, theta in batch}
+
+    stalled = run_abc(["x"], core_settings(population=40, max_generations=20, epsilon_drop=0.1),
+                      floor, tmp_path / "stalled.db", {"case": 5})
+    assert stalled.stop == "epsilon_stalled"
+    epsilons = [g.epsilon for g in stalled.generations[1:]]
+    assert all(b < a for a, b in zip(epsilons, epsilons[1:], strict=False))
+    assert 1 < len(stalled.generations) < 20
+    expected = run_abc(["x"], core_settings(population=40, max_generations=20,
+                                            max_evaluations=150), distance_model(0.5),
+                       tmp_path / "expected.db", {"case": 5})
+    assert expected.stop == "budget_expected"  # 40 + 80 spent, the next one needs ≈ 80 more
+    assert sum(r["evaluated"] for r in expected.records) <= 150
+    # one expected to fit (the rate foreseen optimistically, 1) that does not: abandoned
+    original = abc_smc.expected_rate
+    try:
+        abc_smc.expected_rate = lambda rates, quantile: 1.0
+        abandoned = run_abc(["x"], core_settings(population=40, max_generations=20,
+                                                 max_evaluations=85), distance_model(0.5),
+                            tmp_path / "abandoned.db", {"case": 5})
+    finally:
+        abc_smc.expected_rate = original
+    records = generation_records(tmp_path / "abandoned.db")
+    assert abandoned.stop == "abandoned" and not records[-1]["complete"]
+    assert len(abandoned.generations) == 1 and sum(r["evaluated"] for r in records) == 85
+    small = run_abc(["x"], core_settings(population=40, max_generations=20, minimum_epsilon=0.1),
+                    distance_model(0.5), tmp_path / "small.db", {"case": 5})
+    assert small.stop == "minimum_epsilon" and small.generations[-1].epsilon <= 0.1
+    assert small.generations[-2].epsilon > 0.1
+
+
+def test_history_refusals(tmp_path) -> None:
+    from stsmc.pipeline.studies.abc_smc import HistoryExists, run_abc
+    from stsmc.pipeline.studies.engine import StudyError
+
+    path = tmp_path / "h.db"
+    run_abc(["x"], core_settings(population=10, max_generations=1), distance_model(0.5), path,
+            {"case": 6})
+    with pytest.raises(HistoryExists, match="--resume to go on"):
+        run_abc(["x"], core_settings(population=10), distance_model(0.5), path, {"case": 6})
+    with pytest.raises(StudyError, match=r"another inference \(case differ\)"):
+        run_abc(["x"], core_settings(population=10), distance_model(0.5), path, {"case": 7},
+                resume=True)
+    path.write_bytes(b"not a database at all, but long enough to look like a file" * 20)
+    with pytest.raises(StudyError, match="damaged, cannot be read .*delete it"):
+        run_abc(["x"], core_settings(population=10), distance_model(0.5), path, {"case": 6},
+                resume=True)
+
+
+# --------------------------------------------------------------------------------- statistics
+
+
+def test_weighted_statistics_against_hand_computations() -> None:
+    from stsmc.pipeline.studies.inferred import (
+        claim_probability,
+        effective_size,
+        ks_distance,
+        weighted_quantiles,
+        wilson,
+    )
+
+    # equal weights: n_eff = n; a share 3/4 of 4 draws
+    assert effective_size(np.ones(4)) == 4.0
+    assert effective_size(np.array([1.0, 1.0, 2.0])) == pytest.approx(16 / 6, rel=1e-15)
+    found = claim_probability({1: True, 2: True, 3: True, 4: False, 5: None},
+                              {1: 0.2, 2: 0.2, 3: 0.2, 4: 0.2, 5: 0.2})
+    # (three 0.2s summed over four: round-off, hence 1e-15)
+    assert found["probability"] == pytest.approx(0.75, rel=1e-15)
+    assert found["n_eff"] == pytest.approx(4.0, rel=1e-15)
+    assert found["standard_error"] == pytest.approx(math.sqrt(0.75 * 0.25 / 4), rel=1e-14)
+    assert found["undecided_weight"] == pytest.approx(0.2, rel=1e-12)
+    # the Wilson interval of 3/4 at n = 4 (textbook value: [0.301, 0.954])
+    low, high = wilson(0.75, 4)
+    assert (round(low, 3), round(high, 3)) == (0.301, 0.954)
+    # KS: one particle at u = 0.25 → sup |F − u| = max(0.25, 0.75) = 0.75; a choice of 3 with
+    # shares (1, 0, 0): |1 − 1/3| = 2/3
+    assert ks_distance(np.array([0.25]), np.array([1.0])) == 0.75
+    assert ks_distance(np.array([0.1, 0.2]), np.array([1.0, 1.0]), bins=3) == pytest.approx(2 / 3)
+    # a perfectly uniform weighted grid: D = 1/(2n) at the midpoints
+    grid = (np.arange(10) + 0.5) / 10
+    assert ks_distance(grid, np.ones(10)) == pytest.approx(0.05, rel=1e-12)
+    assert weighted_quantiles(np.array([3.0, 1.0, 2.0]), np.array([1.0, 1.0, 2.0]),
+                              (0.1, 0.5, 0.9)) == [1.0, 2.0, 3.0]
+
+
+# --------------------------------------------------------------------------------- the study
+
+
+def tiny_params(folder: Path, **changes) -> Path:
+    data = yaml.safe_load((REPO / "params.yaml").read_text(encoding="utf-8"))
+    data["infer"].update({**TINY, **changes})
+    path = folder / "params.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), encoding="utf-8")
+    return path
+
+
+def infer_args(params: Path, out: Path, *extra: str | Path) -> list[str]:
+    return [str(STSMC), "infer", "-p", str(params), "--out", str(out), "-q", *map(str, extra)]
+
+
+def run_cli(*args: str | Path, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([str(a) for a in args], capture_output=True, text=True, cwd="/",
+                          timeout=timeout, check=False)
+
+
+def parts(out: Path) -> list[Path]:
+    return sorted((out / "parts").glob("setup-*.parquet")) if (out / "parts").is_dir() else []
+
+
+POSTERIOR_FILES = ("posterior.parquet", "runs.parquet", "inference.json", "best.yaml",
+                   "tables/generations.csv", "tables/marginals.csv", "tables/claims.csv")
+
+
+def same_posterior(a: Path, b: Path) -> None:
+    """The same bytes of every file the posterior is in (the database's timestamps aside: its
+    particles compared value by value)."""
+    for name in POSTERIOR_FILES:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    assert stored_populations(a / "history.db") == stored_populations(b / "history.db")
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory) -> tuple[Path, Path]:
+    """(params, out) of the uninterrupted tiny inference on 2 worker processes."""
+    folder = tmp_path_factory.mktemp("infer")
+    params = tiny_params(folder)
+    out = folder / "two-workers"
+    done = run_cli(*infer_args(params, out, "--workers", "2"))
+    assert done.returncode == 0, done.stderr
+    return params, out
+
+
+def test_tiny_inference_writes_its_posterior_and_what_it_says(study) -> None:
+    from stsmc.pipeline.studies.infer import read_runs
+
+    _, out = study
+    summary = json.loads((out / "inference.json").read_text())
+    assert [g["generation"] for g in summary["generations"]] == [0, 1]
+    assert summary["stop"]["reason"] == "generations"
+    assert summary["generations"][0]["epsilon"] is None  # any finished setup
+    assert summary["runs_spent"] == 6 * sum(g["evaluated"] for g in summary["generations"])
+    posterior = __import__("pandas").read_parquet(out / "posterior.parquet")
+    assert len(posterior) == 4 and math.isclose(posterior.weight.sum(), 1.0, rel_tol=1e-12)
+    assert (posterior.distance <= summary["posterior"]["epsilon"]).all()
+    assert summary["best"]["distance"] == posterior.distance.min()
+    # the paper's three and both baselines on every particle's setup, keyed by the particle
+    runs, _ = read_runs(out / "runs.parquet")
+    assert len(runs) == 4 * 10 and set(runs.scenario) == set(posterior.key)
+    factors = summary["marginals"]["factors"]
+    assert "sliding_slope" in factors and "direction_j6" in factors
+    assert factors["sliding_slope"]["prior"]["low"] == 0.1  # infer.priors widened it
+    claims = summary["claims"]
+    assert {"paper/error_ranking", "versus/computed_torque/errors",
+            "pairwise/hostsmc<esmc/rms_error_m/certain"} <= set(claims)
+    for entry in claims.values():
+        assert entry["probability"] is None or 0.0 <= entry["probability"] <= 1.0
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["epsilon_by_generation.png",
+                                                                   "marginals.png"]
+    assert not (out / "parts").exists()
+
+
+def test_one_worker_gives_the_same_posterior(study, tmp_path) -> None:
+    params, reference = study
+    done = run_cli(*infer_args(params, tmp_path / "one", "--workers", "1"))
+    assert done.returncode == 0, done.stderr
+    same_posterior(tmp_path / "one", reference)
+
+
+def test_sigint_then_resume_gives_the_same_posterior(study, tmp_path) -> None:
+    params, reference = study
+    out = tmp_path / "interrupted"
+
+    def stopped(stderr: str) -> None:
+        assert not (out / "posterior.parquet").exists()
+
+    # generation 0's 4 setups and 2 of generation 1's first batch: mid-generation 1
+    interrupt_then_resume(infer_args(params, out, "--workers", "1"),
+                          lambda: run_cli(*infer_args(params, out, "--workers", "2", "--resume")),
+                          lambda: len(parts(out)), 6, "6 finished setups", stopped=stopped)
+    same_posterior(out, reference)
+
+
+def test_best_yaml_reruns_its_cells_through_stsmc_run(study, tmp_path) -> None:
+    from stsmc.pipeline.logs import read_run_logs
+    from stsmc.pipeline.metrics import run_metrics
+
+    _, out = study
+    summary = json.loads((out / "inference.json").read_text())
+    logs = tmp_path / "logs"
+    done = run_cli(STSMC, "run", "--params", out / "best.yaml", "--out", logs, "-q")
+    assert done.returncode == 0, done.stderr
+    params = yaml.safe_load((out / "best.yaml").read_text())
+    found = 0
+    for log in read_run_logs(logs):
+        metrics = run_metrics(log, chattering_cutoff_hz=params["report"]["chattering_cutoff_hz"],
+                              reaching_band=params["report"]["reaching_band"],
+                              steady_state_from_s=params["report"]["steady_state_from_s"])
+        controller, condition = log.metadata["controller"], log.metadata["condition"]
+        for metric in ("rms_error_m", "average_error_m"):
+            cell = summary["best"]["cells"][f"{metric}/{controller}/{condition}"]
+            # the same runs on this machine (the logs' JSON floats read back exactly)
+            assert metrics[metric] == pytest.approx(cell["ours"], rel=1e-12, abs=0)
+            found += 1
+    assert found == 12
+    assert summary["best"]["reproduced_max_relative_difference"] <= 1e-12
+
+
+def test_analyse_only_remakes_the_same_files(study, tmp_path) -> None:
+    import shutil
+
+    params, reference = study
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("history.db", "runs.parquet"):
+        shutil.copy(reference / name, copy / name)
+    done = run_cli(*infer_args(params, copy, "--analyse-only"))
+    assert done.returncode == 0, done.stderr
+    for name in POSTERIOR_FILES[:1] + POSTERIOR_FILES[2:]:
+        assert (copy / name).read_bytes() == (reference / name).read_bytes(), name
+    assert (copy / "figures" / "marginals.png").read_bytes() == (
+        reference / "figures" / "marginals.png").read_bytes()
+
+
+def test_report_says_what_the_tables_imply(study, short_logs, tmp_path) -> None:
+    params, out = study
+    report = tmp_path / "report"
+    done = run_cli(STSMC, "report", "-p", params, "--logs", short_logs, "--out", report,
+                   "--inference", out / "inference.json")
+    assert done.returncode == 0, done.stderr
+    text = (report / "report.md").read_text()
+    section = text[text.index("## What the paper's tables imply"):]
+    summary = json.loads((out / "inference.json").read_text())
+    assert f"**{summary['best']['distance']:.3f}**" in section
+    assert "| (a) ranking HOSTSMC < ESMC < TSMC" in section
+    assert "HOSTSMC < computed torque: RMS and average error" in section
+    refused = run_cli(STSMC, "report", "-p", tiny_params(tmp_path, seed=99), "--logs", short_logs,
+                      "--out", tmp_path / "other", "--inference", out / "inference.json")
+    assert refused.returncode == 2 and "an inference of other parameters" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
+
+
+# --------------------------------------------------------------------------------- bad input
+
+
+@pytest.mark.parametrize(
+    ("changes", "extra", "message"),
+    [
+        ({"population": 0}, (), "infer.population must be ≥ 1"),
+        ({}, ("--population", "0"), "--population must be a positive number"),
+        ({}, ("--fix", "alpha=3"), "infer.fixed.alpha: unknown factor"),
+        ({"priors": {"alpha": {"distribution": "uniform", "low": 0, "high": 1}}}, (),
+         "infer.priors.alpha: unknown factor"),
+        ({"priors": {"sliding_slope": {"distribution": "log_uniform", "low": 5.0, "high": 5.0}}},
+         (), "infer.priors.sliding_slope: the range is empty or inverted"),
+        ({"priors": {"payload_mass": {"distribution": "uniform", "low": 3.0, "high": 1.0}}}, (),
+         "infer.priors.payload_mass: the range is empty or inverted"),
+        ({"priors": {"payload_mass": 2.0}}, (), "a prior is a distribution"),
+        ({"fixed": {"control_period": 0.003}}, (), "infer.fixed.control_period: 0.003 is not one of"),
+        ({"versus": ["tsmc"]}, (), "infer.versus: 'tsmc' is not a registered controller beside"),
+        ({"budget": 5}, (), "unknown key 'infer.budget'"),
+    ],
+    ids=["population-0", "population-option-0", "unknown-fixed", "unknown-prior", "empty-range",
+         "inverted-range", "prior-not-a-distribution", "fixed-not-a-choice", "versus-paper",
+         "unknown-key"],
+)
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, changes, extra, message) -> None:
+    from typer.testing import CliRunner
+
+    from stsmc.cli.main import app
+
+    params = tiny_params(tmp_path, **changes)
+    out = tmp_path / "out"
+    done = CliRunner().invoke(app, ["infer", "-p", str(params), "--out", str(out), "-q", *extra])
+    assert done.exit_code == 2 and isinstance(done.exception, SystemExit), done.output
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in done.output, done.output
+    assert not out.exists()
+
+
+def test_an_existing_history_is_refused_and_a_damaged_one_named(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from stsmc.cli.main import app
+
+    params = tiny_params(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "history.db").write_bytes(b"\x00garbage, not SQLite" * 64)
+    refused = CliRunner().invoke(app, ["infer", "-p", str(params), "--out", str(out), "-q"])
+    assert refused.exit_code == 2
+    assert refused.stderr.strip().splitlines() == [
+        f"error: {out / 'history.db'}: an inference is there already: run with --resume to go on "
+        "with it, or delete it (or choose another --out) to start over"]
+    for extra in (["--resume"], ["--analyse-only"]):
+        damaged = CliRunner().invoke(app, ["infer", "-p", str(params), "--out", str(out), "-q",
+                                           *extra])
+        assert damaged.exit_code == 1 and isinstance(damaged.exception, SystemExit), damaged.output
+        lines = damaged.stderr.strip().splitlines()
+        assert len(lines) == 1 and "history.db: damaged, cannot be read" in lines[0], lines
+        assert "delete it and the parts/ beside it to start over" in lines[0]
+    # a readable SQLite file that is not an inference's history
+    (out / "history.db").unlink()
+    with sqlite3.connect(out / "history.db") as db:
+        db.execute("CREATE TABLE other (x INTEGER)")
+    other = CliRunner().invoke(app, ["infer", "-p", str(params), "--out", str(out), "-q",
+                                     "--resume"])
+    assert other.exit_code == 1 and "not a history of `stsmc infer`" in other.stderr
+    assert len(other.stderr.strip().splitlines()) == 1
