@@ -91,7 +91,8 @@ def register(app: typer.Typer) -> None:
             if not quiet:
                 typer.echo(f"{out}: inference.json, posterior.parquet, best.yaml, tables/, "
                            f"figures/ from its history; best particle {document['best']['key']} "
-                           f"at {document['best']['distance']:.3f}")
+                           f"at {document['best']['distance']:.3f} (best.yaml reruns its cells to "
+                           f"{document['reproduced_max_relative_difference']:.1e} relative)")
             return
         if (out / HISTORY_FILE).exists() and not resume:
             raise fail(f"{out / HISTORY_FILE}: an inference is there already: run with --resume "
@@ -116,7 +117,8 @@ def register(app: typer.Typer) -> None:
         identified = document["marginals"]["identified"]
         typer.echo(f"  posterior: n_eff {post['n_eff']:.0f}; identified: "
                    f"{', '.join(identified) or 'none'}; best particle {best['key']} at "
-                   f"{best['distance']:.3f} → {out}/best.yaml")
+                   f"{best['distance']:.3f} → {out}/best.yaml (reruns its cells to "
+                   f"{document['reproduced_max_relative_difference']:.1e} relative)")
         for name in ("paper/error_ranking", "paper/hostsmc_insensitivity", "paper/chattering_ranking"):
             entry = document["claims"][name]
             if entry["probability"] is not None:

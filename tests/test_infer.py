@@ -396,7 +396,6 @@ def test_best_yaml_reruns_its_cells_through_stsmc_run(study, tmp_path) -> None:
             assert metrics[metric] == pytest.approx(cell["ours"], rel=1e-12, abs=0)
             found += 1
     assert found == 12
-    assert summary["best"]["reproduced_max_relative_difference"] <= 1e-12
 
 
 def test_analyse_only_remakes_the_same_files(study, tmp_path) -> None:

@@ -182,7 +182,8 @@ class InferenceResult:
     out: Path
     outcome: Any  # abc_smc.AbcOutcome
     particles: int  # of the final population
-    kept: int  # tasks given back by the parts (or runs.parquet)
+    kept: int  # tasks kept from before: the parts found on resuming, and the particles' runs
+    # taken from a finished inference's runs.parquet
     computed: int  # tasks computed by this call
     wall_s: float
 
@@ -224,6 +225,7 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
                       study="inference")
     data, source = study.to_dict(), study.source or "<params>"
     asked: set[int] = set()
+    kept_parts = len(store.parts()) if resume else 0
 
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
                  resume=resume, progress=progress, total=settings.max_evaluations) as session:
@@ -243,13 +245,15 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
         outcome = abc_smc.run_abc(names, settings, evaluate, history_path, identity, resume=resume)
         t, keys = final_population(history_path)
         kept_table = _kept_runs(out / RUNS_FILE, identity) if resume else {}
-        frames = _particle_runs(session, store, asked, keys, kept_table, data, source, provenance)
-        frames += _versus_runs(session, study, keys, kept_table, provenance)
-        kept, computed = session.kept + len(keys) * bool(kept_table), session.computed
-    write_runs(out / RUNS_FILE, frames, study, identity, t)
+        frames, from_table = _particle_runs(session, store, asked, keys, kept_table, data, source,
+                                            provenance)
+        versus, from_table_versus = _versus_runs(session, study, keys, kept_table, provenance)
+        computed = session.computed
+    write_runs(out / RUNS_FILE, frames + versus, study, identity, t)
     store.remove()
-    return InferenceResult(out=out, outcome=outcome, particles=len(keys), kept=kept,
-                           computed=computed, wall_s=time.perf_counter() - start)
+    return InferenceResult(out=out, outcome=outcome, particles=len(keys),
+                           kept=kept_parts + from_table + from_table_versus, computed=computed,
+                           wall_s=time.perf_counter() - start)
 
 
 def _kept_runs(path: Path, identity: Mapping[str, Any]) -> dict[int, Any]:
@@ -264,10 +268,10 @@ def _kept_runs(path: Path, identity: Mapping[str, Any]) -> dict[int, Any]:
 
 def _particle_runs(session: Session, store: PartStore, asked: set[int], keys: list[int],
                    kept_table: Mapping[int, Any], data: dict[str, Any], source: str,
-                   provenance: dict[str, str]) -> list[Any]:
-    """The six rows of each particle: from runs.parquet (a finished inference resumed), from
+                   provenance: dict[str, str]) -> tuple[list[Any], int]:
+    """The six rows of each particle — from runs.parquet (a finished inference resumed), from
     its part when this session evaluated it (a task is asked once a session), else from the
-    session (kept parts given back, the rest computed)."""
+    session (kept parts given back, the rest computed) — and how many came from runs.parquet."""
     import pandas as pd
 
     from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
@@ -288,7 +292,8 @@ def _particle_runs(session: Session, store: PartStore, asked: set[int], keys: li
         results = session.run([Task(k, evaluate_setup, (data, source, k, coordinates[k], provenance))
                                for k in todo])
         frames.update({k: pd.DataFrame(results[k]) for k in todo})
-    return [frames[key] for key in keys]
+    from_table = sum(1 for key in keys if key in kept_table)
+    return [frames[key] for key in keys], from_table
 
 
 def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
@@ -304,12 +309,13 @@ def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
 
 
 def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: Mapping[int, Any],
-                 provenance: dict[str, str]) -> list[Any]:
-    """infer.versus' runs on every particle's setup (module docstring)."""
+                 provenance: dict[str, str]) -> tuple[list[Any], int]:
+    """infer.versus' runs on every particle's setup (module docstring), and how many came from
+    runs.parquet."""
     import pandas as pd
 
     if not study.infer.versus:
-        return []
+        return [], 0
     versus = versus_params(study)
     data, source = versus.to_dict(), versus.source or "<params>"
     extra = versus_factors(study)
@@ -324,9 +330,10 @@ def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: M
     tasks = [Task(VERSUS_OFFSET + k, evaluate_setup,
                   (data, source, k, {**coordinates[k], **versus_coordinates(study, k, extra)},
                    provenance)) for k in todo]
-    results = session.run(tasks) if tasks else {}
+    done = session.kept + session.computed
+    results = session.run(tasks, total=done + len(tasks)) if tasks else {}
     frames.update({k: pd.DataFrame(results[VERSUS_OFFSET + k]) for k in todo})
-    return [frames[key] for key in keys]
+    return [frames[key] for key in keys], len(keys) - len(todo)
 
 
 # --------------------------------------------------------------------------------- runs.parquet

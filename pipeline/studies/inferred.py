@@ -351,6 +351,15 @@ def best_row(posterior) -> dict[str, Any]:
     return posterior.sort_values(["distance", "key"], kind="stable").iloc[0].to_dict()
 
 
+def stored_cells(row: Mapping[str, Any]) -> dict[tuple[str, str, str], float]:
+    """A particle's 12 cells as the inference computed them (not the rerun's, whose last bits
+    depend on the CPU)."""
+    from stsmc.pipeline.studies.calibrate import cell_column
+    from stsmc.pipeline.studies.claims import PAPER_CELLS
+
+    return {cell: float(row[cell_column(cell)]) for cell in PAPER_CELLS}
+
+
 def check_reproduced(row: Mapping[str, Any], cells: Mapping[tuple[str, str, str], float]) -> float:
     """The largest relative difference of the rerun cells from the particle's; a StudyError
     beyond `calibrated.REPRODUCE_RTOL`."""
@@ -368,11 +377,10 @@ def check_reproduced(row: Mapping[str, Any], cells: Mapping[tuple[str, str, str]
 
 
 def summary_document(*, params: Params, metadata: Mapping[str, Any],
-                     records, table, posterior, margins, best, reproduced: float,
-                     claims: Mapping[str, Any], stop: str | None) -> dict[str, Any]:
+                     records, table, posterior, margins, best, claims: Mapping[str, Any], stop: str | None) -> dict[str, Any]:
     from stsmc.pipeline.studies.abc_smc import STOP_REASONS
     from stsmc.pipeline.studies.calibrate import cell_column
-    from stsmc.pipeline.studies.calibrated import error_shape, setup_text
+    from stsmc.pipeline.studies.calibrated import REPRODUCE_RTOL, error_shape, setup_text
     from stsmc.pipeline.studies.claims import PAPER_CELLS
     from stsmc.pipeline.studies.tables import cell_name
 
@@ -424,7 +432,8 @@ def summary_document(*, params: Params, metadata: Mapping[str, Any],
             "factors": {name: _plain(best[name]) for name in metadata["factors"]},
             "initial_error_rad": [float(best[f"initial_error_j{j + 1}"]) for j in range(6)],
             "setup": setup_text(best), "params_file": BEST_FILE,
-            "reproduced_max_relative_difference": reproduced,
+            "reproduced_within": REPRODUCE_RTOL,  # relative, every cell (the rerun's own
+            # difference depends on the CPU: `stsmc infer` prints it)
         },
         "claims": claims,
     }
@@ -507,7 +516,8 @@ def tables(document: Mapping[str, Any], cells: Mapping[tuple[str, str, str], flo
 
 def write_inference(out: Path, params: Params, *, stop: str | None = None) -> dict[str, Any]:
     """inference.json, posterior.parquet, best.yaml, tables/ and figures/ from DIR's history.db
-    and runs.parquet, staged and swapped in as a whole; returns inference.json's content.
+    and runs.parquet, staged and swapped in as a whole; returns inference.json's content and
+    the rerun's largest relative difference (`reproduced_max_relative_difference`).
     `stop`: why the search stopped (the run knows; --analyse-only recomputes it from the
     database)."""
     import yaml
@@ -549,10 +559,10 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None) -> di
     table = generation_table(history, records)
     document = summary_document(params=params, metadata=metadata,
                                 records=records, table=table, posterior=posterior, margins=margins,
-                                best=best, reproduced=reproduced, claims=claims, stop=stop)
+                                best=best, claims=claims, stop=stop)
     header = (f"# stsmc infer: the posterior's setup nearest the paper's Tables 1–2 (particle "
               f"{int(best['key'])}, distance {best['distance']:.4f}).\n# A complete parameter file: "
-              f"`stsmc run --params {out / BEST_FILE}` gives its 12 cells (inference.json).\n")
+              "`stsmc run --params` on this file gives its 12 cells (inference.json).\n")
     provenance = {"package_version": metadata["package_version"],
                   "git_revision": metadata["git_revision"],
                   "params_identity": document["provenance"]["params_identity"]}
@@ -563,13 +573,13 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None) -> di
         with atomic_file(folder / POSTERIOR_FILE, "wb") as stream:
             write_parquet(posterior, stream, {"params_identity": expected,
                                               "dimensions": dimensions}, key=b"stsmc.posterior")
-        write_tables(tables(document, again["cells"]), folder / "tables", provenance)
+        write_tables(tables(document, stored_cells(best)), folder / "tables", provenance)
         figures = folder / "figures"
         figures.mkdir()
         marginals_figure(study, posterior, margins, figures / "marginals.png")
         epsilon_figure(table, figures / "epsilon_by_generation.png")
         install_entries(folder, out, OWNED_ENTRIES)
-    return document
+    return {**document, "reproduced_max_relative_difference": reproduced}
 
 
 # --------------------------------------------------------------------------------- report section
