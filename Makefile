@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test check bench lint clean constraints results verify-results analyses sweep tune calibrate screenshot
+.PHONY: reproduce test check bench lint clean constraints results verify-results analyses sweep tune calibrate infer screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -35,6 +35,15 @@ tune: $(BIN)/.stsmc-installed
 # The setup nearest the paper's Tables 1–2, searched from the committed sweep (results/calibration/).
 calibrate: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc calibrate
+
+# Which setups give the paper's Tables 1–2 (SPEC §13, results/inference/): ABC-SMC on a local Dask
+# cluster (≈ 30–40 min on 2 cores at params.yaml's sizes), or the rest of an interrupted one
+# (--resume), then recorded in dvc.lock and read by its analysis and the report. Not in `make
+# results`: its DVC stage is frozen, so `dvc repro` uses the committed inference as it is.
+infer: $(BIN)/.stsmc-installed
+	$(BIN)/stsmc infer --resume
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force infer
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro infer_report report
 
 # The suite on pytest-xdist (in the dev tools): one worker per core, at most 4 (the study tests
 # start Dask workers of their own), each test module whole on one worker (its module fixtures

@@ -22,6 +22,13 @@
 #   warm-started from the committed sweep's nearest setups; trials.parquet and runs.parquet
 #   committed (cache: false). calibrate_report: best.yaml (its six runs run again to check it),
 #   the summary, claims, tables and figures from those tables (≈ 30 s).
+# infer: which setups give the paper's tables (SPEC §13): ABC-SMC over the scenario space (the
+#   sweep's factors, widened by infer.priors); history.db (pyabc's SQLite history) and runs.parquet
+#   committed (cache: false). Frozen: the committed inference is long (`make infer` runs it, goes
+#   on with an interrupted one, and records it with `dvc commit`), so `dvc repro` and `make
+#   results` never run it — they need its committed outputs. infer_report: inference.json,
+#   posterior.parquet, best.yaml (its six runs run again to check it), tables and figures from
+#   those two files (seconds), read by the report for "What the paper's tables imply".
 # replay: per condition, a self-contained 3-D Meshcat replay (HTML) of the three controllers
 #   side by side; ≈ 4 MB each, so DVC outputs (git-ignored), like the logs.
 stages:
@@ -165,11 +172,71 @@ stages:
       - results/calibration/figures:
           cache: false
 
+  infer:
+    frozen: true
+    cmd: stsmc infer --params params.yaml --out results/inference --resume --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep.seed
+      - sweep.factors
+      - sweep.torque_limit_sets
+      - calibrate.seed
+      - infer
+    outs:
+      - results/inference/history.db:
+          cache: false
+      - results/inference/runs.parquet:
+          cache: false
+
+  infer_report:
+    cmd: stsmc infer --params params.yaml --out results/inference --analyse-only --quiet
+    deps:
+      - cli
+      - pipeline
+      - models
+      - constraints.txt
+      - results/inference/history.db
+      - results/inference/runs.parquet
+    params:
+      - simulation
+      - reference
+      - conditions
+      - controllers
+      - report
+      - sweep.seed
+      - sweep.factors
+      - sweep.torque_limit_sets
+      - calibrate.seed
+      - infer
+    metrics:
+      - results/inference/inference.json:
+          cache: false
+    outs:
+      - results/inference/posterior.parquet:
+          cache: false
+      - results/inference/best.yaml:
+          cache: false
+      - results/inference/tables:
+          cache: false
+    plots:
+      - results/inference/figures:
+          cache: false
+
   report:
     cmd: >-
       stsmc report --params params.yaml --logs results/logs --out results
       --sweep results/sweep/runs.parquet --tune results/tune/trials.parquet
       --calibration results/calibration/calibration.json
+      --inference results/inference/inference.json
     deps:
       - cli
       - pipeline
@@ -178,6 +245,7 @@ stages:
       - results/tune/trials.parquet
       - results/calibration/calibration.json
       - results/calibration/claims.json
+      - results/inference/inference.json
       - results/sweep/claims.json
       - results/tune/claims.json
       - results/logs/tsmc-certain.mcap
