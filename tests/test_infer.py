@@ -72,20 +72,23 @@ def stored_populations(path: Path) -> list[tuple]:
 def test_posterior_is_the_exact_one_of_a_uniform_prior_and_a_distance(tmp_path) -> None:
     """Prior U(0, 1), distance |θ − θ*|: the ABC posterior within ε is exactly uniform on
     [θ* − ε, θ* + ε] ∩ [0, 1]. θ* = 0.05 puts the prior's edge inside that interval at every
-    generation (ε_1 ≈ 0.24, ε_2 ≈ 0.12), so the importance weights must undo both the proposals'
-    Gaussian kernel and the truncation at 0. Tolerances: the weighted mean and variance within 4
+    generation (ε_1 ≈ 0.24, ε_2 ≈ 0.12), and the proposals (a Gaussian kernel in the probit
+    coordinates z = Φ⁻¹(θ)) are far from uniform in θ there: the importance weights must undo
+    them. Tolerances: the weighted mean and variance within 4
     Monte Carlo standard errors of the truncated uniform's (n_eff draws: a 6·10⁻⁵ chance each to
     fail by chance), the weighted KS distance to its CDF within 2 × 1.36/√n_eff (the 95 % KS
     value, doubled for the particles' dependence through resampling)."""
     from stsmc.pipeline.studies.abc_smc import run_abc
-    from stsmc.pipeline.studies.inferred import effective_size
+    from stsmc.pipeline.studies.weighted import effective_size
 
     target = 0.05
     outcome = run_abc(["x"], core_settings(), distance_model(target), tmp_path / "h.db", {"case": 1})
     assert outcome.stop == "generations" and len(outcome.generations) == 3
     last = [p for p in stored_populations(tmp_path / "h.db") if p[0] == 2]
     epsilon = last[0][1]
-    x = np.array([dict(p[4])["x"] for p in last])
+    from scipy.special import ndtr
+
+    x = ndtr(np.array([dict(p[4])["x"] for p in last]))  # the stored probit coordinate
     w = np.array([p[5] for p in last])
     assert len(x) == 200 and math.isclose(w.sum(), 1.0, rel_tol=1e-12)
     assert np.all(np.abs(x - target) <= epsilon)  # accepted within ε: exact
@@ -103,10 +106,80 @@ def test_posterior_is_the_exact_one_of_a_uniform_prior_and_a_distance(tmp_path) 
     cumulative = np.cumsum(w[order])
     expected = (x[order] - low) / (high - low)
     assert np.max(np.abs(cumulative - expected)) < 2 * 1.36 / math.sqrt(n_eff)
-    # the proposals of later generations are not uniform: unweighted, the truncated interval's
-    # mass near 0 (where the kernel leaks out of the prior) is under-represented — the weights
-    # are what makes the answer right, so the test above can tell
-    assert np.std(w) > 0.05 / len(w)
+    # and each weight is prior density / proposal density, the proposal computed here from its
+    # definition (ScreenedShrinkageTransition) on the stored previous generation: the prior if
+    # the KS test cannot tell that generation from its prior, else Liu & West's mixture
+    # (relative 1e-9: the same formula summed in another order)
+    populations = stored_populations(tmp_path / "h.db")
+    branches = []
+    for t in (1, 2):
+        previous = [p for p in populations if p[0] == t - 1]
+        z_prev = np.array([dict(p[4])["x"] for p in previous])
+        w_prev = np.array([p[5] for p in previous])
+        current = [p for p in populations if p[0] == t]
+        z = np.array([dict(p[4])["x"] for p in current])
+        n_prev = 1 / np.sum(w_prev**2)
+        order = np.argsort(ndtr(z_prev))
+        cdf = np.cumsum(w_prev[order])
+        u_sorted = ndtr(z_prev)[order]
+        ks = max(np.max(np.abs(cdf - u_sorted)), np.max(np.abs(cdf - w_prev[order] - u_sorted)))
+        prior = np.exp(-z**2 / 2)
+        branches.append("prior" if ks <= 1.358 / math.sqrt(n_prev) else "kernel")
+        if branches[-1] == "prior":
+            proposal = prior
+        else:
+            h = min((4 / (n_prev * 3)) ** (1 / 5), 0.95)  # Silverman in one dimension
+            a = math.sqrt(1 - h * h)
+            centres = a * z_prev + (1 - a) * np.sum(w_prev * z_prev)
+            variance = h * h * np.cov(z_prev, aweights=w_prev)
+            proposal = math.sqrt(2 * math.pi) * np.sum(
+                w_prev * np.exp(-(z[:, None] - centres) ** 2 / (2 * variance)), axis=1
+            ) / math.sqrt(2 * math.pi * variance)
+        expected = prior / proposal
+        found = np.array([p[5] for p in current])
+        assert np.allclose(found, expected / expected.sum(), rtol=1e-9, atol=0), t
+    assert branches == ["prior", "kernel"]  # generation 0 is a prior sample; 1 is not
+
+
+def test_the_kernel_draws_what_its_density_says() -> None:
+    """ScreenedShrinkageTransition on a population in 3 dimensions (two concentrated, one at its
+    prior N(0, 1)): the screening keeps the prior-like dimension out of the kernel; its density
+    integrates to 1 (E_f[q/f] over draws from a broader Gaussian f: q/f is bounded, so 20 000
+    draws give the mean to ≈ 1 %; within 4 standard errors); its draws have the population's
+    weighted mean and covariance in the kernel's block (Liu & West's shrinkage keeps both) and
+    N(0, 1) in the other (within 4 standard errors of each mean, 10 % of each variance: 20 000
+    draws give a variance to ≈ 1 %)."""
+    import pandas as pd
+
+    from stsmc.pipeline.studies.abc_smc import ScreenedShrinkageTransition
+
+    rng = np.random.default_rng(5)
+    n = 300
+    frame = pd.DataFrame({"a": rng.normal(0.8, 0.1, n), "b": rng.normal(-1.0, 0.3, n),
+                          "c": rng.normal(0.0, 1.0, n)})
+    weights = rng.random(n) + 0.5
+    weights /= weights.sum()
+    transition = ScreenedShrinkageTransition()
+    transition.fit(frame, weights)
+    assert transition.moved == ["a", "b"]
+    centre = {"a": 0.8, "b": -1.0, "c": 0.0}
+    width = {"a": 0.4, "b": 1.2, "c": 2.0}
+    draws = {k: rng.normal(centre[k], width[k], 20_000) for k in centre}
+    f = np.prod([np.exp(-0.5 * ((draws[k] - centre[k]) / width[k]) ** 2) / (math.sqrt(2 * math.pi)
+                                                                            * width[k])
+                 for k in centre], axis=0)
+    q = np.array([transition.pdf({k: draws[k][i] for k in centre}) for i in range(20_000)])
+    ratio = q / f
+    assert abs(ratio.mean() - 1.0) < 4 * ratio.std() / math.sqrt(len(ratio))
+    np.random.seed(11)  # the transition draws from numpy's global RNG, as pyabc's do
+    sample = pd.DataFrame([transition.rvs_single() for _ in range(20_000)])
+    for name in ("a", "b"):
+        mean = float(np.sum(weights * frame[name]))
+        variance = float(np.cov(frame[name], aweights=weights))
+        assert abs(sample[name].mean() - mean) < 4 * math.sqrt(variance / len(sample)), name
+        assert sample[name].var() == pytest.approx(variance, rel=0.1), name
+    assert abs(sample["c"].mean()) < 4 / math.sqrt(len(sample))
+    assert sample["c"].var() == pytest.approx(1.0, rel=0.1)
 
 
 def test_batches_decide_nothing_but_the_wasted_tail(tmp_path) -> None:
@@ -245,8 +318,8 @@ def test_history_refusals(tmp_path) -> None:
 
 
 def test_weighted_statistics_against_hand_computations() -> None:
-    from stsmc.pipeline.studies.inferred import (
-        claim_probability,
+    from stsmc.pipeline.studies.inferred import claim_probability
+    from stsmc.pipeline.studies.weighted import (
         effective_size,
         ks_distance,
         weighted_quantiles,

@@ -1,17 +1,28 @@
 """ABC-SMC on the studies' engine, deterministic: pyabc's algorithm with a sampler of our own.
 
-What pyabc does here. `pyabc.ABCSMC` holds the algorithm (Toni et al. 2009; Del Moral, Doucet &
-Jasra 2012; Klinger, Rickert & Hasenauer 2018): generation 0 samples the prior, each later one
-proposes from the last population perturbed by a multivariate normal kernel
-(`MultivariateNormalTransition`: the population's weighted covariance times Silverman's
-bandwidth factor), keeps a proposal whose distance is within ε_t (`UniformAcceptor`) and weighs
-it by prior density / proposal density; ε_{t+1} is a weighted quantile of generation t's
-distances (`QuantileEpsilon`). The history is pyabc's SQLite database (`pyabc.History`).
+What pyabc does here. `pyabc.ABCSMC` holds the algorithm (Toni et al. 2009; Beaumont et al.
+2009; Klinger, Rickert & Hasenauer 2018): generation 0 samples the prior, each later one
+proposes from the last population perturbed by a kernel fitted to it, keeps a proposal whose
+distance is within ε_t (`UniformAcceptor`) and weighs it by prior density / proposal density;
+ε_{t+1} is a weighted quantile of generation t's distances (`QuantileEpsilon`). The history is
+pyabc's SQLite database (`pyabc.History`).
 
-The parameter space is a unit cube: every dimension's prior is uniform on [0, 1] (a study maps
-a coordinate to its factor, e.g. by `FactorSpec.value_at`, so that the prior is exactly the
-factors' distributions). Generation 0's ε is the largest float: it keeps every proposal whose
-distance is finite (a study's +∞ is an evaluation that did not finish).
+The parameter space. A study works in a unit cube whose uniform prior is its factors'
+distributions (`FactorSpec.value_at`); pyabc works in its probit coordinates z = Φ⁻¹(u), where
+that prior is a standard normal in every dimension, and the study is given u = Φ(z)
+(`unit_coordinates`). A Gaussian kernel then never proposes outside the prior's support (in the
+cube, pyabc redraws such proposals until every coordinate is inside: with ≈ 28 coordinates
+most draws fail). Generation 0's ε is the largest float: it keeps every proposal whose distance
+is finite (a study's +∞ is an evaluation that did not finish).
+
+The kernel (`ScreenedShrinkageTransition`): the dimensions the last population cannot be told
+from the prior in (a KS test) are proposed from the prior, the others by Liu & West's shrinkage
+kernel density. Measured on a 28-dimensional toy (2 dimensions decide the distance, population
+100, benchmarks' probe, this machine under load): pyabc's default MultivariateNormalTransition
+in the unit cube took 535 s for 4 generations (the redraws) and its weights degenerated, n_eff
+8.0, 1.1, 2.3 after generation 0; the same kernel in probit coordinates failed at generation 2
+(every weight 0/0: NaN); the shrinkage kernel over every dimension: 46 s for 5 generations,
+n_eff 1.9, 5.7, 2.4, 5.3; the screened kernel: 35 s, n_eff 100, 84.8, 40.3, 75.9.
 
 Why a sampler of our own (`EngineSampler`). pyabc's parallel samplers accept the first n
 proposals to *finish*, and reseed numpy in each worker from the operating system
@@ -88,12 +99,20 @@ from typing import Any
 import numpy as np
 import pyabc
 from pyabc.epsilon import QuantileEpsilon
+from pyabc.transition import Transition
+from pyabc.transition.multivariatenormal import silverman_rule_of_thumb
+from pyabc.transition.util import smart_cov
 from pyabc.weighted_statistics import weighted_quantile
+from scipy.linalg import solve_triangular
+from scipy.special import ndtr
 
 from stsmc.pipeline.studies.engine import StudyError
+from stsmc.pipeline.studies.weighted import KS_CRITICAL, ks_distance
 
 INITIAL_EPSILON = sys.float_info.max  # generation 0's ε: every finite distance is accepted
 KEY_STRIDE = 10_000_000  # key of proposal j of generation t: t·KEY_STRIDE + j (j < KEY_STRIDE)
+MAX_BANDWIDTH = 0.95  # Silverman's factor is < 1 but for a handful of particles in 1-D; the
+# shrinkage √(1 − h²) needs h < 1
 ABC_ID = 1  # the one analysis in a history database
 STOP_REASONS = {
     "generations": "the maximum number of generations",
@@ -132,6 +151,11 @@ def proposal_key(t: int, j: int) -> int:
     if not 0 <= j < KEY_STRIDE:
         raise StudyError(f"generation {t}: more than {KEY_STRIDE} proposals")
     return t * KEY_STRIDE + j
+
+
+def unit_coordinates(names: Sequence[str], z: Sequence[float]) -> dict[str, float]:
+    """A point of the probit space as the unit cube's coordinates u = Φ(z)."""
+    return {name: float(ndtr(value)) for name, value in zip(names, z, strict=True)}
 
 
 def distance_of(x: Mapping[str, Any], x_0: Mapping[str, Any]) -> float:
@@ -228,7 +252,7 @@ class EngineSampler(pyabc.sampler.Sampler):
                 before = np.random.get_state()
                 batch.append((proposal_key(t, j), self._propose(simulate_one), before))
             after = np.random.get_state()
-            distances = self.evaluate([(key, dict(zip(names, theta, strict=True)))
+            distances = self.evaluate([(key, unit_coordinates(names, theta))
                                        for key, theta, _ in batch])
             for position, (key, theta, before) in enumerate(batch):
                 np.random.set_state(before)
@@ -251,6 +275,85 @@ class EngineSampler(pyabc.sampler.Sampler):
         return sample
 
 
+class ScreenedShrinkageTransition(Transition):
+    """The perturbation kernel, in two blocks. A dimension whose weighted marginal the KS test
+    cannot tell from its prior (D ≤ KS_CRITICAL/√n_eff, `ks_distance` of Φ(z)) is proposed from
+    the prior, N(0, 1), independently of the particle; the others, jointly, from Liu & West's
+    (2001) shrinkage kernel density: a mixture of Gaussians N(a·z_j + (1 − a)·z̄, h²·Σ) weighted
+    like the particles (z̄, Σ: the population's weighted mean and covariance over those
+    dimensions, h Silverman's factor at n_eff, a = √(1 − h²)), which has exactly the
+    population's mean and covariance. The importance weight prior/proposal is then the ratio
+    over the second block only: each prior-like dimension contributes exactly 1.
+
+    Why (measured, module docstring): a kernel density over all ≈ 28 dimensions of this study
+    — pyabc's MultivariateNormalTransition, or the shrinkage kernel alone — approximates the
+    prior of the ≈ 25 dimensions the tables leave at their prior by a mixture of a few hundred
+    Gaussians, whose density ratio to the prior varies by orders of magnitude in 28 dimensions,
+    and the weights degenerate (n_eff a few particles of 100). Proposing those dimensions from
+    the prior is a valid importance-sampling proposal whatever the screening decides (its
+    support is the prior's); screening only decides its efficiency, e.g. two dimensions that
+    matter only jointly and look like the prior one by one are proposed independently."""
+
+    def __init__(self, bandwidth_selector=silverman_rule_of_thumb):
+        self.bandwidth_selector = bandwidth_selector
+
+    def fit(self, X, w) -> None:
+        points = X.to_numpy(dtype=float)
+        weights = np.asarray(w, dtype=float)
+        n_eff = 1.0 / np.sum(weights**2)
+        threshold = KS_CRITICAL / math.sqrt(n_eff)
+        self._moved = np.array([ks_distance(ndtr(points[:, k]), weights) > threshold
+                                for k in range(points.shape[1])], dtype=bool)
+        self._log_weights = np.log(weights)
+        self._names = list(X.columns)
+        moved = points[:, self._moved]
+        dimension = moved.shape[1]
+        if not dimension:
+            return
+        bandwidth = min(self.bandwidth_selector(n_eff, dimension), MAX_BANDWIDTH)
+        shrink = math.sqrt(1.0 - bandwidth**2)
+        mean = weights @ moved
+        covariance = np.atleast_2d(smart_cov(moved, weights)) * bandwidth**2
+        # a population collapsed onto a lower-dimensional set (or of one particle) has a
+        # singular covariance: a jitter of 1e-12 of its trace keeps its Cholesky factor
+        jitter = 1e-12 * max(float(np.trace(covariance)), 1e-300) / dimension
+        self._locations = shrink * moved + (1.0 - shrink) * mean
+        self._cholesky = np.linalg.cholesky(covariance + jitter * np.eye(dimension))
+        # L⁻¹ once: pdf is called at every proposal (pyabc's weight), so a product, not a solve
+        self._inverse = solve_triangular(self._cholesky, np.eye(dimension), lower=True)
+        self._log_norm = (-0.5 * dimension * math.log(2.0 * math.pi)
+                          - float(np.sum(np.log(np.diag(self._cholesky)))))
+
+    @property
+    def moved(self) -> list[str]:
+        """The dimensions proposed by the kernel (the rest: from the prior)."""
+        return [name for name, m in zip(self.X.columns, self._moved, strict=True) if m]
+
+    def rvs_single(self):
+        point = np.empty(len(self._moved))
+        if self._moved.any():
+            index = np.random.choice(len(self._locations), p=self.w)
+            point[self._moved] = self._locations[index] + self._cholesky @ np.random.standard_normal(
+                int(self._moved.sum()))
+        point[~self._moved] = np.random.standard_normal(int((~self._moved).sum()))
+        return pyabc.Parameter(dict(zip(self.X.columns, map(float, point), strict=True)))
+
+    def pdf(self, x):
+        import pandas as pd
+
+        if isinstance(x, pd.DataFrame):
+            return np.array([self.pdf(row) for _, row in x[self._names].iterrows()])
+        point = np.array([float(x[name]) for name in self._names])
+        prior_part = point[~self._moved]
+        log_density = float(-0.5 * np.sum(prior_part**2) - 0.5 * prior_part.size * math.log(2 * math.pi))
+        if self._moved.any():
+            scaled = self._inverse @ (point[self._moved] - self._locations).T
+            mixture = self._log_norm - 0.5 * np.sum(scaled**2, axis=0) + self._log_weights
+            top = float(np.max(mixture))  # log Σ exp, shifted by the largest term
+            log_density += top + math.log(float(np.sum(np.exp(mixture - top))))
+        return float(np.exp(log_density))
+
+
 class ResumableQuantileEpsilon(QuantileEpsilon):
     """pyabc's weighted-quantile ε whose `initialize` at a resumed generation t > 0 computes ε_t
     from the stored generation t−1, as `update` does in one go (module docstring)."""
@@ -262,6 +365,9 @@ class ResumableQuantileEpsilon(QuantileEpsilon):
                    acceptor_config):
         if t > 0:
             self._update(t, get_weighted_distances())
+
+
+TRANSITION = ScreenedShrinkageTransition  # (the alternatives measured: module docstring)
 
 
 # --------------------------------------------------------------------------------- the database
@@ -442,9 +548,10 @@ def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate
     existing = open_history(path, identity, resume=resume)
     model = ReplayModel(dimensions)
     sampler = EngineSampler(evaluate, model, settings.seed)
-    prior = pyabc.Distribution(**{name: pyabc.RV("uniform", 0.0, 1.0) for name in dimensions})
+    # the probit coordinates z = Φ⁻¹(u): a standard normal prior is the unit cube's uniform one
+    prior = pyabc.Distribution(**{name: pyabc.RV("norm", 0.0, 1.0) for name in dimensions})
     abc = pyabc.ABCSMC(model, prior, distance_of, population_size=settings.population,
-                       transitions=pyabc.MultivariateNormalTransition(),
+                       transitions=TRANSITION(),
                        eps=ResumableQuantileEpsilon(INITIAL_EPSILON, settings.epsilon_quantile),
                        sampler=sampler, acceptor=pyabc.UniformAcceptor())
     try:

@@ -53,13 +53,18 @@ from stsmc.pipeline.studies.infer import (
     read_runs,
     study_params,
 )
+from stsmc.pipeline.studies.weighted import (
+    KS_CRITICAL,
+    effective_size,
+    ks_distance,
+    weighted_quantiles,
+    wilson,
+)
 
 SUMMARY_FILE = "inference.json"
 POSTERIOR_FILE = "posterior.parquet"
 BEST_FILE = "best.yaml"
 OWNED_ENTRIES = (SUMMARY_FILE, POSTERIOR_FILE, BEST_FILE, "tables", "figures")
-KS_CRITICAL = 1.358  # the one-sample KS test's asymptotic 95 % critical value × √n
-Z95 = 1.959964  # the standard normal's 97.5 % quantile: the Wilson interval's
 MARGINAL_BINS = 10  # bins of a numeric factor's marginal, equal in the unit cube (prior: 1/10 each)
 SIGNS = ("−", "+")  # the initial error's direction on a joint: coordinate < ½, ≥ ½
 REPORT_CLAIMS = ("paper/error_ranking", "paper/hostsmc_insensitivity", "paper/chattering_ranking")
@@ -133,42 +138,6 @@ def posterior_frame(history, runs, dimensions: Sequence[str], factors: Sequence[
 
 
 # --------------------------------------------------------------------------------- statistics
-
-
-def effective_size(weights: np.ndarray) -> float:
-    weights = np.asarray(weights, dtype=float)
-    return float(weights.sum() ** 2 / np.square(weights).sum()) if weights.size else 0.0
-
-
-def weighted_quantiles(values: np.ndarray, weights: np.ndarray, levels: Sequence[float]) -> list[float]:
-    """Quantiles of a weighted sample: the smallest value whose cumulative weight reaches each
-    level (no interpolation: a value some particle has)."""
-    order = np.argsort(values, kind="stable")
-    values, weights = np.asarray(values)[order], np.asarray(weights, dtype=float)[order]
-    cumulative = np.cumsum(weights) / weights.sum()
-    return [float(values[min(int(np.searchsorted(cumulative, q)), len(values) - 1)]) for q in levels]
-
-
-def ks_distance(u: np.ndarray, weights: np.ndarray, bins: int | None = None) -> float:
-    """The weighted KS distance between the coordinates `u` and the uniform prior on [0, 1]:
-    over every coordinate (continuous), or over the edges of `bins` equal bins (a choice)."""
-    w = np.asarray(weights, dtype=float) / np.sum(weights)
-    if bins is not None:
-        index = np.minimum((np.asarray(u) * bins).astype(int), bins - 1)
-        shares = np.bincount(index, weights=w, minlength=bins)
-        edges = np.arange(1, bins) / bins
-        return float(np.max(np.abs(np.cumsum(shares)[:-1] - edges))) if bins > 1 else 0.0
-    order = np.argsort(u, kind="stable")
-    x, cumulative = np.asarray(u)[order], np.cumsum(w[order])
-    before = np.concatenate([[0.0], cumulative[:-1]])
-    return float(max(np.max(np.abs(cumulative - x)), np.max(np.abs(before - x))))
-
-
-def wilson(p: float, n: float, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of a share p observed in n (here n_eff, not an integer)."""
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def claim_probability(decisions: Mapping[int, bool | None], weights: Mapping[int, float]) -> dict[str, Any]:
