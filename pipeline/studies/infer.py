@@ -297,14 +297,15 @@ def _particle_runs(session: Session, store: PartStore, asked: set[int], keys: li
 
 
 def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
-    """{key: coordinates} of the last stored generation's particles."""
+    """{key: its unit-cube coordinates} of the last stored generation's particles (the history
+    holds their probit coordinates)."""
     import pyabc
 
-    from stsmc.pipeline.studies.abc_smc import database_url
+    from stsmc.pipeline.studies.abc_smc import database_url, unit_coordinates
 
     history = pyabc.History(database_url(history_path), create=False)
     population = history.get_population(int(history.max_t))
-    return {int(p.sum_stat["key"]): {n: float(v) for n, v in p.parameter.items()}
+    return {int(p.sum_stat["key"]): unit_coordinates(list(p.parameter), list(p.parameter.values()))
             for p in population.particles}
 
 

@@ -101,6 +101,7 @@ def posterior_frame(history, runs, dimensions: Sequence[str], factors: Sequence[
     """The last generation's particles, by proposal key: key, weight, distance, coordinates,
     factor values and the per-joint initial error (from their runs), the 12 cells."""
     import pandas as pd
+    from scipy.special import ndtr
 
     from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
     from stsmc.pipeline.studies.calibrate import cell_column, evaluated
@@ -115,7 +116,8 @@ def posterior_frame(history, runs, dimensions: Sequence[str], factors: Sequence[
     rows = []
     for particle in population.particles:
         key = int(particle.sum_stat["key"])
-        coordinates = {n: float(particle.parameter[n]) for n in dimensions}
+        # the history holds the probit coordinates z; the setup is at u = Φ(z) (abc_smc)
+        coordinates = {n: float(ndtr(particle.parameter[n])) for n in dimensions}
         frame = by_key.get(key, empty)
         if len(frame) != RUNS_PER_SETUP:
             raise StudyError(f"runs.parquet: particle {key} has {len(frame)} of its six runs: run "
