@@ -354,6 +354,28 @@ class ScreenedShrinkageTransition(Transition):
         return float(np.exp(log_density))
 
 
+class StandardNormalPrior(pyabc.Distribution):
+    """pyabc's prior over the probit coordinates, N(0, 1) in each: a Distribution of named
+    RVs, whose density and draws are computed at once instead of one scipy call per dimension
+    (pyabc evaluates the prior density three times a proposal: 28 scipy pdfs were half of this
+    study's own time per proposal, measured with cProfile)."""
+
+    def __init__(self, names: Sequence[str]):
+        super().__init__(**{name: pyabc.RV("norm", 0.0, 1.0) for name in names})
+        self._names = list(names)
+
+    def copy(self) -> StandardNormalPrior:
+        return StandardNormalPrior(self._names)
+
+    def rvs(self, *args, **kwargs):
+        values = np.random.standard_normal(len(self._names))  # numpy's global RNG, as pyabc's
+        return pyabc.Parameter(dict(zip(self._names, map(float, values), strict=True)))
+
+    def pdf(self, x) -> float:
+        z = np.array([float(x[name]) for name in self._names])
+        return float(np.exp(-0.5 * (z @ z) - 0.5 * len(z) * math.log(2.0 * math.pi)))
+
+
 class ResumableQuantileEpsilon(QuantileEpsilon):
     """pyabc's weighted-quantile ε whose `initialize` at a resumed generation t > 0 computes ε_t
     from the stored generation t−1, as `update` does in one go (module docstring)."""
@@ -549,7 +571,7 @@ def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate
     model = ReplayModel(dimensions)
     sampler = EngineSampler(evaluate, model, settings.seed)
     # the probit coordinates z = Φ⁻¹(u): a standard normal prior is the unit cube's uniform one
-    prior = pyabc.Distribution(**{name: pyabc.RV("norm", 0.0, 1.0) for name in dimensions})
+    prior = StandardNormalPrior(dimensions)
     abc = pyabc.ABCSMC(model, prior, distance_of, population_size=settings.population,
                        transitions=TRANSITION(),
                        eps=ResumableQuantileEpsilon(INITIAL_EPSILON, settings.epsilon_quantile),
