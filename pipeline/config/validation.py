@@ -137,7 +137,7 @@ def prior_factors(params: Params) -> FactorsConfig:
             raise ParamsError(f"{src}: {key}: unknown factor (allowed: {', '.join(names)})")
         if not isinstance(data, dict):
             raise ParamsError(f"{src}: {key}: a prior is a distribution ({{distribution: uniform | "
-                              "log_uniform, low, high}} or {distribution: choice, values}); to hold "
+                              "log_uniform, low, high} or {distribution: choice, values}); to hold "
                               "a factor at one value use infer.fixed")
         spec = FactorSpec.from_params(data, key, meta[name], src)
         if name in plugins:

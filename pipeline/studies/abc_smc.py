@@ -52,13 +52,21 @@ spent for nothing (at most one batch's tail a generation); pyabc's count of the 
 evaluations (the database's `samples`) is the proposals up to the n-th acceptance, this study's
 record (`stsmc_generations`) also every one evaluated.
 
-numpy's global RNG, which pyabc forces: the priors' `scipy.stats` draws (random_state None is
-numpy's global RandomState), `MultivariateNormalTransition.rvs_single` (np.random.choice,
-np.random.multivariate_normal) and `random_choice.fast_random_choice` (np.random.rand; several
-models only) draw from it, and its own samplers reseed it. Here it is seeded at each generation
-(step 1) and set back to each proposal's state (step 4); nothing else this configuration runs
-draws from it (the transition is fitted by a weighted covariance, ε by a weighted quantile, the
-population size is constant, the acceptor uniform). It is left as the last replay set it.
+numpy's global RNG, which pyabc forces: its samplers reseed it, its transitions
+(`MultivariateNormalTransition.rvs_single`: np.random.choice, np.random.multivariate_normal),
+`random_choice.fast_random_choice` (np.random.rand) and its priors' `scipy.stats` draws
+(random_state None: numpy's global RandomState) draw from it, and it offers no seed of its own.
+In this configuration the draws are: the model prior's `RV("randint", 0, 1).rvs()` at every
+proposal of generation 0 (one model: always 0, but a draw), `StandardNormalPrior.rvs`
+(np.random.standard_normal) and `ScreenedShrinkageTransition.rvs_single` (np.random.choice,
+np.random.standard_normal). The global state is seeded at each generation (step 1) and set back
+to each proposal's state (step 4); nothing else drawn between generations (the transition is
+fitted by weighted moments and a KS test, ε by a weighted quantile, the population size is
+constant, the acceptor uniform) uses randomness. It is left as the last replay set it.
+
+Cost in this process: ≈ 11.5 ms a proposal of pyabc's own work and the database at 28
+dimensions and population 200 (a model that costs nothing, 5 generations: 1 765 proposals in
+20 s, imports included), beside ≈ 0.6 s a setup on the engine.
 
 Resume. The database holds every finished generation; pyabc goes on from it (`ABCSMC.load`),
 fitting the transition to the stored last population as in one go (there too it is read back
