@@ -68,9 +68,10 @@ def register(app: typer.Typer) -> None:
             "stage).")] = False,
         quiet: ProgressQuietOption = False,
     ) -> None:
-        """Which setups give the paper's Tables 1–2? ABC-SMC over the scenario space: the
-        posterior's setups, each factor's marginal, the best setup (best.yaml) and each claim's
-        posterior probability."""
+        """ABC-SMC: which setups give the paper's Tables 1–2, how likely each claim is there.
+
+        The posterior's setups over the scenario space, each factor's marginal beside its prior,
+        the best setup (best.yaml) and each claim's posterior probability."""
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
         from stsmc.pipeline.studies.infer import HISTORY_FILE, run_inference, with_overrides
         from stsmc.pipeline.studies.inferred import write_inference

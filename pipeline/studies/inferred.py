@@ -267,7 +267,7 @@ def epsilon_figure(table: Sequence[Mapping[str, Any]], path: Path) -> None:
 
     figure = Figure(figsize=(7, 4))
     axis = figure.subplots()
-    figure.subplots_adjust(left=0.12, right=0.97, bottom=0.13, top=0.88)
+    figure.subplots_adjust(left=0.15, right=0.97, bottom=0.13, top=0.88)  # room for 7×10⁻¹ labels
     rows = [r for r in table if r["epsilon"] is not None]
     spent = np.cumsum([r["runs"] for r in table])
     axis.plot([spent[r["generation"]] for r in rows], [r["epsilon"] for r in rows], "o-")
