@@ -216,8 +216,8 @@ infer:
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
   population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
   max_generations: 10     # -, generations at most (0: the prior); the budget binds first (≈ 5 generations)
-  budget_runs: 16200      # runs, at most this many for the search, 6 per setup: 2 700 setups, ≈ 27 min on 2 cores with the
-                          # compiled twin (≈ 0.6 s a setup of 5 s runs on 2 workers), ≈ 2.3 h on Drake (≈ 3.1 s)
+  budget_runs: 21600      # runs, at most this many for the search, 6 per setup: 3 600 setups, ≈ 30 min on 2 cores with the
+                          # compiled twin (measured ≈ 0.5 s a setup of 5 s runs on 2 workers), ≈ 3 h on Drake (≈ 3.1 s)
   minimum_epsilon: 0.22   # -, stop at this distance (a typical cell within 25 %, the issue's target)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances

@@ -543,6 +543,28 @@ def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, changes, extra, 
     assert not out.exists()
 
 
+def test_the_prior_widens_and_adds_factors_and_holds_others(tmp_path) -> None:
+    """infer.priors replaces a factor's distribution (α from 0.1 1/s, Ts to 20 ms) and gives one
+    the sweep holds fixed a distribution (reaching_time: then a dimension of the cube);
+    infer.fixed holds one out of it; the sweep's own factors are untouched."""
+    from stsmc.pipeline.config import load_params, prior_factors
+    from stsmc.pipeline.studies.infer import dimensions, study_params
+
+    params = load_params(tiny_params(tmp_path, priors={
+        "sliding_slope": {"distribution": "log_uniform", "low": 0.1, "high": 50.0},
+        "control_period": {"distribution": "choice", "values": [0.001, 0.02]},
+        "reaching_time": {"distribution": "uniform", "low": 0.5, "high": 2.0}},
+        fixed={"reference_family": "sinusoid"}))
+    prior = prior_factors(params)
+    assert (prior.sliding_slope.low, prior.control_period.values) == (0.1, (0.001, 0.02))
+    assert params.sweep.factors.sliding_slope.low == 2.0 and not params.sweep.factors.reaching_time.varies
+    study = study_params(params)
+    names = dimensions(study)
+    assert "reaching_time" in names and "reference_family" not in names
+    assert study.sweep.factors.reaching_time.high == 2.0 and study.sweep.duration == TINY["duration"]
+    assert names[-6:] == [f"direction_j{j}" for j in range(1, 7)]
+
+
 def test_an_existing_history_is_refused_and_a_damaged_one_named(tmp_path) -> None:
     from typer.testing import CliRunner
 

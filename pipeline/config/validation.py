@@ -125,16 +125,19 @@ def _factor_meta() -> dict[str, dict[str, Any]]:
 
 
 def prior_factors(params: Params) -> FactorsConfig:
-    """The inference's prior: `sweep.factors` with each factor of `infer.priors` replaced by its
-    distribution there (checked like a sweep factor: one line naming infer.priors.<name>)."""
+    """The inference's prior: `sweep.factors` with each factor of `infer.priors` replaced (or,
+    if the sweep leaves it out, added) by its distribution there, checked like a sweep factor:
+    one line naming infer.priors.<name>."""
     src = params.source or "<params>"
     factors = params.sweep.factors
-    names, meta = factors.names(), _factor_meta()
+    # every factor there is, also one the sweep leaves out (a factor with a default: the file's
+    # own value unless it is given a distribution), so that the prior can add it
+    meta = _factor_meta()
     builtin, plugins = {}, dict(factors.plugin_factors)
     for name, data in params.infer.priors.items():
         key = f"infer.priors.{name}"
-        if name not in names:
-            raise ParamsError(f"{src}: {key}: unknown factor (allowed: {', '.join(names)})")
+        if name not in meta:
+            raise ParamsError(f"{src}: {key}: unknown factor (allowed: {', '.join(meta)})")
         if not isinstance(data, dict):
             raise ParamsError(f"{src}: {key}: a prior is a distribution ({{distribution: uniform | "
                               "log_uniform, low, high} or {distribution: choice, values}); to hold "
