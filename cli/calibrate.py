@@ -10,14 +10,19 @@ import typer
 from stsmc.cli.common import (
     EXIT_FAILED,
     ConnectTimeoutOption,
+    DrakeCheckOption,
+    EngineOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
+    TolerancesOption,
     WorkersOption,
     check_duration_option,
     check_workers_option,
     fail,
     handles_errors,
+    report_drake_check,
+    study_engine_options,
 )
 from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params, with_values
@@ -67,6 +72,9 @@ def register(app: typer.Typer) -> None:
         resume: Annotated[bool, typer.Option(
             "--resume", help="Keep the setups of the same calibration in --out; run the rest.")] = False,
         connect_timeout: ConnectTimeoutOption = 10.0,
+        engine: EngineOption = "compiled",
+        drake_check: DrakeCheckOption = None,
+        tolerances: TolerancesOption = None,
         analyse_only: Annotated[bool, typer.Option(
             "--analyse-only", help="Search nothing: make best.yaml, calibration.json, "
             "claims.json, tables/ and figures/ again from DIR's trials.parquet and runs.parquet "
@@ -84,6 +92,7 @@ def register(app: typer.Typer) -> None:
             raise ParamsError(f"--trials must be a positive number of setups, got {trials}")
         check_duration_option(duration)
         check_workers_option(workers)
+        tolerance_table = study_engine_options(engine, tolerances, drake_check)
         params_ = load_params(params)
         overrides: dict[str, object] = {}
         if trials is not None:
@@ -113,7 +122,8 @@ def register(app: typer.Typer) -> None:
             try:
                 result = run_calibration(params_, out=out, sweep_runs=sweep, workers=workers,
                                          scheduler=scheduler, connect_timeout_s=connect_timeout,
-                                         resume=resume, progress=progress)
+                                         resume=resume, progress=progress, engine=engine,
+                                         drake_check=drake_check, tolerances=tolerance_table)
                 document = write_calibration(out, params_)
             except StudyError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
@@ -122,6 +132,7 @@ def register(app: typer.Typer) -> None:
                    f"{result.kept} kept), {result.wall_s:.1f} s wall; nearest the paper: trial "
                    f"{best['trial']} at {best['distance']:.3f} (worst cell ×"
                    f"{best['worst_cell_factor']:.2f}) → {out}/best.yaml")
+        report_drake_check(result.drake_check)
         for name, shares in (document["claims"] or {}).items():
             if shares:
                 text = ", ".join(f"{claim.split('/')[-1]} {s['k']}/{s['n']}"

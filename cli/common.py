@@ -33,6 +33,41 @@ SchedulerOption = Annotated[str | None, typer.Option(
 ConnectTimeoutOption = Annotated[float, typer.Option(
     "--connect-timeout", help="Seconds to wait for --scheduler and its first worker.", min=0.1)]
 ProgressQuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="No progress bar.")]
+# which simulator runs a study's runs (`stsmc.pipeline.simulators`), and its Drake check
+EngineOption = Annotated[str, typer.Option(
+    "--engine", help="compiled (the twin of the Drake closed loop; Drake for what it cannot "
+    "run, e.g. a plugin) or drake.")]
+DrakeCheckOption = Annotated[int | None, typer.Option(
+    "--drake-check", help="Units re-run on Drake to check the compiled twin (default and "
+    "least: 2 % of them, at least 2).", show_default=False)]
+TolerancesOption = Annotated[Path | None, typer.Option(
+    "--tolerances", help="Per-metric tolerances of the Drake check (YAML; default: the "
+    "repository's results/tolerances.yaml).", show_default=False)]
+
+
+def study_engine_options(engine: str, tolerances: Path | None,
+                         drake_check: int | None) -> dict[str, Any] | None:
+    """Check --engine (one line, exit 2, if unknown) and --drake-check, and read --tolerances
+    (for the compiled engine's Drake check; None on Drake)."""
+    from stsmc.pipeline.check import load_tolerances
+    from stsmc.pipeline.simulators import check_engine
+    from stsmc.pipeline.studies.drake_check import check_requested, default_tolerances_path
+
+    check_engine(engine)
+    check_requested(drake_check)
+    if engine == "drake":
+        return None
+    tolerances = default_tolerances_path() if tolerances is None else tolerances
+    try:
+        return load_tolerances(tolerances)
+    except (OSError, ValueError) as exc:
+        raise ParamsError(f"{tolerances}: {exc}") from None
+
+
+def report_drake_check(result_check: Any) -> None:
+    """The study's Drake check in one line (nothing on Drake)."""
+    if result_check is not None:
+        typer.echo(result_check.summary())
 
 
 def check_workers_option(workers: int) -> None:

@@ -10,14 +10,19 @@ import typer
 from stsmc.cli.common import (
     EXIT_FAILED,
     ConnectTimeoutOption,
+    DrakeCheckOption,
+    EngineOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
+    TolerancesOption,
     WorkersOption,
     check_duration_option,
     check_workers_option,
     fail,
     handles_errors,
+    report_drake_check,
+    study_engine_options,
 )
 from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params
@@ -52,6 +57,9 @@ def register(app: typer.Typer) -> None:
             "--logs", help="Also write every run's MCAP log (with the true λ) under this folder.",
             show_default=False)] = None,
         connect_timeout: ConnectTimeoutOption = 10.0,
+        engine: EngineOption = "compiled",
+        drake_check: DrakeCheckOption = None,
+        tolerances: TolerancesOption = None,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Run N scenarios × controllers × conditions on Dask; write DIR/runs.parquet."""
@@ -59,6 +67,7 @@ def register(app: typer.Typer) -> None:
         from stsmc.pipeline.studies.sweep import run_sweep, with_overrides
 
         _check_options(scenarios, duration, workers)
+        tolerance_table = study_engine_options(engine, tolerances, drake_check)
         params_ = with_overrides(load_params(params), scenarios=scenarios, duration=duration)
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
@@ -69,10 +78,12 @@ def register(app: typer.Typer) -> None:
                 result = run_sweep(
                     params=params_, out_dir=out, workers=workers, scheduler=scheduler,
                     resume=resume, logs_dir=logs, connect_timeout_s=connect_timeout,
-                    progress=progress,
+                    progress=progress, engine=engine, drake_check=drake_check,
+                    tolerances=tolerance_table,
                 )
             except StudyError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
+        report_drake_check(result.drake_check)
         for note in result.notes:
             typer.echo(f"note: {note}", err=True)
         computed_runs = result.computed * result.rows // result.scenarios

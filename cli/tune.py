@@ -10,14 +10,19 @@ import typer
 from stsmc.cli.common import (
     EXIT_FAILED,
     ConnectTimeoutOption,
+    DrakeCheckOption,
+    EngineOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
+    TolerancesOption,
     WorkersOption,
     check_duration_option,
     check_workers_option,
     fail,
     handles_errors,
+    report_drake_check,
+    study_engine_options,
 )
 from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params, with_values
@@ -45,6 +50,9 @@ def register(app: typer.Typer) -> None:
         resume: Annotated[bool, typer.Option(
             "--resume", help="Keep the trials of the same study in --out; run the rest.")] = False,
         connect_timeout: ConnectTimeoutOption = 10.0,
+        engine: EngineOption = "compiled",
+        drake_check: DrakeCheckOption = None,
+        tolerances: TolerancesOption = None,
         analyse_only: Annotated[bool, typer.Option(
             "--analyse-only", help="Run nothing: make DIR/claims.json and DIR/figures/ again "
             "from DIR/trials.parquet (a study of these parameters), e.g. after a change to the "
@@ -61,6 +69,7 @@ def register(app: typer.Typer) -> None:
             raise ParamsError(f"--trials must be a positive number of trials, got {trials}")
         check_duration_option(duration)
         check_workers_option(workers)
+        tolerance_table = study_engine_options(engine, tolerances, drake_check)
         params_ = load_params(params)
         overrides = {}
         if trials is not None:
@@ -98,12 +107,14 @@ def register(app: typer.Typer) -> None:
             try:
                 result = run_tune(params_, out=out, setups=setups, workers=workers,
                                   scheduler=scheduler, connect_timeout_s=connect_timeout,
-                                  resume=resume, progress=progress)
+                                  resume=resume, progress=progress, engine=engine,
+                                  drake_check=drake_check, tolerances=tolerance_table)
             except StudyError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
         document = write_tuned(result.path, out)
         typer.echo(f"{result.path}: {result.rows} runs ({result.computed} computed now, "
                    f"{result.kept} kept); {result.wall_s:.1f} s wall")
+        report_drake_check(result.drake_check)
         for name, claim in document["claims"].items():
             share = "—" if claim["share"] is None else f"{claim['k']}/{claim['n']}"
             typer.echo(f"  {name}: {share}")

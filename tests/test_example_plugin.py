@@ -102,6 +102,10 @@ def test_the_plugin_in_a_tiny_sweep_with_its_design_factor(plugin_env, tmp_path)
     assert len(mine) == 4 and set(mine.status) == {"ok"}  # 2 scenarios × 2 conditions
     assert mine.pd_gravity_stiffness.between(200.0, 800.0).all()
     assert mine.pd_gravity_stiffness.nunique() == 2  # sampled per scenario
+    # the default engine is the compiled twin, which runs only the built-in compiled steps: the
+    # plugin's runs went through Drake, and the rows say so
+    assert set(mine.engine) == {"drake"}
+    assert set(table[table.controller == "hostsmc"].engine) == {"compiled"}
     claims = stsmc(plugin_env, "claims", "-p", params, "--runs", out / "runs.parquet", "--out",
                    out, "-q")
     assert claims.returncode == 0, claims.stderr

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
+from stsmc.pipeline.simulators import DEFAULT_ENGINE
 from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
 
 TRIALS_FILE = "trials.parquet"
@@ -121,14 +122,16 @@ def calibration_scenario(params: Params, trial: int, coordinates: Mapping[str, f
 
 
 def evaluate_setup(params_data: dict[str, Any], source: str, trial: int,
-                   coordinates: dict[str, float], provenance: dict[str, str]) -> list[dict[str, Any]]:
-    """The Dask task: the six paired runs of one setup, as the sweep's rows with the trial's
-    coordinates (`u_<name>`)."""
+                   coordinates: dict[str, float], provenance: dict[str, str],
+                   engine: str = DEFAULT_ENGINE) -> list[dict[str, Any]]:
+    """The Dask task: the six paired runs of one setup on `engine` (`simulators.ENGINES`), as
+    the sweep's rows with the trial's coordinates (`u_<name>`)."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.sweep import scenario_rows
 
     params = params_from_dict(params_data, source=source)
-    rows = scenario_rows(params, calibration_scenario(params, trial, coordinates), provenance)
+    rows = scenario_rows(params, calibration_scenario(params, trial, coordinates), provenance,
+                         engine=engine)
     point = {f"{COORDINATE_PREFIX}{name}": float(value) for name, value in coordinates.items()}
     return [{**row, **point} for row in rows]
 
@@ -234,14 +237,19 @@ def calibrate_hash(params: Params, warm: Sequence[WarmStart]) -> str:
     return identity_hash(identity)
 
 
-def store_identity(params: Params, warm: Sequence[WarmStart]) -> dict[str, Any]:
+ENGINE_ARGUMENT = 5  # evaluate_setup's `engine`, by position (a Drake check's task sets it)
+
+
+def store_identity(params: Params, warm: Sequence[WarmStart],
+                   engine: str = DEFAULT_ENGINE) -> dict[str, Any]:
     import optuna
 
     from stsmc.pipeline.provenance import source_hash
 
-    # the samplers' versions too: another Optuna (or cmaes) may propose other trials
+    # the samplers' versions too: another Optuna (or cmaes) may propose other trials; the
+    # engine: its last bits may steer the search elsewhere
     identity = {"calibrate_hash": calibrate_hash(params, warm), "source_hash": source_hash(),
-                "optuna": optuna.__version__}
+                "optuna": optuna.__version__, "engine": engine}
     if params.calibrate.sampler == "cmaes":
         import cmaes
 
@@ -306,19 +314,29 @@ class CalibrationResult:
     kept: int
     computed: int
     wall_s: float
+    drake_check: Any = None  # drake_check.DrakeCheck; None on Drake
 
 
 def run_calibration(params: Params, *, out: Path, sweep_runs: Path | None, workers: int = 1,
                     scheduler: str | None = None, connect_timeout_s: float = 10.0,
                     resume: bool = False,
-                    progress: Callable[[int, int], None] | None = None) -> CalibrationResult:
-    """Run (or resume) the calibration into `out`: trials.parquet and runs.parquet (the rest
-    is `write_calibration`'s)."""
+                    progress: Callable[[int, int], None] | None = None,
+                    engine: str = DEFAULT_ENGINE, drake_check: int | None = None,
+                    tolerances: Mapping[str, Any] | None = None) -> CalibrationResult:
+    """Run (or resume) the calibration into `out` on `engine`: trials.parquet and runs.parquet
+    (the rest is `write_calibration`'s). On the compiled twin, `drake_check` of the evaluated
+    setups (None: the least, `drake_check.check_size`) run again on Drake, compared within
+    `tolerances` (None: results/tolerances.yaml's): the check goes into the tables' metadata,
+    a difference beyond tolerance is a StudyError (the parts stay)."""
     import optuna
     from optuna.distributions import FloatDistribution
 
+    from stsmc.pipeline.simulators import check_engine
+    from stsmc.pipeline.studies import drake_check as check
+
+    check_engine(engine)
     from stsmc.pipeline.studies.scenarios import factor_names
-    from stsmc.pipeline.studies.sweep import RowsParquet, sweep_provenance
+    from stsmc.pipeline.studies.sweep import ID_COLUMNS, RowsParquet, sweep_provenance
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     start = time.perf_counter()
@@ -327,7 +345,7 @@ def run_calibration(params: Params, *, out: Path, sweep_runs: Path | None, worke
     out = Path(out)
     warm = warm_start_points(params, sweep_runs)[: settings.trials]
     provenance = sweep_provenance(params)
-    store = PartStore(out / PARTS_DIR, store_identity(params, warm),
+    store = PartStore(out / PARTS_DIR, store_identity(params, warm, engine),
                       format=RowsParquet(tuple(factor_names(params.sweep.factors))), task="trial",
                       study="calibration")
     data, source = params.to_dict(), params.source or "<params>"
@@ -336,7 +354,8 @@ def run_calibration(params: Params, *, out: Path, sweep_runs: Path | None, worke
     trials: list[Evaluated] = []
 
     def task(trial: int, coordinates: Mapping[str, float]) -> Task:
-        return Task(trial, evaluate_setup, (data, source, trial, dict(coordinates), provenance))
+        return Task(trial, evaluate_setup, (data, source, trial, dict(coordinates), provenance,
+                                            engine))
 
     def evaluate(session: Session, points: Sequence[tuple[int, str, Mapping[str, float]]]) -> list[Evaluated]:
         results = session.run([task(trial, point) for trial, _, point in points])
@@ -369,11 +388,27 @@ def run_calibration(params: Params, *, out: Path, sweep_runs: Path | None, worke
                              "(every distance is +∞); see the trials' messages with --resume")
         near = around_points(params, best.coordinates)
         trials += evaluate(session, [(settings.trials + j, "around", p) for j, p in enumerate(near)])
-        kept, computed = session.kept, session.computed
-    write_tables_of_trials(out, params, trials, warm)
+        result_check = None
+        kept, computed = session.kept, session.computed  # the study's setups, not the check's
+        if engine != "drake":
+            tolerances = check.default_tolerances() if tolerances is None else tolerances
+            positions = check.sample_positions(settings.seed, "calibration",
+                                               check.check_size(len(trials), drake_check),
+                                               len(trials))
+            units = [check.CheckUnit(f"setup {trials[i].trial} ({trials[i].origin})",
+                                     check.drake_task(task(trials[i].trial, trials[i].coordinates),
+                                                      ENGINE_ARGUMENT),
+                                     trials[i].frame, tuple(ID_COLUMNS)) for i in positions]
+            drake = session.run([u.task for u in units],
+                                total=settings.trials + settings.around + len(units))
+            result_check = check.compare_units("calibration", units, drake, tolerances)
+    if result_check is not None and result_check.failure is not None:
+        raise result_check.failure
+    write_tables_of_trials(out, params, trials, warm, engine=engine,
+                           drake_check=None if result_check is None else result_check.provenance())
     store.remove()
     return CalibrationResult(out=out, trials=trials, best=best, kept=kept, computed=computed,
-                             wall_s=time.perf_counter() - start)
+                             wall_s=time.perf_counter() - start, drake_check=result_check)
 
 
 def _check_coordinates(entry: Evaluated, store: PartStore) -> None:
@@ -417,7 +452,8 @@ def trial_rows(params: Params, trials: Sequence[Evaluated]) -> list[dict[str, An
     return rows
 
 
-def table_metadata(params: Params, warm: Sequence[WarmStart]) -> dict[str, Any]:
+def table_metadata(params: Params, warm: Sequence[WarmStart], *, engine: str = DEFAULT_ENGINE,
+                   drake_check: Mapping[str, Any] | None = None) -> dict[str, Any]:
     from stsmc.pipeline.provenance import package_version, source_revision
     from stsmc.pipeline.studies.scenarios import factor_names
 
@@ -427,19 +463,22 @@ def table_metadata(params: Params, warm: Sequence[WarmStart]) -> dict[str, Any]:
             "sweep": params.to_dict()["sweep"], "factors": factor_names(params.sweep.factors),
             "dimensions": dimensions(params),
             "warm_start": [{"scenario": w.scenario, "sweep_distance": w.sweep_distance}
-                           for w in warm]}
+                           for w in warm],
+            "engine": engine, "drake_check": drake_check}
 
 
 def write_tables_of_trials(out: Path, params: Params, trials: Sequence[Evaluated],
-                           warm: Sequence[WarmStart]) -> None:
-    """trials.parquet and runs.parquet (atomic), with the study's provenance as metadata."""
+                           warm: Sequence[WarmStart], *, engine: str = DEFAULT_ENGINE,
+                           drake_check: Mapping[str, Any] | None = None) -> None:
+    """trials.parquet and runs.parquet (atomic), with the study's provenance (the engine and
+    its Drake check among it) as metadata."""
     import pandas as pd
 
     from stsmc.pipeline.metrics import atomic_file
     from stsmc.pipeline.studies.scenarios import factor_names
     from stsmc.pipeline.studies.sweep import rows_frame, write_parquet
 
-    metadata = table_metadata(params, warm)
+    metadata = table_metadata(params, warm, engine=engine, drake_check=drake_check)
     out.mkdir(parents=True, exist_ok=True)
     with atomic_file(out / TRIALS_FILE, "wb") as stream:
         write_parquet(pd.DataFrame(trial_rows(params, trials)), stream, metadata,

@@ -22,6 +22,7 @@ true λ of uncertain runs (≈ 0.16 s each), so their λ-based metrics (`lambda_
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Mapping
@@ -32,6 +33,8 @@ from typing import IO, Any
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.controllers.registry import controller_names
 from stsmc.pipeline.interfaces import CONDITION_NAMES
+from stsmc.pipeline.simulators import DEFAULT_ENGINE
+from stsmc.pipeline.studies.claims import added_controllers
 from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
 
 RUNS_FILE = "runs.parquet"
@@ -61,15 +64,16 @@ def sweep_provenance(params: Params) -> dict[str, str]:
             "sweep_hash": sweep_hash(params)}
 
 
-def store_identity(params: Params, *, true_lambda: bool) -> dict[str, Any]:
+def store_identity(params: Params, *, true_lambda: bool,
+                   engine: str = DEFAULT_ENGINE) -> dict[str, Any]:
     """What decides whether finished scenarios can be kept by --resume: the sweep (all its
     parameters but N), the code that computed them (the files' hash, not the git revision,
-    which reads '+dirty' for any uncommitted edit), and whether the true λ was computed
-    (--logs: it adds the λ metrics of uncertain runs)."""
+    which reads '+dirty' for any uncommitted edit), whether the true λ was computed
+    (--logs: it adds the λ metrics of uncertain runs) and the engine (their last bits)."""
     from stsmc.pipeline.provenance import source_hash
 
     return {"sweep_hash": sweep_hash(params), "source_hash": source_hash(),
-            "true_lambda": true_lambda}
+            "true_lambda": true_lambda, "engine": engine}
 
 
 # --------------------------------------------------------------------------------- one task
@@ -117,22 +121,35 @@ def run_scenario(
     index: int,
     provenance: dict[str, str],
     logs_dir: str | None = None,
+    engine: str = DEFAULT_ENGINE,
+    against_twin: bool = False,
+    true_lambda: bool | None = None,
 ) -> list[dict[str, Any]]:
-    """The Dask task: every controller × condition of scenario `index`, as table rows."""
+    """The Dask task: every controller × condition of scenario `index`, as table rows, on
+    `engine` (`simulators.ENGINES`); `against_twin`, `true_lambda`: see `scenario_rows`."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.scenarios import scenario as make_scenario
 
     params = params_from_dict(params_data, source=source)
-    return scenario_rows(params, make_scenario(params, index), provenance, logs_dir)
+    return scenario_rows(params, make_scenario(params, index), provenance, logs_dir,
+                         engine=engine, against_twin=against_twin, true_lambda=true_lambda)
+
+
+ENGINE_ARGUMENT = 5  # run_scenario's `engine`, by position (a Drake check's task sets it)
 
 
 def scenario_rows(params: Params, scenario: Any, provenance: dict[str, str],
-                  logs_dir: str | None = None) -> list[dict[str, Any]]:
+                  logs_dir: str | None = None, *, engine: str = DEFAULT_ENGINE,
+                  against_twin: bool = False, true_lambda: bool | None = None,
+                  ) -> list[dict[str, Any]]:
     """Every controller × condition of one `scenarios.Scenario`, as table rows (its index in
-    the `scenario` column)."""
+    the `scenario` column), each run on `engine` (the `engine` column says which simulator ran
+    it). `against_twin` (a Drake check's runs, `drake_check`): each Drake run is also run on
+    the twin and its row gets the two trajectories' agreement (`drake_check.twin_agreement`).
+    `true_lambda`: compute the true λ of uncertain runs (None: exactly when writing logs)."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
-    from stsmc.pipeline.simulate import simulate_run
+    from stsmc.pipeline.simulators import simulate
 
     sweep, report = params.sweep, params.report
     index = scenario.index
@@ -146,18 +163,22 @@ def scenario_rows(params: Params, scenario: Any, provenance: dict[str, str],
         return [{**common, "controller": c, "condition": k, "status": "error",
                  "message": f"gains: {exc}"} for c, k in runs]
     common.update(gain_columns(gains))
-    with_lambda = logs_dir is not None
+    with_lambda = logs_dir is not None if true_lambda is None else true_lambda
     rows = []
     for controller, condition in runs:
         metadata = {"params": scenario.params.simulation_dict(), "gains": gains,
                     **{k: provenance[k] for k in ("package_version", "git_revision")},
                     "params_hash": common["params_hash"], "scenario": index,
                     "factors": scenario.factors}
-        outcome = simulate_run(params=scenario.params, controller_name=controller,
-                               condition_name=condition, gains=gains, metadata=metadata,
-                               true_uncertainty=with_lambda)
+        run = dict(params=scenario.params, controller_name=controller, condition_name=condition,
+                   gains=gains, metadata=metadata, true_uncertainty=with_lambda)
+        outcome, ran_on = simulate(engine, **run)
         row = {**common, "controller": controller, "condition": condition,
-               "status": outcome.status, "message": outcome.message}
+               "status": outcome.status, "message": outcome.message, "engine": ran_on}
+        if against_twin:
+            from stsmc.pipeline.studies.drake_check import twin_agreement
+
+            row.update(twin_agreement(outcome, run))
         if len(outcome.log.t) >= 2:  # a run that diverged at its first step has no metrics
             metrics = run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
                                   reaching_band=report.reaching_band,
@@ -178,7 +199,7 @@ def scenario_rows(params: Params, scenario: Any, provenance: dict[str, str],
 
 
 def _column_order(columns: list[str], factors: list[str]) -> list[str]:
-    first = [*ID_COLUMNS, "status", "message", "sweep_seed", "scenario_seed", *factors]
+    first = [*ID_COLUMNS, "status", "message", "engine", "sweep_seed", "scenario_seed", *factors]
     first += sorted(c for c in columns if c.startswith("initial_error_j")) + ["max_step_s"]
     first = [c for c in first if c in columns]
     gains = sorted(c for c in columns if c.startswith("gain_"))
@@ -335,6 +356,8 @@ class SweepResult:
     errors: int  # rows with status "error"
     wall_s: float
     notes: tuple[str, ...] = ()  # what the user should know (e.g. a runs.parquet not kept)
+    drake_check: Any = None  # drake_check.DrakeCheck, None on Drake
+    check_wall_s: float = 0.0  # of wall_s, the Drake check's runs
 
 
 def run_sweep(
@@ -347,29 +370,76 @@ def run_sweep(
     logs_dir: Path | None = None,
     connect_timeout_s: float = 10.0,
     progress: Callable[[int, int], None] | None = None,
+    engine: str = DEFAULT_ENGINE,
+    drake_check: int | None = None,
+    tolerances: Mapping[str, Any] | None = None,
 ) -> SweepResult:
-    """Run scenarios 0 … N−1 of `params.sweep` (N = sweep.scenarios) and write runs.parquet.
+    """Run scenarios 0 … N−1 of `params.sweep` (N = sweep.scenarios) on `engine` and write
+    runs.parquet. On the compiled twin, `drake_check` scenarios (None: the least,
+    `drake_check.check_size`) are run again on Drake and compared within `tolerances`
+    (None: results/tolerances.yaml's; `check.load_tolerances`); the check goes into the table's metadata, and a
+    difference beyond tolerance is a StudyError (the parts stay).
 
     `progress(done, total)` after each finished scenario (kept ones count as done)."""
     import pandas as pd
 
+    from stsmc.pipeline.simulators import check_engine
+    from stsmc.pipeline.studies import drake_check as check
+
     start = time.perf_counter()
+    check_engine(engine)
     total = params.sweep.scenarios
+    positions = []
+    if engine != "drake":
+        tolerances = check.default_tolerances() if tolerances is None else tolerances
+        positions = check.sample_positions(params.sweep.seed, "sweep",
+                                           check.check_size(total, drake_check), total)
     provenance = sweep_provenance(params)
-    identity = store_identity(params, true_lambda=logs_dir is not None)
+    identity = store_identity(params, true_lambda=logs_dir is not None, engine=engine)
     store = SweepStore(out_dir, params, provenance, identity)
     data, source = params.to_dict(), params.source or "<params>"
     logs = None if logs_dir is None else str(Path(logs_dir).resolve())
-    tasks = [Task(i, run_scenario, (data, source, i, provenance, logs)) for i in range(total)]
+    tasks = [Task(i, run_scenario, (data, source, i, provenance, logs, engine)) for i in range(total)]
+    # the check's Drake runs: no logs, the same λ metrics as the study's, each against the twin
+    checks = [check.drake_task(Task(i, run_scenario, (data, source, i, provenance, None, engine,
+                                                      True, logs is not None)), ENGINE_ARGUMENT)
+              for i in positions]
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
-                 resume=resume, progress=progress, total=total) as session:
+                 resume=resume, progress=progress, total=total + len(checks)) as session:
         rows = session.run(tasks)
-    path = store.finish([pd.DataFrame(rows[i]) for i in range(total)])
+        computed = session.computed  # the study's scenarios, not the check's Drake runs
+        check_start = time.perf_counter()
+        drake = session.run(checks) if checks else {}
+        check_wall_s = time.perf_counter() - check_start
+    frames = [pd.DataFrame(rows[i]) for i in range(total)]
+    result_check = None
+    if checks:
+        units = [check.CheckUnit(f"scenario {i}", t, frames[i], tuple(ID_COLUMNS))
+                 for i, t in zip(positions, checks, strict=True)]
+        result_check = check.compare_units("sweep", units, drake, tolerances)
+        drake_rows = [row for t in checks for row in _records(drake[t.key])]
+        compiled = rows_frame([r for i in positions for r in _records(frames[i])], store.factors)
+        result_check = dataclasses.replace(
+            result_check, trajectories=check.trajectory_summary(drake_rows),
+            claims=check.claim_flips(compiled, rows_frame(drake_rows, store.factors),
+                                     store.metadata, added_controllers(params.sweep.controllers)))
+        store.metadata["drake_check"] = result_check.provenance()
+        if result_check.failure is not None:
+            raise result_check.failure
+    else:
+        store.metadata["drake_check"] = None  # the study ran on Drake itself
+    path = store.finish(frames)
     status = pd.read_parquet(path, columns=["status"])["status"]
-    return SweepResult(path=path, scenarios=total, computed=session.computed, rows=len(status),
+    return SweepResult(path=path, scenarios=total, computed=computed, rows=len(status),
                        diverged=int((status == "diverged").sum()),
                        errors=int((status == "error").sum()),
-                       wall_s=time.perf_counter() - start, notes=tuple(store.notes))
+                       wall_s=time.perf_counter() - start, notes=tuple(store.notes),
+                       drake_check=result_check, check_wall_s=check_wall_s)
+
+
+def _records(rows: Any) -> list[dict[str, Any]]:
+    """A scenario's rows as dicts, whether computed (a list) or kept (a DataFrame)."""
+    return rows.to_dict("records") if hasattr(rows, "to_dict") else [dict(r) for r in rows]
 
 
 def with_overrides(params: Params, *, scenarios: int | None = None,

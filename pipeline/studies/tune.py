@@ -41,6 +41,7 @@ from typing import Any
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.controllers.registry import controller_names
+from stsmc.pipeline.simulators import DEFAULT_ENGINE
 from stsmc.pipeline.studies.engine import (
     JsonFormat,
     PartStore,
@@ -162,13 +163,15 @@ def sampler_seed(seed: int, setup: str, controller: str, batch: int) -> int:
 
 
 def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, controller: str,
-                   design: dict[str, Any], condition: str) -> dict[str, Any]:
-    """The Dask task: one run of `controller` in `condition` on `setup` with `design` —
-    status, message, every metric, every gain (JSON-able; a failed run has no metrics)."""
+                   design: dict[str, Any], condition: str, engine: str = DEFAULT_ENGINE,
+                   ) -> dict[str, Any]:
+    """The Dask task: one run of `controller` in `condition` on `setup` with `design`, on
+    `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every metric,
+    every gain (JSON-able; a failed run has no metrics)."""
     from stsmc.pipeline.config import params_from_dict, with_duration
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
-    from stsmc.pipeline.simulate import simulate_run
+    from stsmc.pipeline.simulators import simulate
     from stsmc.pipeline.studies.sweep import gain_columns
 
     params = params_from_dict(params_data, source=source)
@@ -178,10 +181,11 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
         gains = resolve_gains(run_params)
     except ParamsError as exc:
         return {"design": design, "status": "error", "message": f"{exc}"}
-    outcome = simulate_run(params=run_params, controller_name=controller, condition_name=condition,
-                           gains=gains, metadata={"gains": gains}, true_uncertainty=False)
+    outcome, ran_on = simulate(engine, params=run_params, controller_name=controller,
+                               condition_name=condition, gains=gains, metadata={"gains": gains},
+                               true_uncertainty=False)
     row: dict[str, Any] = {"design": design, "status": outcome.status, "message": outcome.message,
-                           "max_step_s": run_params.simulation.max_step, **gain_columns(gains)}
+                           "engine": ran_on, "max_step_s": run_params.simulation.max_step, **gain_columns(gains)}
     if len(outcome.log.t) >= 2:
         report = params.report
         metrics = run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
@@ -213,14 +217,16 @@ def tune_hash(params: Params, setups: Sequence[str]) -> str:
     return identity_hash(identity)
 
 
-def store_identity(params: Params, setups: Sequence[str]) -> dict[str, Any]:
+def store_identity(params: Params, setups: Sequence[str],
+                   engine: str = DEFAULT_ENGINE) -> dict[str, Any]:
     import optuna
 
     from stsmc.pipeline.provenance import source_hash
 
-    # the sampler's version too: another Optuna may propose other trials from the same seeds
+    # the sampler's version too: another Optuna may propose other trials from the same seeds;
+    # the engine: its last bits may steer the search elsewhere
     return {"tune_hash": tune_hash(params, setups), "source_hash": source_hash(),
-            "optuna": optuna.__version__}
+            "optuna": optuna.__version__, "engine": engine}
 
 
 def trial_key(slot: int, controller: int, trial: int, certain: bool, trials: int) -> int:
@@ -239,6 +245,7 @@ class TuneResult:
     kept: int
     computed: int
     wall_s: float
+    drake_check: Any = None  # drake_check.DrakeCheck; None on Drake
 
 
 @dataclass
@@ -261,11 +268,25 @@ def _ask(search: _Search, params: Params, batch: int, count: int) -> list[Any]:
     return [search.study.ask(search.space) for _ in range(count)]
 
 
+ENGINE_ARGUMENT = 6  # evaluate_trial's `engine`, by position (a Drake check's task sets it)
+
+
 def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int = 1,
              scheduler: str | None = None, connect_timeout_s: float = 10.0, resume: bool = False,
-             progress: Callable[[int, int], None] | None = None) -> TuneResult:
-    """Run (or resume) the tune study into `out`; returns where trials.parquet is."""
+             progress: Callable[[int, int], None] | None = None, engine: str = DEFAULT_ENGINE,
+             drake_check: int | None = None, tolerances: Mapping[str, Any] | None = None,
+             ) -> TuneResult:
+    """Run (or resume) the tune study into `out` on `engine`; returns where trials.parquet is.
+    On the compiled twin, `drake_check` of the evaluated runs (None: the least,
+    `drake_check.check_size`) run again on Drake, compared within `tolerances` (None:
+    results/tolerances.yaml's): the check goes into the table's metadata, a difference beyond
+    tolerance is a StudyError (the parts stay)."""
     import optuna
+
+    from stsmc.pipeline.simulators import check_engine
+    from stsmc.pipeline.studies import drake_check as check
+
+    check_engine(engine)
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     start = time.perf_counter()
@@ -275,8 +296,9 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     spaces = {c: search_space(params, c) for c in controllers}
     rule_designs = {c: rule_design(params, c) for c in controllers}  # the same on every setup
     data, source = params.to_dict(), params.source or "<params>"
-    store = PartStore(out / PARTS_DIR, store_identity(params, setups), format=JsonFormat(),
+    store = PartStore(out / PARTS_DIR, store_identity(params, setups, engine), format=JsonFormat(),
                       task="trial", study="tune")
+    names: dict[int, str] = {}  # task key → the trial in words (a Drake check's unit)
     batches = math.ceil(tune.trials / tune.batch)
     searches = [
         _Search(slot, setup, c, optuna.create_study(directions=["minimize", "minimize"]),
@@ -288,8 +310,10 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     def task(search: _Search, trial: int, design: dict[str, Any], condition: str) -> Task:
         key = trial_key(search.slot, index[search.controller], trial, condition == "certain",
                         tune.trials)
+        names[key] = (f"{'the rule design' if trial == RULE_TRIAL else f'trial {trial}'} of "
+                      f"{search.controller} on setup {search.setup} ({condition})")
         return Task(key, evaluate_trial, (data, source, search.setup, search.controller,
-                                          design, condition))
+                                          design, condition, engine))
 
     uncertain_total = len(searches) * (tune.trials + 1)
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
@@ -329,12 +353,36 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                               total=uncertain_total + len(certain_tasks))
         certain = {t.key: _checked(certain[t.key], t, store) for *_, t in certain_tasks}
         rules = {key: _checked(value, rule_tasks[key], store) for key, value in rules.items()}
-        kept, computed = session.kept, session.computed
+        # every evaluated run, in key order: the Drake check's sample is drawn from them
+        evaluated = {rule_tasks[k].key: (rule_tasks[k], v) for k, v in rules.items()}
+        for s in searches:
+            for entry in s.trials:
+                t = task(s, entry["trial"], entry["design"], "uncertain")
+                evaluated[t.key] = (t, entry["result"])
+        evaluated |= {t.key: (t, certain[t.key]) for *_, t in certain_tasks}
+        result_check = None
+        kept, computed = session.kept, session.computed  # the study's runs, not the check's
+        if engine != "drake":
+            tolerances = check.default_tolerances() if tolerances is None else tolerances
+            order = sorted(evaluated)
+            positions = check.sample_positions(tune.seed, "tune",
+                                               check.check_size(len(order), drake_check), len(order))
+            units = [check.CheckUnit(names[order[i]], check.drake_task(evaluated[order[i]][0],
+                                                                       ENGINE_ARGUMENT),
+                                     [evaluated[order[i]][1]], ()) for i in positions]
+            drake = session.run([u.task for u in units],
+                                total=uncertain_total + len(certain_tasks) + len(units))
+            drake = {u.task.key: _checked(drake[u.task.key], u.task, store) for u in units}
+            result_check = check.compare_units("tune", units, {k: [v] for k, v in drake.items()},
+                                               tolerances)
+    if result_check is not None and result_check.failure is not None:
+        raise result_check.failure
     rows = _rows(searches, rule_designs, rules, certain_tasks, certain)
-    path = write_trials(out / TRIALS_FILE, rows, params, setups)
+    path = write_trials(out / TRIALS_FILE, rows, params, setups, engine=engine,
+                        drake_check=None if result_check is None else result_check.provenance())
     store.remove()
     return TuneResult(path=path, rows=len(rows), kept=kept, computed=computed,
-                      wall_s=time.perf_counter() - start)
+                      wall_s=time.perf_counter() - start, drake_check=result_check)
 
 
 def _checked(result: Mapping[str, Any], task: Task, store: PartStore) -> dict[str, Any]:
@@ -368,8 +416,11 @@ def _rows(searches: Sequence[_Search], rule_designs: Mapping[str, dict[str, Any]
     return rows
 
 
-def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups: Sequence[str]) -> Path:
-    """rows → trials.parquet (sorted, atomic), with the study's provenance as metadata."""
+def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups: Sequence[str],
+                 *, engine: str = DEFAULT_ENGINE, drake_check: Mapping[str, Any] | None = None,
+                 ) -> Path:
+    """rows → trials.parquet (sorted, atomic), with the study's provenance as metadata (the
+    engine and its Drake check among it)."""
     import pandas as pd
 
     from stsmc.pipeline.metrics import atomic_file
@@ -389,7 +440,7 @@ def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups:
                 "git_revision": source_revision(), "setups": list(setups),
                 "trials": params.tune.trials, "batch": params.tune.batch,
                 "seed": params.tune.seed, "duration_s": params.tune.duration,
-                "objectives": list(OBJECTIVES)}
+                "objectives": list(OBJECTIVES), "engine": engine, "drake_check": drake_check}
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_file(path, "wb") as stream:
         write_parquet(frame, stream, metadata, key=PARQUET_METADATA_KEY)

@@ -43,7 +43,8 @@ from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
 
 STUDIES = ("sweep", "tune", "calibration")
-STAMP_COLUMNS = frozenset({"package_version", "git_revision"})  # where, not what, was computed
+# where and how, not what, was computed (the engine: a row's simulator, `simulators.ENGINES`)
+STAMP_COLUMNS = frozenset({"package_version", "git_revision", "engine"})
 # columns a study adds when it writes its table, which its units' results lack by construction:
 # where the unit sits in the study (the tune's design is compared as the trial's input)
 WRITTEN_COLUMNS = {"calibration": frozenset({"origin"}),
@@ -200,6 +201,12 @@ def sample_indices(seed: int, study: str, count: int, size: int) -> list[int]:
     return sorted(int(i) for i in rng.choice(size, size=min(count, size), replace=False))
 
 
+def study_engine(metadata: Mapping[str, Any]) -> str:
+    """The engine a committed study ran on (its metadata's; a study made before the twin ran
+    on Drake), so that its units are evaluated again on the same one."""
+    return str(metadata.get("engine") or "drake")
+
+
 def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple[list[Unit], str]:
     from stsmc.pipeline.studies.claims import SweepTableError, check_made_with, read_sweep_table
     from stsmc.pipeline.studies.sweep import ID_COLUMNS, run_scenario, with_overrides
@@ -220,7 +227,8 @@ def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple
         rows = frame[frame["scenario"] == index]
         provenance = {k: str(rows.iloc[0][k]) for k in ("package_version", "git_revision", "sweep_hash")}
         units.append(Unit("sweep", f"sweep scenario {index}",
-                          Task(index, run_scenario, (data, source, index, provenance)),
+                          Task(index, run_scenario, (data, source, index, provenance, None,
+                                                     study_engine(metadata))),
                           rows, tuple(ID_COLUMNS)))
     return units, str(frame["git_revision"].iloc[0])
 
@@ -252,7 +260,8 @@ def tune_units(params: Params, trials_path: Path, count: int, seed: int) -> tupl
         design = trial_design(row, controller)
         units.append(Unit("tune", f"tune trial {row['trial']} of {controller} on setup {setup} "
                           f"({condition})",
-                          Task(i, evaluate_trial, (data, source, setup, controller, design, condition)),
+                          Task(i, evaluate_trial, (data, source, setup, controller, design, condition,
+                                                   study_engine(metadata))),
                           frame.iloc[[i]], ("condition",)))
     return units, str(metadata.get("git_revision"))
 
@@ -287,7 +296,8 @@ def calibration_units(params: Params, folder: Path, count: int, seed: int) -> tu
         provenance = {k: str(committed.iloc[0][k]) for k in ("package_version", "git_revision",
                                                              "sweep_hash")}
         units.append(Unit("calibration", f"calibration trial {trial} ({row['origin']})",
-                          Task(trial, evaluate_setup, (data, source, trial, coordinates, provenance)),
+                          Task(trial, evaluate_setup, (data, source, trial, coordinates, provenance,
+                                                       study_engine(metadata))),
                           committed, tuple(ID_COLUMNS), extra=row))
     return units, str(metadata.get("git_revision"))
 

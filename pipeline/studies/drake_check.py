@@ -1,0 +1,289 @@
+"""Every study checks a sample of itself on Drake (SPEC §12: a fast path is a twin of its
+reference, never a second truth).
+
+A study on the compiled twin (`simulators`, engine "compiled") re-runs a seeded sample of its
+units on Drake — at least `DRAKE_SHARE` of them and at least `DRAKE_MINIMUM` (more on request) —
+in the same Dask session, and compares every value of each unit's rows with the twin's by
+`verify.compare_rows` and `results/tolerances.yaml`: the same rule as `stsmc verify` uses for
+another CPU's last bits. The twin and Drake solve the same dynamics in another order of
+round-off, so their trajectories always differ in the last bits: a switching-sensitive metric
+(tolerances.yaml's `switching_sensitive`: final error, reaching time, steady-state chattering)
+beyond tolerance is reported, not judged; every other value beyond tolerance fails the study
+(`DrakeCheck.failure`, one line naming the unit), whose parts stay for `--resume` or a rerun with
+`--engine drake`.
+
+The sample is a function of (the study's check seed, the study, the unit count) alone, and its
+result goes into the study's provenance (`DrakeCheck.provenance`: the units, the values
+compared and identical, the largest difference and its share of the tolerance): a study's table
+is byte-identical for any number of workers, in one go or resumed.
+
+A sweep's checked scenarios also compare the trajectories (`twin_agreement`: the largest |Δq|
+before the first sample where sgn S differs, and when that happens) and the claims' decisions
+(`claim_flips`: every claim's k/n over the sample on both engines, each flipped scenario named
+with the margins its verdict was decided by).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from stsmc.pipeline.config import ParamsError
+from stsmc.pipeline.studies.engine import StudyError, Task
+
+DRAKE_SHARE = 0.02  # -, the least share of a study's units re-run on Drake
+DRAKE_MINIMUM = 2  # -, and at least this many units
+KEY_OFFSET = 10_000_000  # a check task's key = KEY_OFFSET + the unit's key (no study has 10⁷ units)
+SEED_TAG = 0xD4A6E  # keeps the check's sample apart from `stsmc verify`'s and the studies' seeds
+STUDY_TAGS = {"sweep": 0, "tune": 1, "calibration": 2}
+TWIN_AGREEMENT_COLUMNS = ("twin_position_difference_rad", "twin_first_sign_difference_s")
+
+
+def default_tolerances_path():
+    """The repository's results/tolerances.yaml (what `stsmc verify` and the regression
+    checks use)."""
+    from stsmc.pipeline.provenance import REPO_ROOT
+
+    return REPO_ROOT / "results" / "tolerances.yaml"
+
+
+def default_tolerances() -> dict[str, Any]:
+    """`default_tolerances_path()`'s tolerances, normalised."""
+    from stsmc.pipeline.check import load_tolerances
+
+    return load_tolerances(default_tolerances_path())
+
+
+def check_requested(requested: int | None) -> None:
+    """A requested sample size (--drake-check) is at least DRAKE_MINIMUM (ParamsError)."""
+    if requested is not None and requested < DRAKE_MINIMUM:
+        raise ParamsError(f"--drake-check must be at least {DRAKE_MINIMUM} units, got {requested}")
+
+
+def check_size(units: int, requested: int | None = None) -> int:
+    """How many of `units` to re-run on Drake: at least max(DRAKE_MINIMUM, ⌈DRAKE_SHARE·units⌉),
+    more if `requested`, never more than `units`."""
+    check_requested(requested)
+    least = max(DRAKE_MINIMUM, math.ceil(DRAKE_SHARE * units))
+    return min(units, max(least, requested or 0))
+
+
+def sample_positions(seed: int, study: str, count: int, size: int) -> list[int]:
+    """`count` distinct positions among `size` units, a function of these alone."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, SEED_TAG, STUDY_TAGS[study]]))
+    return sorted(int(i) for i in rng.choice(size, size=min(count, size), replace=False))
+
+
+def drake_task(task: Task, engine_argument: int) -> Task:
+    """The unit's task on Drake: the same function and arguments, its `engine` argument
+    (position `engine_argument`) "drake", under a key of its own."""
+    args = list(task.args)
+    args[engine_argument] = "drake"
+    return Task(KEY_OFFSET + task.key, task.function, tuple(args))
+
+
+# --------------------------------------------------------------------------------- trajectories
+
+
+def twin_agreement(drake_outcome: Any, run: Mapping[str, Any]) -> dict[str, float]:
+    """The Drake run `drake_outcome` (of `simulate_run(**run)`) beside the twin's of the same
+    run: the largest |q_twin − q_drake| [rad] before the first sample where sgn S of some joint
+    differs, and that sample's time [s] (+∞: none in the run). NaN for a run the twin refuses."""
+    from stsmc.pipeline.twin import TwinUnsupported, simulate_run_twin
+
+    try:
+        twin = simulate_run_twin(**run)
+    except TwinUnsupported:
+        return dict.fromkeys(TWIN_AGREEMENT_COLUMNS, math.nan)
+    gap, first = trajectory_agreement(drake_outcome.log, twin.log)
+    return dict(zip(TWIN_AGREEMENT_COLUMNS, (gap, first), strict=True))
+
+
+def trajectory_agreement(reference: Any, candidate: Any) -> tuple[float, float]:
+    """(max |Δq| [rad] before the first sample where sgn S differs, that sample's time [s], +∞
+    if none) of two RunLogs over their common samples."""
+    samples = min(len(reference.t), len(candidate.t))
+    differs = np.any(np.sign(reference.sliding[:samples]) != np.sign(candidate.sliding[:samples]),
+                     axis=1)
+    first = int(np.argmax(differs)) if differs.any() else samples
+    gap = float(np.abs(reference.q[:first] - candidate.q[:first]).max()) if first else 0.0
+    return gap, (float(reference.t[first]) if first < samples else math.inf)
+
+
+# --------------------------------------------------------------------------------- the check
+
+
+@dataclass(frozen=True)
+class CheckUnit:
+    """One unit of a study to re-run on Drake: its name, its Drake task and the twin's rows."""
+
+    name: str  # e.g. "scenario 17"
+    task: Task  # on Drake (`drake_task`)
+    compiled: Sequence[Mapping[str, Any]]  # the unit's rows as the study computed them
+    keys: tuple[str, ...]  # the columns that pair rows (e.g. controller, condition)
+
+
+@dataclass(frozen=True)
+class DrakeCheck:
+    study: str
+    units: tuple[str, ...]
+    values: int  # values compared
+    identical: int  # of which bit-identical
+    largest: Any  # verify.Difference or None: the largest by its share of the tolerance
+    sensitive: int  # switching-sensitive values beyond tolerance, reported not judged
+    beyond: tuple[Any, ...]  # verify.Difference beyond tolerance: the study fails
+    trajectories: Mapping[str, Any] | None = None  # a sweep's: twin_agreement over the sample
+    claims: Mapping[str, Any] | None = None  # a sweep's: claim_flips over the sample
+
+    @property
+    def failure(self) -> StudyError | None:
+        """The one line a failed check ends the study with (None if it passed)."""
+        if not self.beyond:
+            return None
+        first = self.beyond[0]
+        more = f" (and {len(self.beyond) - 1} more values)" if len(self.beyond) > 1 else ""
+        return StudyError(f"{self.study}: the compiled twin differs from Drake beyond tolerance in "
+                          f"{first}{more}: rerun with --engine drake, and report it")
+
+    def provenance(self) -> dict[str, Any]:
+        """What the study's provenance records of the check (JSON; no wall times, so the table
+        is the same however it was computed)."""
+        largest = None
+        if self.largest is not None:
+            d = self.largest
+            largest = {"unit": d.unit, "row": d.row, "column": d.column, "compiled": d.committed,
+                       "drake": d.fresh, "absolute": d.absolute, "allowed": d.allowed,
+                       "share_of_tolerance": d.absolute / d.allowed if d.allowed else None}
+        return {"engine": "drake", "units": list(self.units), "values": self.values,
+                "identical": self.identical, "largest_difference": largest,
+                "switching_sensitive_reported": self.sensitive, "beyond_tolerance": len(self.beyond),
+                **({"trajectories": dict(self.trajectories)} if self.trajectories else {}),
+                **({"claims": dict(self.claims)} if self.claims else {})}
+
+    def summary(self) -> str:
+        """One line for the terminal."""
+        line = (f"Drake check of {len(self.units)} {self.study} units: {self.values} values, "
+                f"{self.identical} bit-identical")
+        if self.largest is not None:
+            d = self.largest
+            where = f"{d.unit} ({d.row})" if d.row else d.unit
+            line += (f"; largest difference {d.column} of {where} at "
+                     f"{d.absolute / d.allowed:.2g} of its tolerance" if d.allowed else "")
+        if self.sensitive:
+            line += f"; {self.sensitive} switching-sensitive values reported, not judged"
+        if self.claims:
+            line += (f"; claims' k/n the same on both engines for {self.claims['same_share']} of "
+                     f"{self.claims['claims']} claims")
+        return line + ("" if not self.beyond else f"; {len(self.beyond)} BEYOND tolerance")
+
+
+def compare_units(study: str, units: Sequence[CheckUnit], drake: Mapping[int, Any],
+                  tolerances: Mapping[str, Any],
+                  fresh_rows: Callable[[CheckUnit, Any], list[Mapping[str, Any]]] | None = None,
+                  ) -> DrakeCheck:
+    """Each unit's twin rows against its Drake result (`drake`: task key → the task's result;
+    `fresh_rows` turns one into rows, default: the result as a list of rows)."""
+
+    from stsmc.pipeline.studies.verify import Unit, _report, compare_rows
+
+    compared = identical = 0
+    differences = []
+    for unit in units:
+        result = drake[unit.task.key]
+        rows = fresh_rows(unit, result) if fresh_rows else _frame(result).to_dict("records")
+        # both sides as one frame each: the same columns whether a side was computed now (a
+        # list of rows) or kept (read back from its part), so the counts do not depend on it
+        rows = _frame([{k: v for k, v in row.items() if k not in TWIN_AGREEMENT_COLUMNS}
+                       for row in rows]).to_dict("records")
+        committed = _frame(unit.compiled)
+        n, same, found = compare_rows(Unit(study, unit.name, unit.task, committed, unit.keys), rows,
+                                      tolerances)
+        compared, identical, differences = compared + n, identical + same, differences + found
+    report = _report(study, [u.name for u in units], compared, identical, differences, "", 0.0)
+    return DrakeCheck(study, report.units, report.values, report.identical,
+                      report.largest_absolute, len(report.sensitive), report.beyond)
+
+
+def _frame(rows: Any):
+    import pandas as pd
+
+    return rows.reset_index(drop=True) if isinstance(rows, pd.DataFrame) else pd.DataFrame(list(rows))
+
+
+def trajectory_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Over a sweep's checked runs: how many, the largest |Δq| before the first sign difference
+    of S, how many runs have one and the earliest; NaN columns (runs the twin refuses) apart."""
+    measured = [r for r in rows if not math.isnan(float(r.get(TWIN_AGREEMENT_COLUMNS[0], math.nan)))]
+    firsts = [float(r[TWIN_AGREEMENT_COLUMNS[1]]) for r in measured]
+    flipped = [t for t in firsts if math.isfinite(t)]
+    return {"runs": len(measured), "not_on_the_twin": len(rows) - len(measured),
+            "largest_position_difference_before_first_sign_difference_rad":
+                max((float(r[TWIN_AGREEMENT_COLUMNS[0]]) for r in measured), default=None),
+            "runs_with_a_sign_difference": len(flipped),
+            "earliest_first_sign_difference_s": min(flipped, default=None),
+            "median_first_sign_difference_s": float(np.median(flipped)) if flipped else None}
+
+
+# --------------------------------------------------------------------------------- claims
+
+
+def claim_margin(claim: Any, metrics: Mapping[str, Any], unavailable: Mapping[Any, str]) -> float | None:
+    """How narrowly `claim` was decided on one scenario's metrics: a ranking's smallest
+    |ln(next/previous)| between neighbours over its checks, an insensitivity's smallest
+    | |change| − threshold | [% points]; None if a value is missing."""
+    from stsmc.pipeline.report.claims import NEARLY_INSENSITIVE_THRESHOLD_PCT, claim_checks
+
+    margins = []
+    for check in claim_checks(claim, metrics, unavailable=unavailable):
+        values = check.values
+        if check.holds is None or any(v is None for v in values):
+            continue
+        if check.condition is None:  # insensitivity: (certain, uncertain, change %)
+            margins.append(abs(abs(values[2]) - NEARLY_INSENSITIVE_THRESHOLD_PCT))
+        else:
+            finite = [float(v) for v in values]
+            margins += [abs(math.log(b / a)) if a > 0 and b > 0 and math.isfinite(a * b)
+                        else math.inf for a, b in zip(finite, finite[1:])]
+    return min(margins) if margins else None
+
+
+def claim_flips(compiled_frame: Any, drake_frame: Any, metadata: Mapping[str, Any],
+                added: Sequence[str]) -> dict[str, Any]:
+    """Every sweep claim decided on the sample's scenarios on both engines: how many claims have
+    the same k/n, and each scenario whose verdict differs, with both margins (`claim_margin`)."""
+    from pathlib import Path
+
+    from stsmc.pipeline.studies.claims import claim_catalogue, scenario_runs, sweep_table
+
+    compiled = scenario_runs(sweep_table(compiled_frame, metadata, Path("compiled sample")))
+    drake = scenario_runs(sweep_table(drake_frame, metadata, Path("drake sample")))
+    from stsmc.pipeline.report.claims import decide_claim
+
+    same, flips, shares = 0, [], {}
+    catalogue = claim_catalogue(added)
+    for sweep_claim in catalogue:
+        claim = sweep_claim.claim
+        decided = {}
+        for name, runs_by in (("compiled", compiled), ("drake", drake)):
+            decided[name] = {i: decide_claim(claim, r.metrics, unavailable=r.unavailable)
+                             for i, r in runs_by.items()}
+        k_n = {name: (sum(d is True for d in v.values()), sum(d is not None for d in v.values()))
+               for name, v in decided.items()}
+        shares[sweep_claim.name] = {name: f"{k}/{n}" for name, (k, n) in k_n.items()}
+        same += k_n["compiled"] == k_n["drake"]
+        for index in sorted(decided["compiled"]):
+            a, b = decided["compiled"][index], decided["drake"].get(index)
+            if a != b:
+                flips.append({
+                    "claim": sweep_claim.name, "scenario": int(index), "compiled": a, "drake": b,
+                    "margin_compiled": claim_margin(claim, compiled[index].metrics,
+                                                    compiled[index].unavailable),
+                    "margin_drake": claim_margin(claim, drake[index].metrics,
+                                                 drake[index].unavailable)})
+    return {"claims": len(catalogue), "same_share": same, "flipped_scenarios": flips,
+            "differing_shares": {name: share for name, share in shares.items()
+                                 if share["compiled"] != share["drake"]}}

@@ -1,0 +1,225 @@
+"""The studies' engines (`pipeline/simulators.py`) and the Drake check of a study on the compiled
+twin (`pipeline/studies/drake_check.py`): the sample's size and seeding, the comparison rule,
+the trajectory and claim summaries on hand-built cases, and end to end through `stsmc sweep`,
+`stsmc tune` and `stsmc calibrate` (the check in each table's provenance, a check beyond
+tolerance one line and exit 1 naming the unit, bad engine options one line and exit 2)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from stsmc.pipeline.config import ParamsError
+from stsmc.pipeline.simulators import ENGINES, check_engine
+from stsmc.pipeline.studies import drake_check as check
+from stsmc.pipeline.studies.engine import Task
+from tests.conftest import stsmc
+
+TOLERANCES = {"default": {"rtol": 1e-3, "atol": 1e-12}, "metrics": {},
+              "switching_sensitive": ["final_error_m*"]}
+
+
+# --------------------------------------------------------------------------------- the sample
+
+
+@pytest.mark.parametrize(("units", "least"), [(1, 1), (2, 2), (10, 2), (100, 2), (101, 3),
+                                              (512, 11), (20_000, 400)])
+def test_the_least_sample_is_two_percent_and_at_least_two(units, least) -> None:
+    assert check.check_size(units) == least
+    assert check.check_size(units, units + 5) == units  # never more than there are
+
+
+def test_a_requested_sample_raises_the_least_never_lowers_it() -> None:
+    assert check.check_size(512, 3) == 11 and check.check_size(512, 64) == 64
+    with pytest.raises(ParamsError, match=r"^--drake-check must be at least 2 units, got 1$"):
+        check.check_size(512, 1)
+
+
+def test_the_sample_is_a_function_of_seed_study_and_size_alone() -> None:
+    first = check.sample_positions(2018, "sweep", 11, 512)
+    assert first == check.sample_positions(2018, "sweep", 11, 512)
+    assert len(set(first)) == 11 and all(0 <= i < 512 for i in first) and first == sorted(first)
+    assert first != check.sample_positions(2019, "sweep", 11, 512)
+    assert first != check.sample_positions(2018, "tune", 11, 512)
+
+
+def test_a_drake_task_is_the_same_call_on_drake_under_its_own_key() -> None:
+    task = Task(7, print, ("data", "source", 7, {}, None, "compiled"))
+    on_drake = check.drake_task(task, 5)
+    assert on_drake.key == check.KEY_OFFSET + 7 and on_drake.function is print
+    assert on_drake.args == ("data", "source", 7, {}, None, "drake")
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_known_engines_pass(engine) -> None:
+    assert check_engine(engine) == engine
+
+
+def test_an_unknown_engine_is_one_line() -> None:
+    with pytest.raises(ParamsError, match=r"^unknown engine 'jax': choose one of compiled, drake$"):
+        check_engine("jax")
+
+
+# --------------------------------------------------------------------------------- hand-built cases
+
+
+def _log(q, sliding, dt=0.001):
+    q, sliding = np.asarray(q, dtype=float), np.asarray(sliding, dtype=float)
+    return SimpleNamespace(t=np.arange(len(q)) * dt, q=q, sliding=sliding)
+
+
+def test_trajectories_agree_up_to_the_first_sign_difference_of_s() -> None:
+    """Known answer: the sign of S differs first at sample 3 (t = 3 ms); before it the largest
+    |Δq| is 2e-12 (sample 2); the 1.0 rad difference after it is not counted."""
+    reference = _log([[0.0, 0.0], [0.1, 0.1], [0.2, 0.2], [0.3, 0.3], [0.4, 0.4]],
+                     [[1, 1], [1, -1], [1, -1], [-1, -1], [-1, -1]])
+    candidate = _log([[0.0, 0.0], [0.1, 0.1 + 1e-12], [0.2 - 2e-12, 0.2], [1.3, 0.3], [0.4, 0.4]],
+                     [[1, 1], [1, -1], [1, -1], [1, -1], [-1, -1]])
+    gap, first = check.trajectory_agreement(reference, candidate)
+    assert first == pytest.approx(0.003, abs=1e-15)  # exact sample time
+    assert gap == pytest.approx(2e-12, rel=1e-3)  # 0.2 − 2e-12 in binary: ~1e-17 off
+    same_gap, none = check.trajectory_agreement(reference, reference)
+    assert same_gap == 0.0 and none == math.inf
+
+
+def _unit(rows):
+    return check.CheckUnit("scenario 4", Task(check.KEY_OFFSET + 4, print, ()), pd.DataFrame(rows),
+                           ("controller", "condition"))
+
+
+ROW = {"controller": "tsmc", "condition": "certain", "status": "ok", "engine": "compiled",
+       "rms_error_m": 0.01, "final_error_m": 1e-4}
+
+
+def test_a_value_beyond_tolerance_fails_the_study_naming_the_unit() -> None:
+    unit = _unit([ROW])
+    drake = {unit.task.key: [{**ROW, "engine": "drake", "rms_error_m": 0.0102}]}  # 2 %: > 0.1 %
+    result = check.compare_units("sweep", [unit], drake, TOLERANCES)
+    assert len(result.beyond) == 1 and result.failure is not None
+    message = str(result.failure)
+    assert "\n" not in message and "scenario 4" in message and "rms_error_m" in message
+    assert "--engine drake" in message
+
+
+def test_within_tolerance_passes_and_the_engine_column_is_not_compared() -> None:
+    unit = _unit([ROW])
+    drake = {unit.task.key: [{**ROW, "engine": "drake", "rms_error_m": 0.01 * (1 + 1e-9)}]}
+    result = check.compare_units("sweep", [unit], drake, TOLERANCES)
+    assert result.failure is None and not result.beyond
+    assert result.largest.column == "rms_error_m"
+    # status, rms_error_m, final_error_m: 3 values (engine is where it ran, not what it gave)
+    assert result.values == 3 and result.identical == 2
+    provenance = result.provenance()
+    assert provenance["units"] == ["scenario 4"] and provenance["beyond_tolerance"] == 0
+    assert provenance["largest_difference"]["share_of_tolerance"] == pytest.approx(
+        1e-11 / (1e-12 + 1e-5), rel=1e-3)
+
+
+def test_a_switching_sensitive_value_of_another_trajectory_is_reported_not_judged() -> None:
+    unit = _unit([ROW])
+    drake = {unit.task.key: [{**ROW, "rms_error_m": 0.01 * (1 + 1e-9), "final_error_m": 3e-4}]}
+    result = check.compare_units("sweep", [unit], drake, TOLERANCES)
+    assert result.failure is None and result.sensitive == 1
+    # on the same trajectory (every other value identical) it is judged
+    same = {unit.task.key: [{**ROW, "final_error_m": 3e-4}]}
+    assert check.compare_units("sweep", [unit], same, TOLERANCES).failure is not None
+
+
+def test_the_margin_of_a_ranking_is_its_closest_neighbours_log_ratio() -> None:
+    from stsmc.pipeline.report.claims import Claim
+
+    claim = Claim("ranking", ("rms_error_m",), conditions=("certain",))
+    metrics = {"hostsmc": {"certain": {"rms_error_m": 1.0}},
+               "esmc": {"certain": {"rms_error_m": 2.0}},
+               "tsmc": {"certain": {"rms_error_m": 8.0}}}
+    assert check.claim_margin(claim, metrics, {}) == pytest.approx(math.log(2.0), rel=1e-12)
+
+
+def test_the_margin_of_insensitivity_is_its_distance_to_the_threshold() -> None:
+    from stsmc.pipeline.report.claims import HOSTSMC_INSENSITIVITY
+
+    claim = HOSTSMC_INSENSITIVITY.on_metric("rms_error_m")
+    metrics = {"hostsmc": {"certain": {"rms_error_m": 1.0}, "uncertain": {"rms_error_m": 1.03}}}
+    assert check.claim_margin(claim, metrics, {}) == pytest.approx(2.0, rel=1e-9)  # |3 − 5| %
+
+
+# --------------------------------------------------------------------------------- end to end
+
+
+def _tiny(write_params, **edits):
+    return write_params({"sweep.scenarios": 3, "sweep.duration": 0.5, **edits})
+
+
+def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path) -> None:
+    """Three 0.5 s scenarios: two re-run on Drake (the least), every value within tolerance,
+    the claims' k/n the same on both engines, the trajectories compared."""
+    from stsmc.pipeline.studies.sweep import read_sweep_metadata
+
+    out = tmp_path / "sweep"
+    done = stsmc("sweep", "-p", _tiny(write_params), "-o", out, "-w", "1", "-q", timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "Drake check of 2 sweep units" in done.stdout
+    metadata = read_sweep_metadata(out / "runs.parquet")
+    assert metadata["engine"] == "compiled"
+    drake = metadata["drake_check"]
+    assert len(drake["units"]) == 2 and drake["beyond_tolerance"] == 0
+    assert drake["claims"]["flipped_scenarios"] == [] or all(
+        f["scenario"] in {int(u.split()[-1]) for u in drake["units"]}
+        for f in drake["claims"]["flipped_scenarios"])
+    trajectories = drake["trajectories"]
+    assert trajectories["runs"] == 20 and trajectories["not_on_the_twin"] == 0
+    # before S first changes sign differently, only round-off: 1e-9 rad (SPEC §12, test_twin)
+    assert trajectories["largest_position_difference_before_first_sign_difference_rad"] <= 1e-9
+    table = pd.read_parquet(out / "runs.parquet")
+    assert set(table.engine) == {"compiled"}
+
+
+def test_a_drake_check_beyond_tolerance_is_one_line_exit_1_and_keeps_the_parts(
+        write_params, tmp_path) -> None:
+    """Zero tolerances: the twin's last bits (another order of round-off than Drake's) are then
+    beyond them, so the check must fail; the parts stay for --engine drake or --resume."""
+    zero = tmp_path / "zero.yaml"
+    zero.write_text(yaml.safe_dump({"default": {"rtol": 0.0, "atol": 0.0}}), encoding="utf-8")
+    out = tmp_path / "sweep"
+    done = stsmc("sweep", "-p", _tiny(write_params, **{"sweep.scenarios": 2}), "-o", out, "-w",
+                 "1", "-q", "--tolerances", zero, timeout=600)
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: sweep: the compiled twin differs "
+                                                   "from Drake beyond tolerance in scenario ")
+    assert not (out / "runs.parquet").exists()
+    assert len(list((out / "parts").glob("scenario-*.parquet"))) == 4  # 2 scenarios + 2 checks
+
+
+@pytest.mark.parametrize(("args", "mentions"), [
+    (("--engine", "jax"), "unknown engine 'jax': choose one of compiled, drake"),
+    (("--drake-check", "1"), "--drake-check must be at least 2 units, got 1"),
+])
+@pytest.mark.parametrize("command", ["sweep", "tune", "calibrate"])
+def test_bad_engine_options_are_one_line_and_exit_2(write_params, tmp_path, command, args,
+                                                    mentions) -> None:
+    extra = {"tune": ("--scenario", "default", "-t", "1"), "calibrate": ("-t", "1"),
+             "sweep": ()}[command]
+    done = stsmc(command, "-p", _tiny(write_params, **{"calibrate.warm_start": 0,
+                                                       "calibrate.around": 2}),
+                 "-o", tmp_path / "out", "-w", "1", "-q", "-d", "0.05", *extra, *args,
+                 timeout=600)
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == f"error: {mentions}"
+
+
+def test_a_study_on_drake_has_no_check(write_params, tmp_path) -> None:
+    from stsmc.pipeline.studies.sweep import read_sweep_metadata
+
+    out = tmp_path / "sweep"
+    done = stsmc("sweep", "-p", _tiny(write_params, **{"sweep.scenarios": 1}), "-o", out,
+                 "-w", "1", "-q", "--engine", "drake", "-d", "0.2", timeout=600)
+    assert done.returncode == 0, done.stderr
+    metadata = read_sweep_metadata(out / "runs.parquet")
+    assert metadata["engine"] == "drake" and metadata["drake_check"] is None
+    assert set(pd.read_parquet(out / "runs.parquet").engine) == {"drake"}
