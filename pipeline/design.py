@@ -55,31 +55,58 @@ def controllers_section(params: Params) -> dict[str, Any]:
     return data
 
 
+LAMBDA_CACHE_SIZE = 8  # λ along the reference of the last few setups, per process
+
+
 def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, np.ndarray]:
     """(bounds, times, λ samples) of the design condition along the reference."""
-    from stsmc.pipeline.simulate import JointForces, compiled_model, plant_variation
-
     cfg = params.controllers.bounds
-    condition = params.conditions.get(cfg.design_condition)
-    forces = JointForces(condition)
     times = np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
     if times.size < 3:
         raise ParamsError(
             f"{params.source}: controllers.bounds.sample_period ({cfg.sample_period:g} s) leaves fewer "
             "than 3 samples in controllers.bounds.horizon"
         )
-    lam = uncertainty_along_reference(
-        compiled_model(),
-        compiled_model(plant_variation(condition)),
-        forces.friction,
-        forces.disturbance,
-        Reference(params.reference),
-        times,
-    )
+    lam = _lambda_along_reference(params)
     bounds = UncertaintyBounds.from_samples(
         lam, times, gamma_margin=cfg.gamma_margin, rate_margin=cfg.rate_margin
     )
     return bounds, times, lam
+
+
+_lambda_cache: dict[str, np.ndarray] = {}
+
+
+def _lambda_along_reference(params: Params) -> np.ndarray:
+    """λ samples of the design condition along the reference, computed once per process for
+    the same reference, design condition, horizon and sample period: a tune study designs the
+    gains of every trial on its setup from the same λ (only the margins differ), ≈ 1 s each."""
+    import json
+
+    from stsmc.pipeline.simulate import JointForces, compiled_model, plant_variation
+
+    cfg = params.controllers.bounds
+    condition = params.conditions.get(cfg.design_condition)
+    data = params.to_dict()
+    key = json.dumps([data["reference"], data["conditions"][cfg.design_condition], cfg.horizon,
+                      cfg.sample_period], sort_keys=True)
+    if key not in _lambda_cache:
+        forces = JointForces(condition)
+        times = np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
+        lam = uncertainty_along_reference(
+            compiled_model(),
+            compiled_model(plant_variation(condition)),
+            forces.friction,
+            forces.disturbance,
+            Reference(params.reference),
+            times,
+            batched=True,
+        )
+        lam.setflags(write=False)  # shared by every caller of the same setup
+        while len(_lambda_cache) >= LAMBDA_CACHE_SIZE:
+            _lambda_cache.pop(next(iter(_lambda_cache)))
+        _lambda_cache[key] = lam
+    return _lambda_cache[key]
 
 
 def resolve_gains(params: Params) -> dict[str, Any]:

@@ -74,6 +74,8 @@ def uncertainty_along_reference(
     disturbance: Callable[[float], np.ndarray] | None,  # τ_d(t) [N·m]; None = no disturbance
     reference: Callable[[float], ReferenceSample],
     times: np.ndarray,  # (N,) sample times [s]
+    *,
+    batched: bool = False,  # reference, friction, disturbance take every sample at once
 ) -> np.ndarray:
     """λ(t_k), shape (N, n) [rad/s²], if the robot followed the reference exactly.
 
@@ -83,16 +85,21 @@ def uncertainty_along_reference(
     times = np.asarray(times, dtype=float)
     if times.ndim != 1 or times.size == 0 or not np.all(np.isfinite(times)):
         raise ValueError("times must be a non-empty 1-D array of finite sample times")
-    samples = [reference(float(t)) for t in times]
-    q = np.array([sample.q for sample in samples], dtype=float)
-    v = np.array([sample.v for sample in samples], dtype=float)
-    a = np.array([sample.a for sample in samples], dtype=float)
+    if batched:  # `Reference`, `JointForces`: the same elementwise operations on (N, n) arrays
+        sample = reference(times)
+        q, v, a = (np.asarray(x, dtype=float) for x in (sample.q, sample.v, sample.a))
+    else:
+        samples = [reference(float(t)) for t in times]
+        q = np.array([sample.q for sample in samples], dtype=float)
+        v = np.array([sample.v for sample in samples], dtype=float)
+        a = np.array([sample.a for sample in samples], dtype=float)
     true_mass, true_coriolis, true_gravity = _terms_along(true, q, v)
     required = np.matmul(true_mass, a[..., None])[..., 0] + true_coriolis + true_gravity
     if friction is not None:
-        required += np.array([friction(v_k) for v_k in v])
+        required += friction(v) if batched else np.array([friction(v_k) for v_k in v])
     if disturbance is not None:
-        required += np.array([disturbance(float(t)) for t in times])
+        required += (disturbance(times[:, None]) if batched
+                     else np.array([disturbance(float(t)) for t in times]))
     nominal_mass, nominal_coriolis, nominal_gravity = _terms_along(nominal, q, v)
     explained = np.linalg.solve(
         nominal_mass, (required - nominal_coriolis - nominal_gravity)[..., None])[..., 0]
