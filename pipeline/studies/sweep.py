@@ -405,11 +405,11 @@ def run_sweep(
                                                       True, logs is not None)), ENGINE_ARGUMENT)
               for i in positions]
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
-                 resume=resume, progress=progress, total=total + len(checks)) as session:
+                 resume=resume, progress=progress, total=total) as session:
         rows = session.run(tasks)
         computed = session.computed  # the study's scenarios, not the check's Drake runs
         check_start = time.perf_counter()
-        drake = session.run(checks) if checks else {}
+        drake = session.run(checks, total=total + len(checks)) if checks else {}
         check_wall_s = time.perf_counter() - check_start
     frames = [pd.DataFrame(rows[i]) for i in range(total)]
     result_check = None
