@@ -130,6 +130,27 @@ def test_a_switching_sensitive_value_of_another_trajectory_is_reported_not_judge
     assert check.compare_units("sweep", [unit], same, TOLERANCES).failure is not None
 
 
+def test_trajectories_apart_before_the_first_sign_difference_fail_the_study() -> None:
+    """Round-off alone stays below 1e-9 rad before S first changes sign differently (SPEC §12);
+    a twin whose q is 2e-9 rad off there is wrong, whatever the metrics say."""
+    rows = [{"scenario": 3, "controller": "esmc", "condition": "uncertain",
+             "twin_position_difference_rad": gap, "twin_first_sign_difference_s": first}
+            for gap, first in ((2e-9, 0.5), (1e-12, math.inf), (math.nan, math.nan))]
+    summary = check.trajectory_summary(rows)
+    assert summary["runs"] == 2 and summary["not_on_the_twin"] == 1
+    assert summary["runs_with_a_sign_difference"] == 1
+    assert summary["earliest_first_sign_difference_s"] == 0.5
+    assert summary["largest_in"] == "scenario 3 esmc/uncertain"
+    passed = check.DrakeCheck("sweep", ("scenario 3",), 10, 10, None, 0, ())
+    import dataclasses
+
+    failed = dataclasses.replace(passed, trajectories=summary)
+    message = str(failed.failure)
+    assert "2e-09 rad (> 1e-09)" in message and "scenario 3 esmc/uncertain" in message
+    fine = dataclasses.replace(passed, trajectories=check.trajectory_summary(rows[1:]))
+    assert fine.failure is None
+
+
 def test_the_margin_of_a_ranking_is_its_closest_neighbours_log_ratio() -> None:
     from stsmc.pipeline.report.claims import Claim
 

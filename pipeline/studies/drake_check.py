@@ -41,6 +41,9 @@ KEY_OFFSET = 10_000_000  # a check task's key = KEY_OFFSET + the unit's key (no 
 SEED_TAG = 0xD4A6E  # keeps the check's sample apart from `stsmc verify`'s and the studies' seeds
 STUDY_TAGS = {"sweep": 0, "tune": 1, "calibration": 2}
 TWIN_AGREEMENT_COLUMNS = ("twin_position_difference_rad", "twin_first_sign_difference_s")
+# before the first sample where sgn S differs the two differ by round-off only (SPEC §12;
+# measured ≤ 2e-10 rad over the ten default runs, tests/test_twin.py): beyond this the twin is wrong
+TRAJECTORY_ATOL = 1e-9  # rad
 
 
 def default_tolerances_path():
@@ -141,7 +144,16 @@ class DrakeCheck:
 
     @property
     def failure(self) -> StudyError | None:
-        """The one line a failed check ends the study with (None if it passed)."""
+        """The one line a failed check ends the study with (None if it passed): a value beyond
+        tolerance, or (a sweep's) trajectories apart by more than TRAJECTORY_ATOL before S first
+        changes sign differently."""
+        gap = (self.trajectories or {}).get(
+            "largest_position_difference_before_first_sign_difference_rad")
+        if gap is not None and gap > TRAJECTORY_ATOL:
+            return StudyError(f"{self.study}: the compiled twin's q differs from Drake's by "
+                              f"{gap:.3g} rad (> {TRAJECTORY_ATOL:g}) before S first changes sign "
+                              f"differently in {self.trajectories['largest_in']}: rerun with "
+                              "--engine drake, and report it")
         if not self.beyond:
             return None
         first = self.beyond[0]
@@ -220,9 +232,12 @@ def trajectory_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     measured = [r for r in rows if not math.isnan(float(r.get(TWIN_AGREEMENT_COLUMNS[0], math.nan)))]
     firsts = [float(r[TWIN_AGREEMENT_COLUMNS[1]]) for r in measured]
     flipped = [t for t in firsts if math.isfinite(t)]
+    largest = max(measured, key=lambda r: float(r[TWIN_AGREEMENT_COLUMNS[0]]), default=None)
     return {"runs": len(measured), "not_on_the_twin": len(rows) - len(measured),
             "largest_position_difference_before_first_sign_difference_rad":
-                max((float(r[TWIN_AGREEMENT_COLUMNS[0]]) for r in measured), default=None),
+                None if largest is None else float(largest[TWIN_AGREEMENT_COLUMNS[0]]),
+            "largest_in": None if largest is None else
+                f"scenario {largest['scenario']} {largest['controller']}/{largest['condition']}",
             "runs_with_a_sign_difference": len(flipped),
             "earliest_first_sign_difference_s": min(flipped, default=None),
             "median_first_sign_difference_s": float(np.median(flipped)) if flipped else None}
