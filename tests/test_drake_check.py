@@ -244,3 +244,32 @@ def test_a_study_on_drake_has_no_check(write_params, tmp_path) -> None:
     metadata = read_sweep_metadata(out / "runs.parquet")
     assert metadata["engine"] == "drake" and metadata["drake_check"] is None
     assert set(pd.read_parquet(out / "runs.parquet").engine) == {"drake"}
+
+
+def test_the_committed_sweep_holds_on_drake_over_a_sample_that_covers_the_space() -> None:
+    """The committed sweep (results/sweep, on the twin) re-ran 64 of its scenarios on Drake
+    (issue 25's equivalence sample): every controller × condition, the three reference
+    families, every Ts, noise, the encoder and the torque limit among them; every value within
+    tolerance, q within 1e-9 rad before the first sign difference of S."""
+    from stsmc.pipeline.studies.sweep import read_sweep_metadata
+    from tests.conftest import REPO
+
+    path = REPO / "results" / "sweep" / "runs.parquet"
+    metadata = read_sweep_metadata(path)
+    assert metadata["engine"] == "compiled"
+    drake = metadata["drake_check"]
+    assert len(drake["units"]) >= 64 and drake["beyond_tolerance"] == 0
+    scenarios = {int(name.split()[-1]) for name in drake["units"]}
+    table = pd.read_parquet(path)
+    sample = table[table.scenario.isin(scenarios)]
+    assert len(sample) == 10 * len(scenarios)  # 5 controllers × 2 conditions each
+    assert set(sample.reference_family) == {"sinusoid", "van_script", "setpoint"}
+    assert set(sample.control_period) == {0.0005, 0.001, 0.002}
+    assert (sample.noise_std > 0).any() and set(sample.quantization) == {"none", "encoder"}
+    assert set(sample.torque_limit) == {"none", "script_400"}
+    trajectories = drake["trajectories"]
+    assert trajectories["runs"] == len(sample)
+    assert trajectories["largest_position_difference_before_first_sign_difference_rad"] <= 1e-9
+    # every flipped verdict is named with both margins
+    for flip in drake["claims"]["flipped_scenarios"]:
+        assert flip["scenario"] in scenarios and {"margin_compiled", "margin_drake"} <= set(flip)
