@@ -136,7 +136,7 @@ sweep:
   # uncertain plant. A factor is a fixed value, {distribution: uniform | log_uniform, low, high}
   # or {distribution: choice, values: [...]}. Scales act on conditions.uncertain above.
   seed: 2018                # -, Sobol scrambling and the scenarios' SeedSequence
-  scenarios: 512            # -, N: ±4.4 % at 95 % for a share near ½ (exact: [45.6, 54.4] %); raise it on a cluster
+  scenarios: 128            # -, N: ±9 % at 95 % for a share near ½ (exact: [41, 59] %); raise it on a cluster
   duration: 10.0            # s, simulated time of every run
   # the paper's three and the two textbook baselines (SPEC §11; any registered controller may be
   # added). The baselines' design factors span a second Sobol sequence (pipeline/studies/
