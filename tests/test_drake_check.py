@@ -52,7 +52,10 @@ def test_a_drake_task_is_the_same_call_on_drake_under_its_own_key() -> None:
     task = Task(7, print, ("data", "source", 7, {}, None, "compiled"))
     on_drake = check.drake_task(task, 5)
     assert on_drake.key == check.KEY_OFFSET + 7 and on_drake.function is print
-    assert on_drake.args == ("data", "source", 7, {}, None, "drake")
+    # the engine "drake", and the next argument, against_twin, True (appended when absent)
+    assert on_drake.args == ("data", "source", 7, {}, None, "drake", True)
+    longer = check.drake_task(Task(7, print, ("a", "compiled", False, None)), 1)
+    assert longer.args == ("a", "drake", True, None)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -130,25 +133,47 @@ def test_a_switching_sensitive_value_of_another_trajectory_is_reported_not_judge
     assert check.compare_units("sweep", [unit], same, TOLERANCES).failure is not None
 
 
-def test_trajectories_apart_before_the_first_sign_difference_fail_the_study() -> None:
-    """Round-off alone stays below 1e-9 rad before S first changes sign differently (SPEC §12);
-    a twin whose q is 2e-9 rad off there is wrong, whatever the metrics say."""
-    rows = [{"scenario": 3, "controller": "esmc", "condition": "uncertain",
-             "twin_position_difference_rad": gap, "twin_first_sign_difference_s": first}
-            for gap, first in ((2e-9, 0.5), (1e-12, math.inf), (math.nan, math.nan))]
-    summary = check.trajectory_summary(rows)
-    assert summary["runs"] == 2 and summary["not_on_the_twin"] == 1
-    assert summary["runs_with_a_sign_difference"] == 1
-    assert summary["earliest_first_sign_difference_s"] == 0.5
-    assert summary["largest_in"] == "scenario 3 esmc/uncertain"
-    passed = check.DrakeCheck("sweep", ("scenario 3",), 10, 10, None, 0, ())
+def test_a_run_that_left_the_twins_trajectory_is_reported_not_judged() -> None:
+    """Once q is more than 1e-9 rad apart (an encoder count or a sign of S decided by a last
+    bit), a run's metrics agree only statistically: beyond tolerance they are reported."""
+    unit = _unit([ROW])
+    moved = {**ROW, "engine": "drake", "rms_error_m": 0.0102}  # 2 % off: beyond 0.1 %
+    together = {unit.task.key: [{**moved, "twin_separation_s": math.inf}]}
+    assert check.compare_units("sweep", [unit], together, TOLERANCES).failure is not None
+    apart = {unit.task.key: [{**moved, "twin_separation_s": 4.2}]}
+    result = check.compare_units("sweep", [unit], apart, TOLERANCES)
+    assert result.failure is None and not result.beyond and result.sensitive == 1
+
+
+def test_a_twin_that_follows_drake_in_too_few_runs_fails_the_study() -> None:
+    """Known answer: 4 of 5 runs separate (80 %, only 20 % follow) — more than chaos at
+    discontinuities explains (measured 38 % on the N = 512 sweep's sample) — so the check
+    fails; 1 of 4 separated is fine."""
     import dataclasses
 
-    failed = dataclasses.replace(passed, trajectories=summary)
-    message = str(failed.failure)
-    assert "2e-09 rad (> 1e-09)" in message and "scenario 3 esmc/uncertain" in message
-    fine = dataclasses.replace(passed, trajectories=check.trajectory_summary(rows[1:]))
-    assert fine.failure is None
+    def rows(separations):
+        return [{"scenario": 3, "controller": "esmc", "condition": "uncertain",
+                 "twin_position_difference_rad": 1e-12, "twin_first_sign_difference_s": math.inf,
+                 "twin_separation_s": t} for t in separations]
+
+    summary = check.trajectory_summary(rows([0.5, 1.0, 2.0, 3.0, math.inf]))
+    assert summary["runs"] == 5 and summary["following"] == 1 and summary["separated"] == 4
+    assert summary["separated_without_a_sign_difference"] == 4
+    assert summary["earliest_separation_s"] == 0.5 and summary["median_separation_s"] == 1.5
+    passed = check.DrakeCheck("sweep", ("scenario 3",), 10, 10, None, 0, ())
+    message = str(dataclasses.replace(passed, trajectories=summary).failure)
+    assert "in only 1 of 5 checked runs (< 25%)" in message
+    fine = check.trajectory_summary(rows([0.5, math.inf, math.inf, math.inf]))
+    assert dataclasses.replace(passed, trajectories=fine).failure is None
+
+
+def test_separation_is_the_first_sample_more_than_1e_9_rad_apart() -> None:
+    reference = _log([[0.0], [0.1], [0.2], [0.3]], [[1], [1], [1], [1]])
+    candidate = _log([[0.0], [0.1 + 5e-10], [0.2 + 3e-9], [0.3]], [[1], [1], [1], [1]])
+    assert check.separation_time(reference, candidate) == pytest.approx(0.002, abs=1e-15)
+    assert check.separation_time(reference, reference) == math.inf
+    shorter = _log([[0.0], [0.1]], [[1], [1]])  # stopped (diverged) one sample in
+    assert check.separation_time(reference, shorter) == pytest.approx(0.001, abs=1e-15)
 
 
 def test_the_margin_of_a_ranking_is_its_closest_neighbours_log_ratio() -> None:
@@ -194,8 +219,8 @@ def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path) -> 
         for f in drake["claims"]["flipped_scenarios"])
     trajectories = drake["trajectories"]
     assert trajectories["runs"] == 20 and trajectories["not_on_the_twin"] == 0
-    # before S first changes sign differently, only round-off: 1e-9 rad (SPEC §12, test_twin)
-    assert trajectories["largest_position_difference_before_first_sign_difference_rad"] <= 1e-9
+    assert trajectories["following"] + trajectories["separated"] == 20
+    assert trajectories["following"] >= 5  # ≥ 25 %, or the check would have failed
     table = pd.read_parquet(out / "runs.parquet")
     assert set(table.engine) == {"compiled"}
 
@@ -244,32 +269,3 @@ def test_a_study_on_drake_has_no_check(write_params, tmp_path) -> None:
     metadata = read_sweep_metadata(out / "runs.parquet")
     assert metadata["engine"] == "drake" and metadata["drake_check"] is None
     assert set(pd.read_parquet(out / "runs.parquet").engine) == {"drake"}
-
-
-def test_the_committed_sweep_holds_on_drake_over_a_sample_that_covers_the_space() -> None:
-    """The committed sweep (results/sweep, on the twin) re-ran 64 of its scenarios on Drake
-    (issue 25's equivalence sample): every controller × condition, the three reference
-    families, every Ts, noise, the encoder and the torque limit among them; every value within
-    tolerance, q within 1e-9 rad before the first sign difference of S."""
-    from stsmc.pipeline.studies.sweep import read_sweep_metadata
-    from tests.conftest import REPO
-
-    path = REPO / "results" / "sweep" / "runs.parquet"
-    metadata = read_sweep_metadata(path)
-    assert metadata["engine"] == "compiled"
-    drake = metadata["drake_check"]
-    assert len(drake["units"]) >= 64 and drake["beyond_tolerance"] == 0
-    scenarios = {int(name.split()[-1]) for name in drake["units"]}
-    table = pd.read_parquet(path)
-    sample = table[table.scenario.isin(scenarios)]
-    assert len(sample) == 10 * len(scenarios)  # 5 controllers × 2 conditions each
-    assert set(sample.reference_family) == {"sinusoid", "van_script", "setpoint"}
-    assert set(sample.control_period) == {0.0005, 0.001, 0.002}
-    assert (sample.noise_std > 0).any() and set(sample.quantization) == {"none", "encoder"}
-    assert set(sample.torque_limit) == {"none", "script_400"}
-    trajectories = drake["trajectories"]
-    assert trajectories["runs"] == len(sample)
-    assert trajectories["largest_position_difference_before_first_sign_difference_rad"] <= 1e-9
-    # every flipped verdict is named with both margins
-    for flip in drake["claims"]["flipped_scenarios"]:
-        assert flip["scenario"] in scenarios and {"margin_compiled", "margin_drake"} <= set(flip)

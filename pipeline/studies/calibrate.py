@@ -37,6 +37,7 @@ gives its cells), DIR/calibration.json, DIR/claims.json, DIR/tables/, DIR/figure
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -123,15 +124,16 @@ def calibration_scenario(params: Params, trial: int, coordinates: Mapping[str, f
 
 def evaluate_setup(params_data: dict[str, Any], source: str, trial: int,
                    coordinates: dict[str, float], provenance: dict[str, str],
-                   engine: str = DEFAULT_ENGINE) -> list[dict[str, Any]]:
+                   engine: str = DEFAULT_ENGINE, against_twin: bool = False) -> list[dict[str, Any]]:
     """The Dask task: the six paired runs of one setup on `engine` (`simulators.ENGINES`), as
-    the sweep's rows with the trial's coordinates (`u_<name>`)."""
+    the sweep's rows with the trial's coordinates (`u_<name>`); `against_twin`: see
+    `sweep.scenario_rows`."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.sweep import scenario_rows
 
     params = params_from_dict(params_data, source=source)
     rows = scenario_rows(params, calibration_scenario(params, trial, coordinates), provenance,
-                         engine=engine)
+                         engine=engine, against_twin=against_twin)
     point = {f"{COORDINATE_PREFIX}{name}": float(value) for name, value in coordinates.items()}
     return [{**row, **point} for row in rows]
 
@@ -402,6 +404,8 @@ def run_calibration(params: Params, *, out: Path, sweep_runs: Path | None, worke
             drake = session.run([u.task for u in units],
                                 total=settings.trials + settings.around + len(units))
             result_check = check.compare_units("calibration", units, drake, tolerances)
+            result_check = dataclasses.replace(result_check, trajectories=check.trajectory_summary(
+                [row for u in units for row in drake[u.task.key]]))
     if result_check is not None and result_check.failure is not None:
         raise result_check.failure
     write_tables_of_trials(out, params, trials, warm, engine=engine,

@@ -30,6 +30,7 @@ DIR/trials.parquet holds one row per evaluated run; `tuned.py` makes the claims 
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -164,10 +165,11 @@ def sampler_seed(seed: int, setup: str, controller: str, batch: int) -> int:
 
 def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, controller: str,
                    design: dict[str, Any], condition: str, engine: str = DEFAULT_ENGINE,
-                   ) -> dict[str, Any]:
+                   against_twin: bool = False) -> dict[str, Any]:
     """The Dask task: one run of `controller` in `condition` on `setup` with `design`, on
     `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every metric,
-    every gain (JSON-able; a failed run has no metrics)."""
+    every gain (JSON-able; a failed run has no metrics); `against_twin` (a Drake check's run):
+    also the twin's agreement with it (`drake_check.twin_agreement`)."""
     from stsmc.pipeline.config import params_from_dict, with_duration
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
@@ -181,11 +183,15 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
         gains = resolve_gains(run_params)
     except ParamsError as exc:
         return {"design": design, "status": "error", "message": f"{exc}"}
-    outcome, ran_on = simulate(engine, params=run_params, controller_name=controller,
-                               condition_name=condition, gains=gains, metadata={"gains": gains},
-                               true_uncertainty=False)
+    run = dict(params=run_params, controller_name=controller, condition_name=condition,
+               gains=gains, metadata={"gains": gains}, true_uncertainty=False)
+    outcome, ran_on = simulate(engine, **run)
     row: dict[str, Any] = {"design": design, "status": outcome.status, "message": outcome.message,
                            "engine": ran_on, "max_step_s": run_params.simulation.max_step, **gain_columns(gains)}
+    if against_twin:
+        from stsmc.pipeline.studies.drake_check import twin_agreement
+
+        row.update(twin_agreement(outcome, run))
     if len(outcome.log.t) >= 2:
         report = params.report
         metrics = run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
@@ -375,6 +381,8 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
             drake = {u.task.key: _checked(drake[u.task.key], u.task, store) for u in units}
             result_check = check.compare_units("tune", units, {k: [v] for k, v in drake.items()},
                                                tolerances)
+            result_check = dataclasses.replace(
+                result_check, trajectories=check.trajectory_summary(list(drake.values())))
     if result_check is not None and result_check.failure is not None:
         raise result_check.failure
     rows = _rows(searches, rule_designs, rules, certain_tasks, certain)
