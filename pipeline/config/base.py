@@ -1,5 +1,12 @@
 """What every section of the parameter file is built with: the one error, the joints' count,
-the fields' bounds (metadata `min`, `max`, `min_exclusive`, `length`) and the number check."""
+the fields' bounds (metadata `min`, `max`, `min_exclusive`, `length`), the number check, and
+`optional` for a key added after results were committed.
+
+Optional keys (`optional`): a field whose metadata holds a `neutral` value may be left out of a
+file (it then takes that value), and `Params.to_dict()` leaves it out while it holds that value.
+A file that does not use the mechanism behind the key therefore has the same canonical dict —
+the same `Params.hash()` and studies' identity hashes — as before the key existed, and a file
+that writes the neutral value explicitly loads to the same `Params` with the same hash."""
 
 from __future__ import annotations
 
@@ -25,6 +32,18 @@ def _nonneg(**extra: Any) -> dict[str, Any]:
 def vec(meta: dict[str, Any] | None = None, *, length: int = N) -> Any:
     """A list of `length` floats, each checked against `meta`'s bounds."""
     return field(metadata={"length": length, **(meta or {})})
+
+
+def optional(neutral: Any, **meta: Any) -> Any:
+    """A field that may be absent from a file: it defaults to `neutral`, the value at which its
+    mechanism does nothing, and is omitted from the canonical dict while it holds it (module
+    docstring). `meta` are its bounds, as for any field."""
+    return field(default=neutral, metadata={**meta, "neutral": neutral})
+
+
+def is_neutral(f: Any, value: Any) -> bool:
+    """Whether dataclass field `f` is an optional key at its neutral value (left out of files)."""
+    return "neutral" in f.metadata and value == f.metadata["neutral"]
 
 
 def _check_number(value: Any, key: str, meta: dict[str, Any], src: str, *, integer: bool) -> float:

@@ -7,7 +7,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from stsmc.pipeline.config.base import _nonneg, _positive, vec
+from stsmc.pipeline.config.base import N, _nonneg, _positive, optional, vec
+
+# The paper's three equations (8, 13, 24–27) each have their own sliding slope; SPEC §4 shares
+# one α, and `controllers.<name>.sliding_slope` (null: the shared one) lifts that assumption.
+OWN_SLOPE_CONTROLLERS = ("tsmc", "esmc", "hostsmc")
+
+
+def _own_slope() -> Any:
+    return optional(None, length=N, **_positive())  # 1/s, this controller's α (null: shared)
 
 
 @dataclass(frozen=True)
@@ -26,6 +34,7 @@ class BoundsConfig:
 class TsmcConfig:
     gain_margin: float = field(metadata={"min": 1.0})  # -, K_ω = margin · Γ (eq. 8: K_ω ≥ Γ)
     switching_gain: list[float] | None = vec(_nonneg())  # rad/s², explicit K_ω (null = by rule)
+    sliding_slope: list[float] | None = _own_slope()  # 1/s, TSMC's own α (null: the shared)
 
 
 @dataclass(frozen=True)
@@ -39,6 +48,7 @@ class ObserverConfig:
 class EsmcConfig:
     gain_margin: float = field(metadata={"min": 1.0})  # -, K_B = margin · δ (eq. 13: K_B ≥ ‖Δα‖)
     switching_gain: list[float] | None = vec(_nonneg())  # rad/s², explicit K_B (null = by rule)
+    sliding_slope: list[float] | None = _own_slope()  # 1/s, ESMC's own α (null: the shared)
 
 
 @dataclass(frozen=True)
@@ -47,6 +57,7 @@ class HostsmcConfig:
     gain_margin: float = field(metadata={"min": 1.0})  # -, safety factor on the rule's bounds
     root_gain: list[float] | None = vec(_nonneg())  # (rad/s)^½/s, explicit K_C (null = rule)
     integral_gain: list[float] | None = vec(_nonneg())  # rad/s³, explicit K (null = rule)
+    sliding_slope: list[float] | None = _own_slope()  # 1/s, HOSTSMC's own α (null: the shared)
 
 
 @dataclass(frozen=True)
@@ -71,7 +82,8 @@ PLUGIN_SECTIONS = "plugins"  # the field of ControllersConfig holding registered
 
 @dataclass(frozen=True)
 class ControllersConfig:
-    sliding_slope: list[float] = vec(_positive())  # 1/s, α shared by all three controllers
+    sliding_slope: list[float] = vec(_positive())  # 1/s, α shared by the sliding-mode
+    # controllers (the paper's three unless one has its own, and the boundary layer)
     torque_limit: list[float] | None = vec(_positive())  # N·m, |τ| clip (null = off, as in the paper)
     reaching_time: float | None = field(metadata=_positive())  # s, reach |S(0)| within (null = off)
     bounds: BoundsConfig
@@ -84,3 +96,9 @@ class ControllersConfig:
     # controllers.<name> of registered plugins (their own config dataclasses), written in the
     # file beside the built-ins' sections, not under this key
     plugins: dict[str, Any] = field(default_factory=dict, metadata={"extra": "controllers"})
+
+    def slope(self, controller: str) -> list[float]:
+        """α of `controller`'s surface [1/s]: its own (`controllers.<name>.sliding_slope`) or
+        the shared one."""
+        own = getattr(self, controller).sliding_slope if controller in OWN_SLOPE_CONTROLLERS else None
+        return self.sliding_slope if own is None else own

@@ -31,9 +31,9 @@ def _convert(value: Any, tp: Any, key: str, meta: dict[str, Any], src: str) -> A
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
         (inner,) = [a for a in args if a is not type(None)]
+        if value is None and not (hasattr(inner, "from_params") and meta.get("nullable")):
+            return None  # (a nullable factor's null is a value: a fixed factor, not an absent one)
         return _convert(value, inner, key, meta, src)
     if origin is Literal:
         if value not in args:
@@ -128,6 +128,9 @@ def _build(cls: type, data: Any, prefix: str, src: str, *, defaults: bool = Fals
     for name, f in fields.items():
         key = f"{prefix}.{name}" if prefix else name
         if name not in data:
+            if "neutral" in f.metadata:  # an optional key (base.optional): absent = neutral
+                kwargs[name] = f.default
+                continue
             if defaults and f.default is not dataclasses.MISSING:
                 kwargs[name] = f.default
                 continue

@@ -8,6 +8,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+from stsmc.pipeline.config.base import is_neutral
 from stsmc.pipeline.config.controllers import PLUGIN_SECTIONS, ControllersConfig
 from stsmc.pipeline.config.report import ReportConfig
 from stsmc.pipeline.config.simulation import (
@@ -35,9 +36,12 @@ class Params:
     source: str = field(default="", compare=False)  # the file it came from (for messages)
 
     def to_dict(self) -> dict[str, Any]:
-        """The parameters as the YAML file writes them (loads back to an equal Params)."""
+        """The parameters as the YAML file writes them (loads back to an equal Params); an
+        optional key at its neutral value is left out (`base.optional`), so the dict, and every
+        hash of it, is what it was before that key existed."""
         data = dataclasses.asdict(self)
         data.pop("source")
+        _drop_neutral(self, data)
         factors = self.sweep.factors
         data["sweep"]["factors"] = {name: factors.spec(name).to_json() for name in factors.names()}
         data["controllers"].update(data["controllers"].pop(PLUGIN_SECTIONS))
@@ -58,3 +62,20 @@ class Params:
 
     def replace(self, **sections: Any) -> Params:
         return dataclasses.replace(self, **sections)
+
+
+def _drop_neutral(config: Any, data: dict[str, Any]) -> None:
+    """Remove from `data` (`dataclasses.asdict(config)`) every optional key at its neutral value,
+    in every nested section."""
+    for f in dataclasses.fields(config):
+        if f.name not in data:
+            continue
+        value = getattr(config, f.name)
+        if is_neutral(f, value):
+            del data[f.name]
+        elif dataclasses.is_dataclass(value):
+            _drop_neutral(value, data[f.name])
+        elif isinstance(value, dict):  # the plugins' sections
+            for key, item in value.items():
+                if dataclasses.is_dataclass(item):
+                    _drop_neutral(item, data[f.name][key])

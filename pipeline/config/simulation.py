@@ -7,7 +7,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from stsmc.pipeline.config.base import _nonneg, _positive, vec
+from stsmc.pipeline.config.base import _nonneg, _positive, optional, vec
+
+# A first-order lag shorter than this is no lag (0): it is far below any drive's torque loop
+# (a PUMA 560 current loop: ≈ 1 kHz, T ≈ 0.16 ms) and, integrated with the plant by fixed-step
+# RK3, it needs steps of at most 1.25·T (scenarios.RK3_STABILITY_MARGIN), 8× the default 1 ms
+# steps at 0.1 ms and without bound below.
+MIN_ACTUATOR_LAG = 1.0e-4  # s
 
 
 @dataclass(frozen=True)
@@ -37,6 +43,14 @@ class SimulationConfig:
     divergence: DivergenceConfig
     measurement: MeasurementConfig
     seed: int = field(metadata={"min": 0})  # -, seeds the measurement noise (none in the paper)
+    # --- the drive between the controller's torque τ_k and the plant (SPEC §13; off in the
+    # paper's conditions, and optional keys: absent = neutral, `base.optional`). The log's τ is
+    # always the torque the controller computed; the plant is actuated by τ delayed, then lagged.
+    computation_delay: int = optional(0, min=0, max=2)  # samples: τ_k is applied from t_{k+d}
+    # on (0: over [t_k, t_k + Ts) as computed; before t_d the drive holds g₀(q(0)))
+    actuator_lag: float = optional(0.0, min=0.0, max=0.1)  # s, T of a first-order lag on the
+    # applied torque, τ_a' = (τ_delayed − τ_a)/T from τ_a(0) = g₀(q(0)); 0 = none, else ≥
+    # MIN_ACTUATOR_LAG (≤ 0.1 s: the control period's bound; slower is not a torque drive)
 
 
 @dataclass(frozen=True)

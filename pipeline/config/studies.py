@@ -50,6 +50,13 @@ class FactorSpec:
             return self.high
         return max(self.values)
 
+    @property
+    def smallest(self) -> Any:
+        """The smallest value the factor can take (numbers only)."""
+        if self.distribution in ("uniform", "log_uniform"):
+            return self.low
+        return min(self.values)
+
     def to_json(self) -> Any:
         if self.distribution == "fixed":
             return self.values[0]
@@ -80,12 +87,15 @@ class FactorSpec:
                 raise ParamsError(f"{src}: {key}.values has repeated entries: {values!r}")
             return cls("choice", values=tuple(
                 cls._value(v, f"{key}.values[{i}]", meta, src) for i, v in enumerate(values)))
-        if "choices" in meta:
+        if "choices" in meta or meta.get("integer"):
             raise ParamsError(f"{src}: {key} takes a fixed value or a choice, not a {distribution} range")
         if set(data) != {"distribution", "low", "high"}:
             raise ParamsError(f"{src}: {key}: a {distribution} range takes exactly 'low' and 'high'")
         low = cls._value(data["low"], f"{key}.low", meta, src)
         high = cls._value(data["high"], f"{key}.high", meta, src)
+        if low is None or high is None:
+            raise ParamsError(f"{src}: {key}: a {distribution} range takes numbers (null only as "
+                              "a fixed value or in a choice)")
         if not low < high:
             raise ParamsError(f"{src}: {key}: the range is empty or inverted (low {low:g} must be "
                               f"< high {high:g}; for one value write it without a distribution)")
@@ -104,11 +114,18 @@ class FactorSpec:
             if value not in choices:
                 raise ParamsError(f"{src}: {key} must be one of: {', '.join(choices)}; got {value!r}")
             return value
-        return _check_number(value, key, meta, src, integer=False)
+        return _check_number(value, key, meta, src, integer=bool(meta.get("integer")))
 
 
 def factor(**meta: Any) -> Any:
     return field(metadata=meta)
+
+
+def optional_factor(**meta: Any) -> Any:
+    """A factor added after the committed studies: absent from a file, it is None and is no
+    factor at all (not in `FactorsConfig.names()`, the canonical dict or any hash), and the
+    scenario keeps the parameter file's own value of what it would set."""
+    return field(default=None, metadata={**meta, "neutral": None})
 
 
 REFERENCE_FAMILIES = ("sinusoid", "van_script", "setpoint")
@@ -150,14 +167,29 @@ class FactorsConfig:
     computed_torque_bandwidth: FactorSpec = factor(**_positive(max=1000.0))  # rad/s, ω (SPEC §11)
     boundary_layer_gain_margin: FactorSpec = factor(min=1.0, max=1000.0)  # -, K_ω = m·Γ
     boundary_layer_width: FactorSpec = factor(**_positive(max=1.0e6))  # -, φ = w·K_ω·Ts
+    # --- the mechanisms of SPEC §13, optional (`optional_factor`: absent = no factor, the
+    # parameter file's own value). Setup factors:
+    duration: FactorSpec | None = optional_factor(**_positive(max=3600.0))  # s, simulated
+    # time of each run (simulation.duration; absent: sweep.duration); a run longer than
+    # controllers.bounds.horizon stretches the bounds' horizon to it, a shorter one keeps it
+    computation_delay: FactorSpec | None = optional_factor(min=0, max=2, integer=True)  # samples,
+    # simulation.computation_delay (whole samples: a fixed value or a choice)
+    actuator_lag: FactorSpec | None = optional_factor(**_nonneg(max=0.1))  # s, T of
+    # simulation.actuator_lag; a drawn T below simulation.MIN_ACTUATOR_LAG is no lag (0)
+    # design factors: each controller's own α (null: the shared `sliding_slope`)
+    tsmc_sliding_slope: FactorSpec | None = optional_factor(**_positive(max=1000.0), nullable=True)  # 1/s
+    esmc_sliding_slope: FactorSpec | None = optional_factor(**_positive(max=1000.0), nullable=True)  # 1/s
+    hostsmc_sliding_slope: FactorSpec | None = optional_factor(**_positive(max=1000.0), nullable=True)  # 1/s
     # design factors of registered plugins (their spec's design_factors), written in the file
     # beside these, not under this key
     plugin_factors: dict[str, FactorSpec] = field(default_factory=dict,
                                                   metadata={"extra": "factors"})
 
     def names(self) -> list[str]:
-        """Every factor's name, the built-in ones in the file's order, then the plugins'."""
-        return [f.name for f in dataclasses.fields(self) if f.name != PLUGIN_FACTORS] + list(
+        """Every factor's name, the built-in ones in the file's order, then the plugins'; an
+        optional factor the file leaves out (None) is not a factor."""
+        return [f.name for f in dataclasses.fields(self)
+                if f.name != PLUGIN_FACTORS and getattr(self, f.name) is not None] + list(
             self.plugin_factors)
 
     def spec(self, name: str) -> FactorSpec:
