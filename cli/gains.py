@@ -40,14 +40,21 @@ def register(app: typer.Typer) -> None:
         row("L ≥ |λ̇| [rad/s³]", resolved["bounds"]["lambda_rate"], "bounds.lambda_rate")
         row("δ ≥ |λ−λ̂| [rad/s²]", resolved["bounds"]["residual"], "bounds.residual")
         row("α [1/s]", resolved["alpha"], "alpha")
+        def own_slope(controller: str) -> None:  # controllers.<name>.sliding_slope, if given
+            if "alpha" in resolved[controller]:
+                row("own α [1/s]", resolved[controller]["alpha"], f"{controller}.alpha")
+
         typer.echo("tsmc:")
+        own_slope("tsmc")
         row("K_ω [rad/s²]", resolved["tsmc"]["switching_gain"], "tsmc.switching_gain")
         typer.echo("observer (esmc, hostsmc):")
         row("L [rad/s³]", resolved["esmc"]["observer_lipschitz"], "observer_lipschitz")
         typer.echo(f"  {'k':<24} {resolved['esmc']['observer_k']}   {rules.get('observer_k', '')}")
         typer.echo("esmc:")
+        own_slope("esmc")
         row("K_B [rad/s²]", resolved["esmc"]["switching_gain"], "esmc.switching_gain")
         typer.echo("hostsmc:")
+        own_slope("hostsmc")
         row("K_C", resolved["hostsmc"]["root_gain"], "hostsmc.root_gain")
         row("K [rad/s³]", resolved["hostsmc"]["integral_gain"], "hostsmc.integral_gain")
         typer.echo("computed_torque (K_p = ω², K_d = 2ω):")

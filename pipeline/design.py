@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import Params, ParamsError, plugin_config
+from stsmc.pipeline.config.controllers import OWN_SLOPE_CONTROLLERS
 from stsmc.pipeline.gains import (
     UncertaintyBounds,
     boundary_layer_width,
@@ -99,7 +100,12 @@ def resolve_gains(params: Params) -> dict[str, Any]:
     reference = Reference(params.reference)
     start = reference(0.0)
     # S(0) = α e(0) + (x̂₂(0) − q̇_d(0)) with x̂₂(0) = 0: the robot starts at rest.
-    initial_sliding = np.abs(np.asarray(ctl.sliding_slope) * reference.initial_error - start.v)
+    def initial_sliding_of(slope) -> np.ndarray:
+        return np.abs(np.asarray(slope) * reference.initial_error - start.v)
+
+    initial_sliding = initial_sliding_of(ctl.sliding_slope)
+    own_alpha = {name: getattr(ctl, name).sliding_slope for name in OWN_SLOPE_CONTROLLERS
+                 if getattr(ctl, name).sliding_slope is not None}
     try:
         gains = design_gains(
             bounds,
@@ -113,6 +119,8 @@ def resolve_gains(params: Params) -> dict[str, Any]:
             hostsmc_rule=ctl.hostsmc.rule,
             initial_sliding=initial_sliding if ctl.reaching_time is not None else None,
             reaching_time=ctl.reaching_time,
+            own_alpha=own_alpha,
+            own_initial_sliding={name: initial_sliding_of(slope) for name, slope in own_alpha.items()},
         )
     except ValueError as exc:
         raise ParamsError(f"{params.source}: controllers: {exc}") from None

@@ -22,7 +22,7 @@ super-twisting (eq. 22) t_r = 2|S(0)|^{1/2}/K_C, so K_C ≥ 2|S(0)|^{1/2}/t_r.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -282,10 +282,17 @@ def design_gains(
     hostsmc_rule: str = "eq27",  # "eq27" or "moreno_osorio"
     initial_sliding: float | Sequence[float] | None = None,  # |S_i(0)| for a reaching target [rad/s]
     reaching_time: float | None = None,  # t_r target for every controller [s]; None = no target
+    own_alpha: Mapping[str, Sequence[float]] | None = None,  # controller → its own α_i [1/s]
+    own_initial_sliding: Mapping[str, Sequence[float]] | None = None,  # controller → its |S_i(0)|
 ) -> dict[str, Any]:
     """All gains per controller (constructor keyword arguments, plain lists) plus the bounds and
     the rule that produced each gain. `stsmc.pipeline.controllers.make_controller(name, model,
-    gains)` takes this dict directly."""
+    gains)` takes this dict directly.
+
+    `own_alpha` gives a controller (tsmc, esmc, hostsmc) a surface slope of its own instead of
+    the shared `alpha` (SPEC §13: the paper's three equations each have one): it goes into its
+    gains as "alpha", and with a reaching target its gains are raised for its own |S(0)|
+    (`own_initial_sliding`, required then). No rule depends on α otherwise."""
     n = bounds.gamma.size
     alpha_vector = np.broadcast_to(_non_negative(alpha, "alpha α"), (n,)).astype(float)
     if np.any(alpha_vector <= 0.0):
@@ -298,6 +305,24 @@ def design_gains(
     if reaching and not (np.isfinite(reaching_time) and reaching_time > 0.0):
         raise ValueError(f"reaching_time must be > 0 s, got {reaching_time}")
     s0 = np.broadcast_to(_non_negative(initial_sliding, "initial_sliding"), (n,)) if reaching else None
+    own_alpha = dict(own_alpha or {})
+    unknown = sorted(set(own_alpha) - {"tsmc", "esmc", "hostsmc"})
+    if unknown:
+        raise ValueError(f"own_alpha: no sliding surface of its own for {unknown}")
+    own_s0 = {}
+    for controller, slope in own_alpha.items():
+        slope = np.broadcast_to(_non_negative(slope, f"{controller} alpha α"), (n,)).astype(float)
+        if np.any(slope <= 0.0):
+            raise ValueError(f"{controller} alpha must be > 0, got {slope.tolist()}")
+        own_alpha[controller] = slope
+        if reaching:
+            if own_initial_sliding is None or controller not in own_initial_sliding:
+                raise ValueError(f"a reaching target needs {controller}'s own |S(0)|")
+            own_s0[controller] = np.broadcast_to(_non_negative(
+                own_initial_sliding[controller], f"{controller} initial_sliding"), (n,))
+
+    def initial(controller: str) -> np.ndarray:  # |S(0)| of the controller's own surface
+        return own_s0.get(controller, s0)
 
     gamma, rate = bounds.gamma, bounds.lambda_rate
     observer = levant_observer_gains(rate, observer_k)
@@ -317,8 +342,8 @@ def design_gains(
     esmc_gain = esmc_switching_gain(delta, esmc_margin)
     rules["esmc.switching_gain"] = f"K_B = {esmc_margin:g}·δ (eq. 13, K_B ≥ ‖Δα‖ = δ)"
     if reaching:
-        tsmc_gain = np.maximum(tsmc_gain, gamma + s0 / reaching_time)
-        esmc_gain = np.maximum(esmc_gain, delta + s0 / reaching_time)
+        tsmc_gain = np.maximum(tsmc_gain, gamma + initial("tsmc") / reaching_time)
+        esmc_gain = np.maximum(esmc_gain, delta + initial("esmc") / reaching_time)
         rules["tsmc.switching_gain"] = (
             f"K_ω = max({tsmc_margin:g}·Γ, Γ + |S(0)|/t_r) (eq. 8/11, K_ω ≥ Γ; reach within "
             f"t_r = {reaching_time:g} s)"
@@ -343,14 +368,14 @@ def design_gains(
         rules["hostsmc.integral_gain"] = f"K = 1.1·C, {bound_text} (SPEC §4)"
         root_gain, integral_gain = moreno_osorio_gains(rate_bound)
     if reaching:
-        root_gain = np.maximum(root_gain, 2.0 * np.sqrt(s0) / reaching_time)  # eq. 22
+        root_gain = np.maximum(root_gain, 2.0 * np.sqrt(initial("hostsmc")) / reaching_time)  # eq. 22
         rules["hostsmc.root_gain"] = (
             f"max({rules['hostsmc.root_gain']}; 2|S(0)|^½/t_r, eq. 22, t_r = {reaching_time:g} s)"
         )
         if hostsmc_rule == "eq27":  # eq. 27's K bound grows with K_C: recompute it
             integral_gain = hostsmc_margin * eq27_integral_gain_bound(root_gain, delta)
 
-    return {
+    gains = {
         "alpha": alpha_vector.tolist(),
         "control_period": float(Ts),
         "tsmc": {"switching_gain": tsmc_gain.tolist()},
@@ -368,3 +393,10 @@ def design_gains(
         "bounds": {"gamma": gamma.tolist(), "lambda_rate": rate.tolist(), "residual": delta.tolist()},
         "rules": rules,
     }
+    for controller, slope in own_alpha.items():  # absent unless given: the gains of a shared α
+        gains[controller]["alpha"] = slope.tolist()  # are those of every committed run
+        rules[f"{controller}.alpha"] = (f"α of {controller}'s own surface (controllers.{controller}"
+                                        ".sliding_slope), not the shared one; not designed here")
+    if own_alpha:
+        rules["alpha"] = "α shared by the controllers without their own (SPEC §4, §13), not designed here"
+    return gains

@@ -6,6 +6,12 @@ a `Sine` source for its disturbance (−τ_d(t) as a generalized force), and one
 `LeafSystem` that calls the controller from a periodic discrete update every Ts and holds its
 torque (zero-order hold). The controller only sees the measured q and its own
 nominal model; the adapter also records the true state and λ for the log.
+
+Between the adapter and the plant's actuation input, a drive (`Actuator`, SPEC §13; absent in
+the paper's conditions) may add a computation delay of whole samples (Drake's
+`DiscreteTimeDelay`) and a first-order lag (`FirstOrderLowPassFilter`, integrated with the
+plant). The log's τ is always what the controller computed; the plant feels it delayed and
+lagged, and the log's true λ is taken at the torque the plant felt.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
-from pydrake.systems.primitives import Sine
+from pydrake.systems.primitives import DiscreteTimeDelay, FirstOrderLowPassFilter, Sine
 
 from stsmc.models.puma560 import (
     GEAR_RATIO,
@@ -31,7 +37,7 @@ from stsmc.models.puma560 import (
     output_position,
 )
 from stsmc.models.rigid_body import CompiledDynamics, KinematicTree
-from stsmc.pipeline.config import MeasurementConfig, Params, UncertaintyConfig
+from stsmc.pipeline.config import MeasurementConfig, Params, SimulationConfig, UncertaintyConfig
 from stsmc.pipeline.controllers.compiled import (
     POSITION,
     RECORD_CHANNELS,
@@ -131,13 +137,20 @@ class TrueUncertainty:
     def __init__(self, nominal: CompiledDynamics, true: CompiledDynamics, forces: JointForces):
         self.nominal, self.true, self.forces = nominal, true, forces
 
-    def __call__(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def __call__(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                 actuation: np.ndarray | None = None) -> np.ndarray:
+        """λ at the samples; `tau` is the controller's torque, `actuation` the torque the plant
+        felt there when a drive delays or lags it (`applied_torque`; None: τ itself)."""
         applied = -self.forces.friction(v) - self.forces.disturbance(t[:, None])
         true_mass, true_coriolis, true_gravity = self.true.terms_batch(q, v)
         nominal_mass, nominal_coriolis, nominal_gravity = self.nominal.terms_batch(q, v)
         mass = np.stack([true_mass, nominal_mass])
         rhs = np.stack([-(true_coriolis + true_gravity), -(nominal_coriolis + nominal_gravity)])
-        rhs += tau
+        if actuation is None:
+            rhs += tau
+        else:  # the true q̈ under the felt torque, the model's under the computed one
+            rhs[0] += actuation
+            rhs[1] += tau
         rhs[0] += applied
         accel = np.linalg.solve(mass, rhs[..., None])[..., 0]
         return accel[0] - accel[1]
@@ -154,6 +167,88 @@ def compiled_model(variation: PlantVariation | None = None) -> CompiledDynamics:
 @lru_cache(maxsize=8)  # the nominal model, and the last few true plants (λ of a run)
 def _kinematic_tree(variation: PlantVariation) -> KinematicTree:
     return KinematicTree.from_plant(build_plant(variation=variation))
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """The drive between the controller's torque τ_k and the plant's actuation input (SPEC §13;
+    none in the paper's conditions): a computation delay of whole samples, then a first-order
+    lag, both in both conditions and both unknown to the gain rules.
+
+    - delay d [samples]: τ_k, computed at t_k, acts over [t_{k+d}, t_{k+d+1}); before t_d the
+      drive holds `hold`. In Drake a `DiscreteTimeDelay(Ts, d − 1)`: at each control instant it
+      samples the adapter's held output *before* the adapter's own update there (Drake computes
+      every update of one instant from the same state), which is τ_{k−1} — one sample's delay
+      already; d − 1 more make d.
+    - lag T [s]: the felt torque τ_a follows τ_a' = (τ_delayed − τ_a)/T from τ_a(0) = `hold`, in
+      Drake a `FirstOrderLowPassFilter` whose continuous state the Simulator integrates with the
+      plant's, in the same RK3 stages.
+    - hold [N·m]: g₀(q(0)) of the nominal model, the torque the drive held the arm at rest with
+      before the run (the controller's model's; exact in the certain condition).
+    """
+
+    control_period: float  # s, Ts: the delay's sample period
+    delay: int  # samples
+    lag: float  # s, time constant; 0 = none
+    hold: np.ndarray  # (n,) N·m
+
+    @classmethod
+    def of(cls, sim: SimulationConfig, q0: np.ndarray, nominal: CompiledDynamics) -> Actuator:
+        zeros = np.zeros(NUM_JOINTS)
+        hold = nominal.inverse_dynamics(q0, zeros, zeros) if (
+            sim.computation_delay or sim.actuator_lag) else zeros
+        return cls(float(sim.control_period), int(sim.computation_delay), float(sim.actuator_lag),
+                   np.asarray(hold, dtype=float))
+
+    @property
+    def present(self) -> bool:
+        """Whether the plant feels anything but τ_k over [t_k, t_{k+1}) (no system otherwise)."""
+        return self.delay > 0 or self.lag > 0.0
+
+
+class DriveSystems:
+    """An `Actuator`'s Drake systems between `source` (the held τ) and the plant's actuation
+    input; with no delay and no lag, a plain connection (no system added)."""
+
+    def __init__(self, builder: DiagramBuilder, actuator: Actuator, source, actuation) -> None:
+        self.actuator = actuator
+        self.delay = self.lag = None
+        if actuator.delay > 0:
+            self.delay = builder.AddSystem(
+                DiscreteTimeDelay(actuator.control_period, actuator.delay - 1, NUM_JOINTS))
+            builder.Connect(source, self.delay.get_input_port())
+            source = self.delay.get_output_port()
+        if actuator.lag > 0.0:
+            self.lag = builder.AddSystem(FirstOrderLowPassFilter(actuator.lag, NUM_JOINTS))
+            builder.Connect(source, self.lag.get_input_port())
+            source = self.lag.get_output_port()
+        builder.Connect(source, actuation)
+
+    def initialize(self, context) -> None:
+        """The drive's states at t = 0: every torque it holds is `hold` (the held source's own
+        initial output, which the delay samples at t₀, is set by its owner)."""
+        hold = self.actuator.hold
+        if self.delay is not None:
+            self.delay.GetMyMutableContextFromRoot(context).SetDiscreteState(
+                np.tile(hold, self.actuator.delay))
+        if self.lag is not None:
+            self.lag.set_initial_output_value(self.lag.GetMyMutableContextFromRoot(context), hold)
+
+
+def applied_torque(tau: np.ndarray, actuation: np.ndarray | None,
+                   actuator: Actuator) -> np.ndarray | None:
+    """The torque the plant felt just after each control instant t_k, (N, n) [N·m], for the
+    true λ; None when that is τ_k itself (no drive). With a lag: its state at t_k (continuous,
+    so the reading `actuation` there); with a delay only: τ_{k−d}, `hold` before t_d."""
+    if not actuator.present:
+        return None
+    if actuator.lag > 0.0:
+        return np.array(actuation[: len(tau)])
+    d = actuator.delay
+    felt = np.empty_like(tau)
+    felt[:d] = actuator.hold
+    felt[d:] = tau[: len(tau) - d]
+    return felt
 
 
 class Measurement:
@@ -190,6 +285,10 @@ class RunOutcome:
     message: str
     simulation_time: float = float("nan")  # s, Simulator.Initialize + AdvanceTo only
     lambda_time: float = 0.0  # s, the true λ after the run
+    # (steps, n) N·m, with a drive only (`Actuator`): the plant's actuation input read at each
+    # control instant t_k before that instant's updates — a delay's output is then what acted
+    # over [t_{k−1}, t_k), a lag's is its state at t_k; NaN after the last step taken
+    actuation: np.ndarray | None = None
 
 
 def python_step(controller: Controller, run: RunBuffers, measurement: Measurement | None,
@@ -272,6 +371,8 @@ class ControllerAdapter(LeafSystem):
             self._step = python_step(controller, self.run, measurement, self.errors)
         self.has_observer = bool(getattr(controller, "has_observer", False))
         self._plant_state = None
+        self._actuation_port = self._plant_context = None
+        self.actuation: np.ndarray | None = None  # RunOutcome.actuation, if recorded
         self.count = 0  # control steps taken
         self._steps = steps
         self.failure: str | None = None
@@ -288,10 +389,22 @@ class ControllerAdapter(LeafSystem):
         lives; the input port stays declared and connected (the dependency is explicit)."""
         self._plant_state = plant_context.get_continuous_state_vector().get_value()
 
+    def record_actuation(self, plant: MultibodyPlant, plant_context) -> None:
+        """Read the plant's actuation input at every control instant, before the instant's
+        updates, into `actuation` (RunOutcome.actuation): with a drive only (≈ 2 µs a step)."""
+        self._actuation_port, self._plant_context = plant.get_actuation_input_port(), plant_context
+        self.actuation = np.full((self._steps, NUM_JOINTS), np.nan)
+
+    def hold_initially(self, context, torque: np.ndarray) -> None:
+        """The held torque before the first update (what a delay samples at t₀)."""
+        self.GetMyMutableContextFromRoot(context).SetDiscreteState(torque)
+
     def _update(self, context, discrete_state) -> EventStatus:
         k = self.count
         if k >= self._steps:  # past the requested duration: hold the last torque
             return _DID_NOTHING
+        if self._actuation_port is not None:
+            self.actuation[k] = self._actuation_port.Eval(self._plant_context)
         x = self._plant_state if self._plant_state is not None else self._state_port.Eval(context)
         ok = self._step(k, context.get_time(), x)
         self.count = k + 1
@@ -307,6 +420,7 @@ class ControllerAdapter(LeafSystem):
         see (measured: ≈ 10 MB kept per 10 s run, which a sweep's worker would accumulate)."""
         self.run = None
         self._step = self._plant_state = None
+        self._actuation_port = self._plant_context = None
 
     def _describe_failure(self, k: int) -> str:
         return describe_failure(self.run, k)
@@ -351,10 +465,12 @@ def _simulator(diagram, sim) -> Simulator:
 
 
 def build_closed_loop(builder: DiagramBuilder, *, variation: PlantVariation, forces: JointForces,
-                      torque_source) -> MultibodyPlant:
+                      torque_source, actuator: Actuator | None = None,
+                      ) -> tuple[MultibodyPlant, DriveSystems | None]:
     """The true plant driven by `torque_source` (a system whose output 0 is τ and whose
-    input 0, if any, takes the plant state), with the condition's friction and disturbance:
-    the one diagram of a run, and of its floor (`simulate_floor`)."""
+    input 0, if any, takes the plant state) through the drive `actuator` (None or neutral: τ
+    straight to the plant), with the condition's friction and disturbance: the one diagram of
+    a run, and of its floor (`simulate_floor`). Returns the plant and the drive's systems."""
     # No SceneGraph: the model has visual geometry only (no contact), and nothing here
     # draws it, so a SceneGraph would only add per-step bookkeeping (≈ 1 µs per step).
     plant = MultibodyPlant(0.0)
@@ -365,29 +481,39 @@ def build_closed_loop(builder: DiagramBuilder, *, variation: PlantVariation, for
     source = builder.AddSystem(torque_source)
     if source.num_input_ports() > 0:
         builder.Connect(plant.get_state_output_port(), source.get_input_port(0))
-    builder.Connect(source.get_output_port(0), plant.get_actuation_input_port())
+    drive = None
+    if actuator is not None and actuator.present:
+        drive = DriveSystems(builder, actuator, source.get_output_port(0),
+                             plant.get_actuation_input_port())
+    else:
+        builder.Connect(source.get_output_port(0), plant.get_actuation_input_port())
     disturbance = forces.disturbance_source()
     if disturbance is not None:
         disturbance = builder.AddSystem(disturbance)
         builder.Connect(disturbance.get_output_port(0), plant.get_applied_generalized_force_input_port())
-    return plant
+    return plant, drive
 
 
 def simulate_floor(*, params: Params, condition_name: str) -> float:
     """Wall time [s] of a run's diagram with the controller replaced by a constant torque
-    (g(q(0)) of the nominal model): the same plant, forces, integrator and duration. What a
-    run costs above it is the controller's (benchmarks/bench_run.py)."""
+    (g(q(0)) of the nominal model): the same plant, forces, drive, integrator and duration.
+    What a run costs above it is the controller's (benchmarks/bench_run.py)."""
     from pydrake.systems.primitives import ConstantVectorSource
 
     sim = params.simulation
     condition = params.conditions.get(condition_name)
     q0 = Reference(params.reference).initial_position()
-    hold = compiled_model().inverse_dynamics(q0, np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS))
+    nominal = compiled_model()
+    hold = nominal.inverse_dynamics(q0, np.zeros(NUM_JOINTS), np.zeros(NUM_JOINTS))
     builder = DiagramBuilder()
-    plant = build_closed_loop(builder, variation=plant_variation(condition),
-                              forces=JointForces(condition), torque_source=ConstantVectorSource(hold))
+    plant, drive = build_closed_loop(builder, variation=plant_variation(condition),
+                                     forces=JointForces(condition),
+                                     torque_source=ConstantVectorSource(hold),
+                                     actuator=Actuator.of(sim, q0, nominal))
     simulator = _simulator(builder.Build(), sim)
     plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), q0)
+    if drive is not None:
+        drive.initialize(simulator.get_mutable_context())
     start = time.perf_counter()
     simulator.Initialize()
     simulator.AdvanceTo(math.floor(sim.duration / sim.control_period + 1e-9) * sim.control_period)
@@ -435,8 +561,11 @@ def simulate_run(
     nominal = compiled_model()  # the controller's own model, never the true plant
     forces = JointForces(condition)
     variation = plant_variation(condition)
-    lambda_unknown = not condition.is_nominal and not true_uncertainty
     q0 = reference.initial_position()
+    actuator = Actuator.of(sim, q0, nominal)
+    # λ ≡ 0 needs the nominal plant fed the computed torque itself
+    lambda_zero = condition.is_nominal and not actuator.present
+    lambda_unknown = not lambda_zero and not true_uncertainty
     try:
         controller = make_controller(
             controller_name,
@@ -465,7 +594,8 @@ def simulate_run(
         max_torque=sim.divergence.max_torque,
         measurement=Measurement(sim.measurement, steps=steps, seed=sim.seed),
     )
-    plant = build_closed_loop(builder, variation=variation, forces=forces, torque_source=adapter)
+    plant, drive = build_closed_loop(builder, variation=variation, forces=forces,
+                                     torque_source=adapter, actuator=actuator)
     diagram = builder.Build()
     simulator = _simulator(diagram, sim)
     context = simulator.get_mutable_context()
@@ -473,6 +603,10 @@ def simulate_run(
     plant.SetPositions(plant_context, q0)
     plant.SetVelocities(plant_context, np.zeros(NUM_JOINTS))
     adapter.read_state_from(plant_context)
+    if drive is not None:
+        drive.initialize(context)
+        adapter.hold_initially(context, actuator.hold)
+        adapter.record_actuation(plant, plant_context)
 
     status, message = "ok", ""
     simulation_start = time.perf_counter()
@@ -504,9 +638,12 @@ def simulate_run(
     def uncertainty() -> TrueUncertainty:
         return TrueUncertainty(nominal, compiled_model(variation), forces)
 
+    actuation = adapter.actuation
     log, lambda_time = run_log(
-        adapter.run, n, certain=condition.is_nominal,
+        adapter.run, n, certain=lambda_zero,
         uncertainty=None if lambda_unknown else uncertainty, has_observer=adapter.has_observer,
+        actuation=None if actuation is None else applied_torque(
+            adapter.run.record[:n, TORQUE], actuation, actuator),
         metadata={
             **(metadata or {}),
             "controller": controller_name,
@@ -519,16 +656,18 @@ def simulate_run(
     adapter.release()
     wall = time.perf_counter() - start
     return RunOutcome(log=log, wall_time=wall, status=status, message=message,
-                      simulation_time=simulation_time, lambda_time=lambda_time)
+                      simulation_time=simulation_time, lambda_time=lambda_time,
+                      actuation=actuation)
 
 
 def run_log(run: RunBuffers, n: int, *, certain: bool,
             uncertainty: Callable[[], TrueUncertainty] | None, has_observer: bool,
-            metadata: dict) -> tuple[RunLog, float]:
+            metadata: dict, actuation: np.ndarray | None = None) -> tuple[RunLog, float]:
     """The `RunLog` of a run's first n recorded steps (Drake's and the compiled twin's), and
-    the time [s] its true λ took. λ ≡ 0 when `certain` (the true plant is the nominal model);
-    otherwise `uncertainty()` gives the `TrueUncertainty` to evaluate on the samples, or λ is
-    unknown (NaN) when it is None."""
+    the time [s] its true λ took. λ ≡ 0 when `certain` (the true plant is the nominal model,
+    fed the computed torque); otherwise `uncertainty()` gives the `TrueUncertainty` to evaluate
+    on the samples, or λ is unknown (NaN) when it is None. `actuation`: the torque the plant
+    felt at the samples (`applied_torque`; None: the logged τ). The log's τ is the computed one."""
     record = run.record[:n]
     t = run.times[:n].copy()
     q, qdot = record[:, POSITION].copy(), record[:, VELOCITY].copy()
@@ -540,7 +679,7 @@ def run_log(run: RunBuffers, n: int, *, certain: bool,
     elif uncertainty is None:
         lambda_true = np.full_like(q, np.nan)
     else:
-        lambda_true = uncertainty()(t, q, qdot, tau)
+        lambda_true = uncertainty()(t, q, qdot, tau, actuation)
     lambda_time = time.perf_counter() - lambda_start
     log = RunLog(
         t=t,

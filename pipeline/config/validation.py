@@ -37,6 +37,7 @@ def validate(params: Params) -> None:
             f"{src}: simulation.duration ({sim.duration:g} s) must cover at least two control "
             f"periods (simulation.control_period = {sim.control_period:g} s)"
         )
+    check_actuator(params, src)
     if params.conditions.certain.is_nominal is False:
         raise ParamsError(
             f"{src}: conditions.certain must be the nominal plant (no payload, scale 1, "
@@ -46,6 +47,30 @@ def validate(params: Params) -> None:
 
     check_reference_within_limits(params.reference, duration=sim.duration, source=src)
     validate_sweep(params)
+
+
+# Fixed-step explicit Runge–Kutta integrators, whose step a fast lag must bound
+EXPLICIT_INTEGRATORS = ("runge_kutta2", "runge_kutta3", "runge_kutta5")
+# h/T ≤ this for a lag of time constant T: half of RK3's real-axis stability limit 2.51, as for
+# the stiff friction (studies.scenarios.RK3_STABILITY_MARGIN; RK2's limit is 2, RK5's 3.2)
+LAG_STEP_RATIO = 1.25
+
+
+def check_actuator(params: Params, src: str) -> None:
+    """A lag is 0 or at least MIN_ACTUATOR_LAG, and a fixed explicit step integrates it stably."""
+    from stsmc.pipeline.config.simulation import MIN_ACTUATOR_LAG
+
+    sim = params.simulation
+    lag = sim.actuator_lag
+    if 0.0 < lag < MIN_ACTUATOR_LAG:
+        raise ParamsError(f"{src}: simulation.actuator_lag must be 0 (none) or ≥ {MIN_ACTUATOR_LAG:g} s "
+                          f"(faster than any torque drive; its integration steps would be below "
+                          f"{LAG_STEP_RATIO * MIN_ACTUATOR_LAG:g} s), got {lag!r}")
+    if lag > 0.0 and not sim.error_control and sim.integrator in EXPLICIT_INTEGRATORS \
+            and sim.max_step > LAG_STEP_RATIO * lag:
+        raise ParamsError(f"{src}: simulation.max_step ({sim.max_step:g} s) must be ≤ "
+                          f"{LAG_STEP_RATIO:g} × simulation.actuator_lag = {LAG_STEP_RATIO * lag:g} s "
+                          f"for fixed-step {sim.integrator} to integrate the lag stably")
 
 
 def validate_sweep(params: Params) -> None:
@@ -64,6 +89,16 @@ def validate_sweep(params: Params) -> None:
         if value != "none" and value not in names:
             raise ParamsError(f"{src}: sweep.factors.torque_limit: unknown set {value!r} "
                               f"(allowed: none, {', '.join(names) or 'no sets defined'})")
+    duration = sweep.factors.duration
+    if duration is not None:  # every run's steady-state window (t ≥ T₀) must hold samples
+        shortest = duration.smallest
+        period = sweep.factors.control_period.largest
+        needed = params.report.steady_state_from_s + 2 * period
+        if shortest < needed:
+            raise ParamsError(f"{src}: sweep.factors.duration: {shortest:g} s leaves fewer than "
+                              f"two samples of the largest control period ({period:g} s) after "
+                              f"report.steady_state_from_s ({params.report.steady_state_from_s:g} s);"
+                              f" the shortest run must be ≥ {needed:g} s")
     from stsmc.pipeline.studies.scenarios import check_scenario_space
 
     check_scenario_space(params, source=src)

@@ -2,8 +2,9 @@
 builds any registered controller (`registry`) from a gains dict.
 
 `make_controller(name, model, gains)` takes the dict `stsmc.pipeline.design.resolve_gains`
-returns: gains["alpha"], gains["control_period"] and gains[name] whose keys are the built-in
-controller's constructor arguments — or, for a plugin, its config (its controllers.<name>
+returns: gains["alpha"] (the shared α; a controller's own, if any, is gains[name]["alpha"]),
+gains["control_period"] and gains[name] whose keys are the built-in controller's constructor
+arguments — or, for a plugin, its config (its controllers.<name>
 section), which its spec's `build` receives as its config dataclass.
 """
 
@@ -39,12 +40,12 @@ def make_controller(
     if name == "computed_torque":  # no sliding surface: ω is its own
         return ComputedTorque(model, control_period=gains["control_period"],
                               torque_limit=torque_limit, **gains[name])
+    # the shared α unless the controller's gains hold its own (controllers.<name>.sliding_slope)
     return CONTROLLERS[name](
         model,
-        alpha=gains["alpha"],
         control_period=gains["control_period"],
         torque_limit=torque_limit,
-        **gains[name],
+        **{"alpha": gains["alpha"], **gains[name]},
     )
 
 
