@@ -14,6 +14,14 @@ What is the same, and where it comes from:
   (`controllers.compiled.control_step`: measurement noise and encoder, law, torque limit,
   observer, record row, divergence test), called at every control instant t_k with the state
   there, its τ_k held over [t_k, t_{k+1}) (zero-order hold);
+- the drive (`simulate.Actuator`, SPEC §13): a computation delay of d samples — Drake's
+  `DiscreteTimeDelay` after the adapter, which feeds the plant τ_{k−d} over [t_k, t_{k+1}) and
+  the hold torque g₀(q(0)) before t_d; here the record's past τ rows are that ring — and a
+  first-order lag of time constant T — Drake's `FirstOrderLowPassFilter`, whose state Drake's
+  RK3 integrates with the plant's; here its six states are stepped in the same RK3 stages and
+  order (`twin_loop.rk3_step_with_lag`), the plant actuated by them at every stage. The
+  actuation each engine reads at t_k (`RunOutcome.actuation`) and the λ at the felt torque
+  are the same;
 - the integrator: Drake's fixed-step RK3 (`RungeKutta3Integrator::DoStep`, Kutta's third-order
   tableau c = (0, ½, 1), a₂₁ = ½, a₃₁ = −1, a₃₂ = 2, b = (⅙, ⅔, ⅙)), written in its
   floating-point order, and the step boundaries of `IntegratorBase::IntegrateNoFurtherThanTime`
@@ -52,15 +60,17 @@ import numpy as np
 
 from stsmc.models.forward_dynamics import ForwardDynamicsWork
 from stsmc.pipeline.config import Params, ParamsError
-from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS
+from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS, TORQUE
 from stsmc.pipeline.interfaces import RunBuffers
 from stsmc.pipeline.reference import Reference
 from stsmc.pipeline.simulate import (
     NUM_JOINTS,
+    Actuator,
     JointForces,
     Measurement,
     RunOutcome,
     TrueUncertainty,
+    applied_torque,
     compiled_model,
     describe_failure,
     plant_variation,
@@ -164,6 +174,7 @@ def simulate_run_twin(
     kind, controller_gains, controller_state, nominal_tree = compiled_controller_parts(
         controller, controller_name)
     plant = nominal if condition.is_nominal else compiled_model(variation)
+    actuator = Actuator.of(sim, q0, nominal)
 
     measurement = Measurement(sim.measurement, steps=steps, seed=sim.seed)
     samples = reference(np.arange(steps) * Ts)  # as the Drake adapter computes them
@@ -181,11 +192,15 @@ def simulate_run_twin(
     has_disturbance = bool(forces.amplitude.any())  # a Sine source in Drake
     work = ForwardDynamicsWork(plant.tree).arrays()
     stages = tuple(np.empty(2 * NUM_JOINTS) for _ in range(5)) + (np.empty(NUM_JOINTS),)
+    lagged = actuator.hold.copy()  # the lag's state, from the hold torque (as in Drake)
+    lag_stages = tuple(np.empty(NUM_JOINTS) for _ in range(5))
+    actuation = np.full((steps if actuator.present else 0, NUM_JOINTS), np.nan)
     kernel_arguments = (
         kind, controller_gains, controller_state, nominal_tree, run.times, run.record,
         run.reference, run.noise, run.resolution, run.max_joint_error, run.max_torque,
         float(Ts), float(sim.max_step), plant.packed_tree, plant_forces(forces), has_friction,
-        has_disturbance, work, stages)
+        has_disturbance, work, stages, actuator.delay, actuator.hold, actuator.lag, lagged,
+        lag_stages, actuation)
 
     simulation_start = time.perf_counter()
     # in chunks of 0.5 s only to report progress, as simulate_run does: the kernel's loop
@@ -203,10 +218,13 @@ def simulate_run_twin(
         status, message = "diverged", describe_failure(run, count - 1)
 
     log, lambda_time = run_log(
-        run, count, certain=condition.is_nominal,
+        run, count, certain=condition.is_nominal and not actuator.present,
         uncertainty=(lambda: TrueUncertainty(nominal, plant, forces)) if true_uncertainty else None,
         has_observer=bool(controller.has_observer),
         metadata={**(metadata or {}), "controller": controller_name, "condition": condition_name,
-                  "duration_s": duration, "status": status, "message": message})
+                  "duration_s": duration, "status": status, "message": message},
+        actuation=applied_torque(run.record[:count, TORQUE], actuation, actuator)
+        if actuator.present else None)
     return RunOutcome(log=log, wall_time=time.perf_counter() - start, status=status,
-                      message=message, simulation_time=simulation_time, lambda_time=lambda_time)
+                      message=message, simulation_time=simulation_time, lambda_time=lambda_time,
+                      actuation=actuation if actuator.present else None)

@@ -92,18 +92,72 @@ def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, 
 
 
 @njit(cache=True)
+def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, has_disturbance,
+                      work, stages, lag_stages):
+    """`rk3_step` of the plant and a first-order lag on its torque together, as Drake's RK3 steps
+    the diagram's whole continuous state (the plant's and the `FirstOrderLowPassFilter`'s, in
+    the same stages and the same element-wise order): the plant is actuated by the lag's state
+    `lagged` at each stage, whose derivative is Drake's (u − z)/T with u = `tau`, held."""
+    x0, xs, d0, da, db, generalized_force = stages
+    z0, zs, e0, ea, eb = lag_stages
+    m = lagged.shape[0]
+    plant_derivative_into(t0, x, lagged, plant, forces, has_friction, has_disturbance, work,
+                          generalized_force, d0)
+    for i in range(m):
+        e0[i] = (tau[i] - lagged[i]) / lag
+    half = h / 2
+    for i in range(x.shape[0]):
+        x0[i] = x[i]
+        xs[i] = x[i] + half * d0[i]
+    for i in range(m):
+        z0[i] = lagged[i]
+        zs[i] = lagged[i] + half * e0[i]
+    plant_derivative_into(t0 + half, xs, zs, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, da)
+    for i in range(m):
+        ea[i] = (tau[i] - zs[i]) / lag
+    twice = 2 * h
+    for i in range(x.shape[0]):
+        xs[i] = x0[i] + (-h) * d0[i]
+        xs[i] = xs[i] + twice * da[i]
+    for i in range(m):
+        zs[i] = z0[i] + (-h) * e0[i]
+        zs[i] = zs[i] + twice * ea[i]
+    plant_derivative_into(t0 + h, xs, zs, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, db)
+    for i in range(m):
+        eb[i] = (tau[i] - zs[i]) / lag
+    h6 = h / 6.0
+    four_h6 = 4 * h6
+    for i in range(x.shape[0]):
+        x[i] = x0[i] + h6 * d0[i]
+        x[i] = x[i] + four_h6 * da[i]
+        x[i] = x[i] + h6 * db[i]
+    for i in range(m):
+        lagged[i] = z0[i] + h6 * e0[i]
+        lagged[i] = lagged[i] + four_h6 * ea[i]
+        lagged[i] = lagged[i] + h6 * eb[i]
+
+
+@njit(cache=True)
 def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
-                             has_friction, has_disturbance, work, stages):
+                             has_friction, has_disturbance, work, stages, lag, lagged,
+                             lag_stages):
     """Integrate x from control instant t to the next one with τ held, in Drake's fixed steps
     (`IntegrateNoFurtherThanTime`: max_step unless the next event is within 1.01·max_step, then
-    the step ends on it); returns the time reached (exactly the next instant)."""
+    the step ends on it); returns the time reached (exactly the next instant). With a lag
+    (`lag` > 0 [s]) τ drives its state `lagged`, which drives the plant (`rk3_step_with_lag`)."""
     while True:
         event = next_sample_time(t, control_period)
         target = event
         if t + max_step * STRETCH_FACTOR < event:
             target = t + max_step
-        rk3_step(t, target - t, x, tau, plant, forces, has_friction, has_disturbance, work,
-                 stages)
+        if lag > 0.0:
+            rk3_step_with_lag(t, target - t, x, lagged, tau, lag, plant, forces, has_friction,
+                              has_disturbance, work, stages, lag_stages)
+        else:
+            rk3_step(t, target - t, x, tau, plant, forces, has_friction, has_disturbance, work,
+                     stages)
         t = target  # Drake sets the context's time to the target, not t + h
         if target == event:
             return t
@@ -112,19 +166,36 @@ def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
 @njit(cache=True)
 def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, record, reference,
                 noise, resolution, max_joint_error, max_torque, control_period, max_step,
-                plant_tree, forces, has_friction, has_disturbance, work, stages):
+                plant_tree, forces, has_friction, has_disturbance, work, stages, delay, hold,
+                lag, lagged, lag_stages, actuation):
     """Control steps first … last−1 from the state x at time t (the instant of step `first`):
     at each, the controller's compiled step, then the plant to the next instant under its τ.
     Returns (steps taken so far, time reached, ok); ok is False when step k diverged, which
     stops the run there with k + 1 recorded steps, as the Drake adapter's termination does.
     `plant_tree` is packed (`KinematicTree.packed`); the kernels below take it unpacked, once
-    here rather than at every derivative (≈ 0.5 µs each)."""
+    here rather than at every derivative (≈ 0.5 µs each).
+
+    The drive (`simulate.Actuator`): over [t_k, t_{k+1}) the plant is fed τ_{k−delay} (the
+    record's rows are the ring of the last held torques; `hold` before t_delay), through the
+    lag's state `lagged` when `lag` > 0 [s]. `actuation` (steps, n), or (0, n) for no drive,
+    gets at each t_k what the Drake run reads there before its updates: the lag's state, or the
+    torque held over [t_{k−1}, t_k)."""
     plant = unpack_tree(plant_tree, x.shape[0] // 2)
     for k in range(first, last):
+        if actuation.shape[0] > 0:
+            if lag > 0.0:
+                actuation[k] = lagged
+            elif k - 1 < delay:
+                actuation[k] = hold
+            else:
+                actuation[k] = record[k - 1 - delay, TORQUE]
         if not control_step(kind, k, x, times, t, record, reference, noise, resolution, gains,
                             state, nominal_tree, max_joint_error, max_torque):
             return k + 1, t, False
-        t = integrate_to_next_sample(t, x, record[k, TORQUE], control_period, max_step,
-                                     plant, forces, has_friction, has_disturbance, work,
-                                     stages)
+        held = record[k, TORQUE]
+        if delay > 0:
+            held = hold if k < delay else record[k - delay, TORQUE]
+        t = integrate_to_next_sample(t, x, held, control_period, max_step, plant, forces,
+                                     has_friction, has_disturbance, work, stages, lag, lagged,
+                                     lag_stages)
     return last, t, True
