@@ -244,13 +244,23 @@ DESIGN_FACTORS = {
     "computed_torque_bandwidth": ("computed_torque", "bandwidth"),
     "boundary_layer_gain_margin": ("boundary_layer", "gain_margin"),
     "boundary_layer_width": ("boundary_layer", "layer_width"),
+    # optional (SPEC §13): a controller's own α, null for the shared one
+    "tsmc_sliding_slope": ("tsmc", "sliding_slope"),
+    "esmc_sliding_slope": ("esmc", "sliding_slope"),
+    "hostsmc_sliding_slope": ("hostsmc", "sliding_slope"),
 }
-PER_JOINT_FACTORS = ("sliding_slope", "computed_torque_bandwidth")  # one value for every joint
+OWN_SLOPE_FACTORS = {"tsmc": "tsmc_sliding_slope", "esmc": "esmc_sliding_slope",
+                     "hostsmc": "hostsmc_sliding_slope"}
+PER_JOINT_FACTORS = ("sliding_slope", "computed_torque_bandwidth",
+                     *OWN_SLOPE_FACTORS.values())  # one value for every joint (or null)
+# Each controller's design factors; one the file leaves out (an optional factor, a plugin's)
+# is skipped by whoever searches them (`present_design_factors`).
 CONTROLLER_DESIGN_FACTORS = {
-    "tsmc": ("sliding_slope", "gamma_margin", "tsmc_gain_margin"),
-    "esmc": ("sliding_slope", "rate_margin", "observer_accuracy", "esmc_gain_margin"),
+    "tsmc": ("sliding_slope", "gamma_margin", "tsmc_gain_margin", "tsmc_sliding_slope"),
+    "esmc": ("sliding_slope", "rate_margin", "observer_accuracy", "esmc_gain_margin",
+             "esmc_sliding_slope"),
     "hostsmc": ("sliding_slope", "rate_margin", "observer_accuracy", "hostsmc_gain_margin",
-                "hostsmc_rule"),
+                "hostsmc_rule", "hostsmc_sliding_slope"),
     "computed_torque": ("computed_torque_bandwidth",),
     "boundary_layer": ("sliding_slope", "gamma_margin", "boundary_layer_gain_margin",
                        "boundary_layer_width"),
@@ -275,13 +285,25 @@ def controller_design_factors(controller: str) -> tuple[str, ...]:
     return tuple(get_spec(controller).design_factors)
 
 
+def present_design_factors(controller: str, factors: FactorsConfig) -> tuple[str, ...]:
+    """The controller's design factors for a study of `factors`: without its own α when the
+    file leaves that optional factor out, and without the shared α when its own is a factor
+    that is never null (the shared one then cannot move its runs)."""
+    own = OWN_SLOPE_FACTORS.get(controller)
+    names = [n for n in controller_design_factors(controller)
+             if n != own or n in factors.names()]
+    if own in names and "sliding_slope" in names and None not in factors.spec(own).values:
+        names.remove("sliding_slope")
+    return tuple(names)
+
+
 def apply_design(controllers: dict[str, Any], values: dict[str, Any]) -> None:
     """Set the `controllers` keys (a parameter dict's section) of the design factors in `values`."""
     for name, path in design_factor_paths().items():
         if name not in values:
             continue
         value = values[name]
-        if name in PER_JOINT_FACTORS:
+        if name in PER_JOINT_FACTORS and value is not None:  # null: a controller's shared α
             value = [float(value)] * 6
         section = controllers
         for key in path[:-1]:
@@ -335,10 +357,43 @@ def setup_scenario(params: Params, index: int, values: dict[str, Any], *, signs:
     limits = {s.name: s.limits for s in sweep.torque_limit_sets}
     data["controllers"]["torque_limit"] = limits.get(values["torque_limit"])
     apply_design(data["controllers"], values)
+    values = apply_mechanisms(data, values)
     source = f"{params.source or '<params>'} scenario {index}"
     scenario_params = params_from_dict(data, source=source)
     stiffness = friction_stiffness(scenario_params)
-    if stiffness * params.simulation.max_step > RK3_STABILITY_MARGIN:
+    if stiffness * simulation["max_step"] > RK3_STABILITY_MARGIN:
         simulation["max_step"] = RK3_STABILITY_MARGIN / stiffness
         scenario_params = params_from_dict(data, source=source)
     return Scenario(index=index, seed=noise_seed, factors=values, params=scenario_params)
+
+
+def apply_mechanisms(data: dict[str, Any], values: dict[str, Any]) -> dict[str, Any]:
+    """The optional setup factors of SPEC §13 that `values` has, into a parameter dict
+    (`simulation`, the bounds' horizon); returns `values` with each as simulated.
+
+    - duration: simulation.duration; a run longer than controllers.bounds.horizon stretches
+      the horizon to it, so the gains' bounds cover λ over the whole run (a shorter run keeps
+      the horizon: its gains are those of the longer run it is part of);
+    - computation_delay: simulation.computation_delay;
+    - actuator_lag: simulation.actuator_lag, a drawn T below MIN_ACTUATOR_LAG as 0 (no lag),
+      and max_step at most 1.25·T, half of RK3's stability limit for the lag's pole −1/T (the
+      same margin as for the stiff friction, which `setup_scenario` applies after this)."""
+    from stsmc.pipeline.config.simulation import MIN_ACTUATOR_LAG
+    from stsmc.pipeline.config.validation import LAG_STEP_RATIO
+
+    simulation = data["simulation"]
+    if "duration" in values:
+        simulation["duration"] = float(values["duration"])
+        bounds = data["controllers"]["bounds"]
+        bounds["horizon"] = max(bounds["horizon"], simulation["duration"])
+    if "computation_delay" in values:
+        simulation["computation_delay"] = int(values["computation_delay"])
+    if "actuator_lag" in values:
+        lag = float(values["actuator_lag"])
+        if lag < MIN_ACTUATOR_LAG:
+            lag = 0.0
+            values = {**values, "actuator_lag": lag}
+        simulation["actuator_lag"] = lag
+        if lag > 0.0:
+            simulation["max_step"] = min(simulation["max_step"], LAG_STEP_RATIO * lag)
+    return values

@@ -88,8 +88,10 @@ def setup_params(params: Params, name: str) -> Params:
         return params
     data = scenario(params, int(name)).params.to_dict()
     torque_limit = data["controllers"]["torque_limit"]  # a setup factor, the rest is design
+    horizon = data["controllers"]["bounds"]["horizon"]  # follows a duration factor's run
     data["controllers"] = params.to_dict()["controllers"]
     data["controllers"]["torque_limit"] = torque_limit
+    data["controllers"]["bounds"]["horizon"] = horizon
     return params_from_dict(data, source=f"{params.source or '<params>'} setup {name}")
 
 
@@ -110,12 +112,12 @@ def search_space(params: Params, controller: str) -> tuple[dict[str, Any], dict[
     """(Optuna distributions of the controller's varying design factors, its fixed ones)."""
     from optuna.distributions import CategoricalDistribution, FloatDistribution
 
-    from stsmc.pipeline.studies.scenarios import controller_design_factors
+    from stsmc.pipeline.studies.scenarios import controller_design_factors, present_design_factors
 
     varying, fixed = {}, {}
     factors = params.sweep.factors
     names = controller_design_factors(controller)
-    for name in names:
+    for name in present_design_factors(controller, factors):
         if name not in factors.names():  # a plugin's factor left out of the file: its config's
             continue
         spec = factors.spec(name)
@@ -136,19 +138,22 @@ def rule_design(params: Params, controller: str) -> dict[str, Any]:
     """The controller's design factors as the parameter file sets them (its rule point)."""
     from stsmc.pipeline.design import controllers_section
     from stsmc.pipeline.studies.scenarios import (
+        OWN_SLOPE_FACTORS,
         PER_JOINT_FACTORS,
-        controller_design_factors,
         design_factor_paths,
+        present_design_factors,
     )
 
     data = controllers_section(params)
     paths = design_factor_paths()
     values = {}
-    for name in controller_design_factors(controller):
+    for name in present_design_factors(controller, params.sweep.factors):
         section = data
-        for key in paths[name]:
+        for key in paths[name][:-1]:
             section = section[key]
-        values[name] = section[0] if name in PER_JOINT_FACTORS else section
+        last = paths[name][-1]  # an optional key at its neutral value is not in the dict
+        section = section[last] if last in section or name not in OWN_SLOPE_FACTORS.values() else None
+        values[name] = section[0] if name in PER_JOINT_FACTORS and section is not None else section
     return values
 
 
@@ -173,8 +178,9 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
 
     params = params_from_dict(params_data, source=source)
     try:
-        run_params = with_duration(with_design(setup_params(params, setup), design),
-                                   params.tune.duration)
+        run_params = with_design(setup_params(params, setup), design)
+        if setup == DEFAULT_SETUP or "duration" not in params.sweep.factors.names():
+            run_params = with_duration(run_params, params.tune.duration)  # else the setup's
         gains = resolve_gains(run_params)
     except ParamsError as exc:
         return {"design": design, "status": "error", "message": f"{exc}"}
