@@ -200,3 +200,81 @@ def test_control_instants_are_drakes() -> None:
     assert next_sample_time(0.0, 0.001) == 0.001
     assert next_sample_time(0.0007, 0.001) == 0.001
     assert next_sample_time(3 * 0.001, 0.001) == 4 * 0.001
+
+
+# --- the mechanisms of SPEC §13: the drive, the control period, each controller's α, the run's
+# length. Short runs (1 s; the duration factor's 2 s): a mechanism acts from the first sample,
+# and no case here has a sign difference of S within it on this machine (measured), so q is
+# compared over the whole run; the test asks for at least the first half, or the comparison of
+# q would prove little. Drake ≈ 0.2 s and the twin ≈ 0.04 s per case here.
+
+OWN_SLOPES = {"controllers.tsmc.sliding_slope": [3.0] * 6,  # shared α stays 10 1/s
+              "controllers.esmc.sliding_slope": [0.1] * 6,  # the widened space's slowest
+              "controllers.hostsmc.sliding_slope": [30.0] * 6}
+MECHANISM_CASES = {
+    "delay of 1 sample": ({"simulation.computation_delay": 1}, "hostsmc", "uncertain"),
+    "delay of 2 samples": ({"simulation.computation_delay": 2}, "esmc", "certain"),
+    "lag of 5 ms": ({"simulation.actuator_lag": 0.005}, "hostsmc", "uncertain"),
+    "lag of 20 ms": ({"simulation.actuator_lag": 0.02}, "tsmc", "certain"),
+    "Ts = 10 ms": ({"simulation.control_period": 0.01}, "esmc", "uncertain"),
+    # a Simulink-like fixed step with everything at its widest: 20 integration steps a sample,
+    # the delay's buffer and the lag's states over them
+    "Ts = 20 ms, delay 2, lag 20 ms, α = 2": ({
+        "simulation.control_period": 0.02, "simulation.computation_delay": 2,
+        "simulation.actuator_lag": 0.02, "controllers.sliding_slope": [2.0] * 6},
+        "hostsmc", "uncertain"),
+    "own α: TSMC": (OWN_SLOPES, "tsmc", "certain"),
+    "own α: ESMC": (OWN_SLOPES, "esmc", "uncertain"),
+    "own α: HOSTSMC": (OWN_SLOPES, "hostsmc", "uncertain"),
+}
+
+
+def assert_actuation_matches(drake, twin) -> None:
+    """The felt torque each engine reads at t_k agrees as the computed torques do: it is those
+    torques delayed, and the lag's RK3 step (amplification R ∈ (0, 1) for h/T ≤ 1.25) makes its
+    state a convex combination of them and the hold torque, so the engines' difference in it is
+    at most their largest difference in τ, plus the lag step's own round-off (≤ 1e-15 of the
+    peak torque: a few ulps per step; 1e-12 of it leaves a margin of 1000)."""
+    if drake.actuation is None:
+        assert twin.actuation is None
+        return
+    first = first_sign_difference(drake, twin)
+    assert drake.actuation.shape == twin.actuation.shape
+    assert np.isfinite(drake.actuation).all() and np.isfinite(twin.actuation).all()
+    tau_gap = np.abs(twin.log.tau[:first] - drake.log.tau[:first]).max()
+    gap = np.abs(twin.actuation[:first] - drake.actuation[:first]).max()
+    assert gap <= tau_gap + 1e-12 * np.abs(drake.log.tau).max(), (gap, tau_gap)
+
+
+@pytest.mark.parametrize("case", list(MECHANISM_CASES))
+def test_the_twin_reproduces_the_mechanisms(params, case) -> None:
+    overrides, controller, condition = MECHANISM_CASES[case]
+    changed = with_values(params, {"simulation.duration": 1.0, **overrides}, "test")
+    gains = resolve_gains(changed)
+    drake, twin = both_engines(changed, gains, controller, condition)
+    assert first_sign_difference(drake, twin) > len(drake.log.t) // 2  # see above
+    assert_twin_matches(changed, drake, twin, controller, condition)
+    assert_actuation_matches(drake, twin)
+
+
+def test_the_twin_reproduces_a_2_s_scenario_of_the_duration_factor(params) -> None:
+    """`sweep.factors.duration` sets a scenario's run length: 2 s (the widened space's shortest),
+    the bounds' horizon kept at 10 s (a shorter run keeps the gains of the longer one), and its
+    steady-state window t ≥ 1 s filled (the steady-state metrics exist)."""
+    from stsmc.pipeline.config import params_from_dict
+    from stsmc.pipeline.studies.scenarios import scenario
+
+    data = params.to_dict()
+    data["sweep"]["factors"]["duration"] = 2.0
+    setup = scenario(params_from_dict(data, source="test"), 0).params
+    assert setup.simulation.duration == 2.0
+    assert setup.controllers.bounds.horizon == params.controllers.bounds.horizon
+    gains = resolve_gains(setup)
+    drake, twin = both_engines(setup, gains, "hostsmc", "uncertain")
+    assert len(drake.log.t) == round(2.0 / setup.simulation.control_period)
+    assert_twin_matches(setup, drake, twin, "hostsmc", "uncertain")
+    report = params.report
+    metrics = run_metrics(drake.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
+                          reaching_band=report.reaching_band,
+                          steady_state_from_s=report.steady_state_from_s)
+    assert np.isfinite(metrics["rms_error_steady_m"])
