@@ -331,6 +331,14 @@ def test_the_tune_search_takes_a_controller_s_own_slope(params, raw) -> None:
     from stsmc.pipeline.studies.scenarios import apply_design, present_design_factors
     from stsmc.pipeline.studies.tune import rule_design, search_space
 
+    import pandas as pd
+
+    trials = pd.read_parquet(RESULTS / "tune" / "trials.parquet")
+    for controller, rows in trials.groupby("controller"):  # what the committed tune searched
+        searched = {c.removeprefix("design_") for c in rows.columns
+                    if c.startswith("design_") and rows[c].notna().any()}
+        assert set(present_design_factors(controller, params.sweep.factors)) == searched
+        assert set(rule_design(params, controller)) == searched
     assert "tsmc_sliding_slope" not in search_space(params, "tsmc")[0]
     own = params_from_dict(with_factors(raw, {
         "tsmc_sliding_slope": {"distribution": "log_uniform", "low": 0.1, "high": 50.0},
