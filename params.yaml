@@ -30,6 +30,9 @@ simulation:
     quantization: none    # none, or encoder: q_i rounded to 2π/(encoder_counts·|G_i|) (G: gear ratio)
     encoder_counts: 1000  # counts per motor revolution: the PUMA 560's incremental encoders (SPEC §7)
   seed: 0                 # -, seeds the measurement noise (none in the paper's conditions)
+  # Optional, off here (SPEC §13; absent = the neutral value, which leaves every hash as it was):
+  # computation_delay: 0  # samples (0–2), τ_k applied over [t_{k+d}, t_{k+d+1}) (Drake DiscreteTimeDelay)
+  # actuator_lag: 0.0     # s, first-order lag on the applied torque: 0, or 1e-4–0.1 with max_step ≤ 1.25·lag
 
 reference:
   # q_d,i(t) = offset_i + amplitude_i sin(2π frequency_i t + phase_i): smooth (C∞), analytic
@@ -74,6 +77,7 @@ conditions:
 
 controllers:
   sliding_slope: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]   # 1/s, α in S = α e + ė, shared by all three
+  # (optional, SPEC §13: controllers.tsmc / esmc / hostsmc.sliding_slope [1/s] give one its own α; null = this)
   torque_limit: null          # N·m per joint; null = no saturation (the paper's conditions)
   reaching_time: null         # s; null = the paper's rules only. A number raises every switching
                               # gain so |S(0)| is reached within it (same target for all three)
@@ -180,6 +184,10 @@ sweep:
     computed_torque_bandwidth: {distribution: log_uniform, low: 2.0, high: 50.0}   # rad/s, ω (α's range)
     boundary_layer_gain_margin: {distribution: uniform, low: 1.0, high: 5.0}       # -, K_ω = m·Γ (TSMC's range)
     boundary_layer_width: {distribution: log_uniform, low: 1.0, high: 100.0}       # -, φ = w·K_ω·Ts
+    # optional factors (SPEC §13), none in this committed space (absent: the file's own value):
+    # duration (s, simulation.duration), computation_delay (samples: a value or a choice),
+    # actuator_lag (s; a draw below 1e-4 is no lag), tsmc_sliding_slope / esmc_sliding_slope /
+    # hostsmc_sliding_slope (1/s, a controller's own α; null = sliding_slope above)
 
 tune:
   # `stsmc tune` (SPEC §9): is it the controller or the tuning? For each setup, each controller's
