@@ -328,10 +328,10 @@ def test_a_lag_drawn_below_the_floor_is_no_lag(params, raw) -> None:
 def test_the_tune_search_takes_a_controller_s_own_slope(params, raw) -> None:
     """Absent, nothing changes; present and never null, it replaces the shared α for that
     controller (which then cannot move its runs); present with null among its values, both."""
+    import pandas as pd
+
     from stsmc.pipeline.studies.scenarios import apply_design, present_design_factors
     from stsmc.pipeline.studies.tune import rule_design, search_space
-
-    import pandas as pd
 
     trials = pd.read_parquet(RESULTS / "tune" / "trials.parquet")
     for controller, rows in trials.groupby("controller"):  # what the committed tune searched
@@ -410,3 +410,14 @@ def test_the_command_line_refuses_them_in_one_line_with_exit_2(raw, tmp_path, ed
     assert "Traceback" not in result.output
     assert len(result.output.strip().splitlines()) == 1, result.output
     assert str(path) in result.output
+
+
+def test_the_claims_read_a_null_choice_back_from_the_table() -> None:
+    """A choice with null (a controller's own α left to the shared one) comes back from Parquet
+    as None or NaN; "what decides a claim" bins it as the choice's null value."""
+    from stsmc.pipeline.studies.factors import _choice_index
+
+    values = [None, 1.0, 5.0]
+    assert [_choice_index(values, v) for v in (None, float("nan"), 1.0, 5.0)] == [0, 0, 1, 2]
+    with pytest.raises(ValueError):
+        _choice_index([1.0, 5.0], float("nan"))  # no null among the values: a foreign table

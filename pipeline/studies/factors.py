@@ -35,6 +35,7 @@ judged conservatively.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cache
@@ -185,6 +186,14 @@ def above_floor(effect: FactorEffect, floor: FactorEffect | None) -> bool:
     return floor is None or floor.pawn_median is None or effect.pawn_median > floor.pawn_median
 
 
+def _choice_index(values: list[Any], value: Any) -> int:
+    """The index of a table's value among a choice's values; a null value (a controller's own α
+    left to the shared one) reads back from Parquet as None or NaN."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return values.index(None)
+    return values.index(value)
+
+
 def factor_effects(
     result: ClaimResult, columns: Mapping[str, Mapping[int, Any]], specs: Mapping[str, Any]
 ) -> list[FactorEffect]:
@@ -197,7 +206,7 @@ def factor_effects(
             continue
         if is_categorical(spec):
             values = list(spec["values"])
-            x = np.array([values.index(columns[name][i]) for i in usable])
+            x = np.array([_choice_index(values, columns[name][i]) for i in usable])
             effects.append(_categorical_effect(name, x, y, values))
         else:
             x = np.array([float(columns[name][i]) for i in usable])
