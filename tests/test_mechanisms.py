@@ -267,6 +267,26 @@ def test_each_controller_s_surface_uses_its_own_slope(params) -> None:
         np.testing.assert_allclose(log.sliding, expected, rtol=0, atol=1e-12)
 
 
+def test_a_reaching_target_raises_each_gain_for_its_own_surface(params) -> None:
+    """With a reaching time t_r, K_ω = max(m·Γ, Γ + |S(0)|/t_r) (and K_B likewise with δ) where
+    S(0) = α e(0) − q̇_d(0) is the controller's own surface's: by hand from the bounds."""
+    from stsmc.pipeline.reference import Reference
+
+    changed = with_values(params, {"controllers.reaching_time": 0.05,
+                                   "controllers.tsmc.sliding_slope": [30.0] * 6}, "test")
+    gains = resolve_gains(changed)
+    reference = Reference(changed.reference)
+    start = reference(0.0)
+    gamma, delta = np.array(gains["bounds"]["gamma"]), np.array(gains["bounds"]["residual"])
+    for controller, slope, bound, margin in (
+            ("tsmc", 30.0, gamma, changed.controllers.tsmc.gain_margin),
+            ("esmc", 10.0, delta, changed.controllers.esmc.gain_margin)):
+        s0 = np.abs(slope * np.asarray(reference.initial_error) - start.v)
+        expected = np.maximum(margin * bound, bound + s0 / 0.05)
+        np.testing.assert_allclose(gains[controller]["switching_gain"], expected, rtol=1e-12)
+    assert gains["tsmc"]["alpha"] == [30.0] * 6 and "alpha" not in gains["esmc"]
+
+
 def test_slow_slopes_and_simulink_steps_design_finite_gains(params) -> None:
     """α = 0.1 1/s and Ts = 20 ms, with the reaching-time rule: every gain finite and positive;
     the rule raises K for the smaller |S(0)| of the slower surface no more than for α = 10."""
