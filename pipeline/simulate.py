@@ -140,7 +140,7 @@ class TrueUncertainty:
     def __call__(self, t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                  actuation: np.ndarray | None = None) -> np.ndarray:
         """λ at the samples; `tau` is the controller's torque, `actuation` the torque the plant
-        felt there when a drive delays or lags it (`applied_torque`; None: τ itself)."""
+        felt there when a drive delays or lags it (`felt_torque`; None: τ itself)."""
         applied = -self.forces.friction(v) - self.forces.disturbance(t[:, None])
         true_mass, true_coriolis, true_gravity = self.true.terms_batch(q, v)
         nominal_mass, nominal_coriolis, nominal_gravity = self.nominal.terms_batch(q, v)
@@ -235,7 +235,7 @@ class DriveSystems:
             self.lag.set_initial_output_value(self.lag.GetMyMutableContextFromRoot(context), hold)
 
 
-def applied_torque(tau: np.ndarray, actuation: np.ndarray | None,
+def felt_torque(tau: np.ndarray, actuation: np.ndarray | None,
                    actuator: Actuator) -> np.ndarray | None:
     """The torque the plant felt just after each control instant t_k, (N, n) [N·m], for the
     true λ; None when that is τ_k itself (no drive). With a lag: its state at t_k (continuous,
@@ -642,7 +642,7 @@ def simulate_run(
     log, lambda_time = run_log(
         adapter.run, n, certain=lambda_zero,
         uncertainty=None if lambda_unknown else uncertainty, has_observer=adapter.has_observer,
-        actuation=None if actuation is None else applied_torque(
+        actuation=None if actuation is None else felt_torque(
             adapter.run.record[:n, TORQUE], actuation, actuator),
         metadata={
             **(metadata or {}),
@@ -667,7 +667,7 @@ def run_log(run: RunBuffers, n: int, *, certain: bool,
     the time [s] its true λ took. λ ≡ 0 when `certain` (the true plant is the nominal model,
     fed the computed torque); otherwise `uncertainty()` gives the `TrueUncertainty` to evaluate
     on the samples, or λ is unknown (NaN) when it is None. `actuation`: the torque the plant
-    felt at the samples (`applied_torque`; None: the logged τ). The log's τ is the computed one."""
+    felt at the samples (`felt_torque`; None: the logged τ). The log's τ is the computed one."""
     record = run.record[:n]
     t = run.times[:n].copy()
     q, qdot = record[:, POSITION].copy(), record[:, VELOCITY].copy()

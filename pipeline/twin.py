@@ -70,9 +70,9 @@ from stsmc.pipeline.simulate import (
     Measurement,
     RunOutcome,
     TrueUncertainty,
-    applied_torque,
     compiled_model,
     describe_failure,
+    felt_torque,
     plant_variation,
     run_log,
 )
@@ -223,7 +223,7 @@ def simulate_run_twin(
         has_observer=bool(controller.has_observer),
         metadata={**(metadata or {}), "controller": controller_name, "condition": condition_name,
                   "duration_s": duration, "status": status, "message": message},
-        actuation=applied_torque(run.record[:count, TORQUE], actuation, actuator)
+        actuation=felt_torque(run.record[:count, TORQUE], actuation, actuator)
         if actuator.present else None)
     return RunOutcome(log=log, wall_time=time.perf_counter() - start, status=status,
                       message=message, simulation_time=simulation_time, lambda_time=lambda_time,
