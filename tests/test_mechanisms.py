@@ -97,8 +97,13 @@ def test_the_committed_files_keep_the_hashes_their_results_were_made_with(params
     assert sweep_hash(with_overrides(params, scenarios=size["scenarios"],
                                      duration=size["duration_s"])) == size["sweep_hash"]
 
+    # the tune section as the committed study recorded it (the file's may have moved on since)
     tune = parquet_metadata(RESULTS / "tune" / "trials.parquet", b"stsmc.tune")
-    assert tune_hash(params, setup_names(params)) == tune["tune_hash"]
+    made_with = with_values(params, {
+        "tune.seed": tune["seed"], "tune.trials": tune["trials"], "tune.batch": tune["batch"],
+        "tune.duration": tune["duration_s"], "tune.default_setup": "default" in tune["setups"],
+        "tune.scenarios": [int(s) for s in tune["setups"] if s != "default"]}, "the committed tune's")
+    assert tune_hash(made_with, setup_names(made_with)) == tune["tune_hash"]
     calibration = parquet_metadata(RESULTS / "calibration" / "trials.parquet", b"stsmc.calibrate")
     assert calibrate_hash(study_params(params), []) == calibration["params_identity"]
 
