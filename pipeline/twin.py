@@ -36,7 +36,9 @@ composite-rigid-body M and a Cholesky solve: the same equations in another order
 A switching law amplifies that last bit where S crosses 0, so trajectories agree to round-off
 (measured ≤ 2e-10 rad over 10 s) until the first sample where sgn S differs, and only
 statistically after it; tests/test_twin.py measures both, and the whole-run metrics stay within
-results/tolerances.yaml.
+results/tolerances.yaml. On the drive and the other mechanisms of SPEC §13 (1 s runs: delays of
+1 and 2 samples, lags of 5 and 20 ms, Ts = 10 and 20 ms, each controller's own α) q agrees to
+≤ 5e-14 rad and the felt torque to ≤ 5e-9 N·m, with no sign difference of S.
 
 One path is not replicated: Drake's integrator raising (a "diverged: integration failed"
 outcome), which fixed-step RK3 does not do; in the twin a blown-up state turns NaN and the next
