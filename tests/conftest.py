@@ -30,8 +30,8 @@ SHORT_DURATION = 0.5  # s of simulated time per run of the shared session run (5
 # robustness ≈ 28), so they go first and the short ones fill in after; none is left to run
 # alone at the end.
 LONGEST_MODULES_FIRST = ("test_dvc", "test_sweep", "test_calibrate", "test_verify", "test_tune",
-                         "test_claims_cli", "test_twin", "test_example_plugin", "test_regression",
-                         "test_robustness")
+                         "test_claims_cli", "test_twin", "test_example_plugin", "test_drake_check",
+                         "test_regression", "test_robustness", "test_mechanisms")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
