@@ -62,7 +62,7 @@ LAMBDA_CACHE_SIZE = 8  # λ along the reference of the last few setups, per proc
 def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, np.ndarray]:
     """(bounds, times, λ samples) of the design condition along the reference."""
     cfg = params.controllers.bounds
-    times = np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
+    times = _bound_times(cfg)
     if times.size < 3:
         raise ParamsError(
             f"{params.source}: controllers.bounds.sample_period ({cfg.sample_period:g} s) leaves fewer "
@@ -73,6 +73,11 @@ def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, n
         lam, times, gamma_margin=cfg.gamma_margin, rate_margin=cfg.rate_margin
     )
     return bounds, times, lam
+
+
+def _bound_times(cfg: Any) -> np.ndarray:
+    """The sample times [s] of λ along the reference: every sample_period over [0, horizon]."""
+    return np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
 
 
 _lambda_cache: dict[str, np.ndarray] = {}
@@ -93,14 +98,13 @@ def _lambda_along_reference(params: Params) -> np.ndarray:
                       cfg.sample_period], sort_keys=True)
     if key not in _lambda_cache:
         forces = JointForces(condition)
-        times = np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
         lam = uncertainty_along_reference(
             compiled_model(),
             compiled_model(plant_variation(condition)),
             forces.friction,
             forces.disturbance,
             Reference(params.reference),
-            times,
+            _bound_times(cfg),
             batched=True,
         )
         lam.setflags(write=False)  # shared by every caller of the same setup

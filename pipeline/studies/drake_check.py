@@ -133,6 +133,8 @@ def separation_time(reference: Any, candidate: Any) -> float:
 
 def separated_rows(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> set[str]:
     """The `compare_rows` labels of the Drake rows whose run left the twin's trajectory."""
+    from stsmc.pipeline.studies.verify import _plain
+
     found = set()
     for row in rows:
         value = row.get(TWIN_AGREEMENT_COLUMNS[2])
@@ -140,9 +142,6 @@ def separated_rows(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> se
             found.add("/".join(str(_plain(row.get(k))) for k in keys))
     return found
 
-
-def _plain(value: Any) -> Any:
-    return value.item() if isinstance(value, np.generic) else value
 
 
 def trajectory_agreement(reference: Any, candidate: Any) -> tuple[float, float]:
@@ -328,29 +327,29 @@ def claim_flips(compiled_frame: Any, drake_frame: Any, metadata: Mapping[str, An
     the same k/n, and each scenario whose verdict differs, with both margins (`claim_margin`)."""
     from pathlib import Path
 
-    from stsmc.pipeline.studies.claims import claim_catalogue, scenario_runs, sweep_table
+    from stsmc.pipeline.studies.claims import (
+        claim_catalogue,
+        decide_over_sweep,
+        scenario_runs,
+        sweep_table,
+    )
 
     compiled = scenario_runs(sweep_table(compiled_frame, metadata, Path("compiled sample")))
     drake = scenario_runs(sweep_table(drake_frame, metadata, Path("drake sample")))
-    from stsmc.pipeline.report.claims import decide_claim
-
-    same, flips, shares = 0, [], {}
     catalogue = claim_catalogue(added)
-    for sweep_claim in catalogue:
-        claim = sweep_claim.claim
-        decided = {}
-        for name, runs_by in (("compiled", compiled), ("drake", drake)):
-            decided[name] = {i: decide_claim(claim, r.metrics, unavailable=r.unavailable)
-                             for i, r in runs_by.items()}
-        k_n = {name: (sum(d is True for d in v.values()), sum(d is not None for d in v.values()))
-               for name, v in decided.items()}
-        shares[sweep_claim.name] = {name: f"{k}/{n}" for name, (k, n) in k_n.items()}
-        same += k_n["compiled"] == k_n["drake"]
-        for index in sorted(decided["compiled"]):
-            a, b = decided["compiled"][index], decided["drake"].get(index)
+    on_both = zip(decide_over_sweep(compiled, catalogue), decide_over_sweep(drake, catalogue),
+                  strict=True)
+    same, flips, shares = 0, [], {}
+    for ours, theirs in on_both:
+        claim, name = ours.claim.claim, ours.claim.name
+        shares[name] = {"compiled": f"{ours.share.k}/{ours.share.n}",
+                        "drake": f"{theirs.share.k}/{theirs.share.n}"}
+        same += (ours.share.k, ours.share.n) == (theirs.share.k, theirs.share.n)
+        for index in sorted(ours.decisions):
+            a, b = ours.decisions[index], theirs.decisions.get(index)
             if a != b:
                 flips.append({
-                    "claim": sweep_claim.name, "scenario": int(index), "compiled": a, "drake": b,
+                    "claim": name, "scenario": int(index), "compiled": a, "drake": b,
                     "margin_compiled": claim_margin(claim, compiled[index].metrics,
                                                     compiled[index].unavailable),
                     "margin_drake": claim_margin(claim, drake[index].metrics,

@@ -335,6 +335,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                       for s in searches}
         rule_results = session.run(list(rule_tasks.values()))
         rules = {id(s): rule_results[rule_tasks[id(s)].key] for s in searches}
+        evaluated: dict[int, tuple[Task, dict[str, Any]]] = {}  # task key → (task, its result)
         for batch in range(batches):
             count = min(tune.batch, tune.trials - batch * tune.batch)
             asked = {id(s): _ask(s, params, batch, count) for s in searches}
@@ -350,6 +351,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                 s.study.tell(trial, objective_values(result))
                 s.trials.append({"trial": number, "design": {**s.fixed, **trial.params},
                                  "result": result})
+                evaluated[t.key] = (t, result)
         # the fronts (and the rule points) again in the certain condition
         certain_tasks = []
         for s in searches:
@@ -365,12 +367,8 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                               total=uncertain_total + len(certain_tasks))
         certain = {t.key: _checked(certain[t.key], t, store) for *_, t in certain_tasks}
         rules = {key: _checked(value, rule_tasks[key], store) for key, value in rules.items()}
-        # every evaluated run, in key order: the Drake check's sample is drawn from them
-        evaluated = {rule_tasks[k].key: (rule_tasks[k], v) for k, v in rules.items()}
-        for s in searches:
-            for entry in s.trials:
-                t = task(s, entry["trial"], entry["design"], "uncertain")
-                evaluated[t.key] = (t, entry["result"])
+        # every evaluated run (the Drake check's sample is drawn from them in key order)
+        evaluated |= {rule_tasks[k].key: (rule_tasks[k], v) for k, v in rules.items()}
         evaluated |= {t.key: (t, certain[t.key]) for *_, t in certain_tasks}
         result_check = None
         kept, computed = session.kept, session.computed  # the study's runs, not the check's
