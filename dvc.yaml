@@ -46,7 +46,7 @@ stages:
       - results/logs/${item.controller}-${item.condition}.mcap
 
   sweep:
-    cmd: stsmc sweep --params params.yaml --out results/sweep --quiet
+    cmd: stsmc sweep --params params.yaml --out results/sweep --drake-check 64 --quiet
     deps:
       - cli
       - pipeline
