@@ -30,6 +30,9 @@ simulation:
     quantization: none    # none, or encoder: q_i rounded to 2π/(encoder_counts·|G_i|) (G: gear ratio)
     encoder_counts: 1000  # counts per motor revolution: the PUMA 560's incremental encoders (SPEC §7)
   seed: 0                 # -, seeds the measurement noise (none in the paper's conditions)
+  # Optional, off here (SPEC §13; absent = the neutral value, which leaves every hash as it was):
+  # computation_delay: 0  # samples (0–2), τ_k applied over [t_{k+d}, t_{k+d+1}) (Drake DiscreteTimeDelay)
+  # actuator_lag: 0.0     # s, first-order lag on the applied torque: 0, or 1e-4–0.1 with max_step ≤ 1.25·lag
 
 reference:
   # q_d,i(t) = offset_i + amplitude_i sin(2π frequency_i t + phase_i): smooth (C∞), analytic
@@ -74,6 +77,7 @@ conditions:
 
 controllers:
   sliding_slope: [10.0, 10.0, 10.0, 10.0, 10.0, 10.0]   # 1/s, α in S = α e + ė, shared by all three
+  # (optional, SPEC §13: controllers.tsmc / esmc / hostsmc.sliding_slope [1/s] give one its own α; null = this)
   torque_limit: null          # N·m per joint; null = no saturation (the paper's conditions)
   reaching_time: null         # s; null = the paper's rules only. A number raises every switching
                               # gain so |S(0)| is reached within it (same target for all three)
@@ -136,7 +140,7 @@ sweep:
   # uncertain plant. A factor is a fixed value, {distribution: uniform | log_uniform, low, high}
   # or {distribution: choice, values: [...]}. Scales act on conditions.uncertain above.
   seed: 2018                # -, Sobol scrambling and the scenarios' SeedSequence
-  scenarios: 128            # -, N: ±9 % at 95 % for a share near ½ (exact: [41, 59] %); raise it on a cluster
+  scenarios: 512            # -, N: ±4.4 % at 95 % for a share near ½ (exact: [45.6, 54.4] %); raise it on a cluster
   duration: 10.0            # s, simulated time of every run
   # the paper's three and the two textbook baselines (SPEC §11; any registered controller may be
   # added). The baselines' design factors span a second Sobol sequence (pipeline/studies/
@@ -180,6 +184,10 @@ sweep:
     computed_torque_bandwidth: {distribution: log_uniform, low: 2.0, high: 50.0}   # rad/s, ω (α's range)
     boundary_layer_gain_margin: {distribution: uniform, low: 1.0, high: 5.0}       # -, K_ω = m·Γ (TSMC's range)
     boundary_layer_width: {distribution: log_uniform, low: 1.0, high: 100.0}       # -, φ = w·K_ω·Ts
+    # optional factors (SPEC §13), none in this committed space (absent: the file's own value):
+    # duration (s, simulation.duration), computation_delay (samples: a value or a choice),
+    # actuator_lag (s; a draw below 1e-4 is no lag), tsmc_sliding_slope / esmc_sliding_slope /
+    # hostsmc_sliding_slope (1/s, a controller's own α; null = sliding_slope above)
 
 tune:
   # `stsmc tune` (SPEC §9): is it the controller or the tuning? For each setup, each controller's
@@ -187,11 +195,14 @@ tune:
   # with the same budget, the same seeded sampler (Optuna's multi-objective TPE) and the same two
   # objectives on the uncertain condition: RMS e_p (whole run) and τ total variation.
   seed: 2026              # -, seeds every search (with its setup, controller and batch)
-  trials: 48              # -, T per controller and setup; raise it on a cluster
+  trials: 64              # -, T per controller and setup; raise it on a cluster
   batch: 8                # -, trials asked together and told in trial order (any number of workers)
   duration: 10.0          # s, simulated time of every run
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
-  scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the committed sweep's five nearest to the paper
+  # -, sweep scenario indices: the five of the N = 128 sweep nearest to the paper, then the sweep's
+  # first Sobol points (a sample of the whole scenario space, not only near the paper): with the
+  # default setup 32 setups: a share near ½ within ±18 % at 95 % (exact: [32, 68] %; 6 setups: ±37 %)
+  scenarios: [9, 110, 105, 82, 65, 0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26]
   controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]  # the baselines too (SPEC §11)
 
 calibrate:

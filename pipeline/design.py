@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import Params, ParamsError, plugin_config
+from stsmc.pipeline.config.controllers import OWN_SLOPE_CONTROLLERS
 from stsmc.pipeline.gains import (
     UncertaintyBounds,
     boundary_layer_width,
@@ -55,31 +56,62 @@ def controllers_section(params: Params) -> dict[str, Any]:
     return data
 
 
+LAMBDA_CACHE_SIZE = 8  # λ along the reference of the last few setups, per process
+
+
 def uncertainty_bounds(params: Params) -> tuple[UncertaintyBounds, np.ndarray, np.ndarray]:
     """(bounds, times, λ samples) of the design condition along the reference."""
-    from stsmc.pipeline.simulate import JointForces, compiled_model, plant_variation
-
     cfg = params.controllers.bounds
-    condition = params.conditions.get(cfg.design_condition)
-    forces = JointForces(condition)
-    times = np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
+    times = _bound_times(cfg)
     if times.size < 3:
         raise ParamsError(
             f"{params.source}: controllers.bounds.sample_period ({cfg.sample_period:g} s) leaves fewer "
             "than 3 samples in controllers.bounds.horizon"
         )
-    lam = uncertainty_along_reference(
-        compiled_model(),
-        compiled_model(plant_variation(condition)),
-        forces.friction,
-        forces.disturbance,
-        Reference(params.reference),
-        times,
-    )
+    lam = _lambda_along_reference(params)
     bounds = UncertaintyBounds.from_samples(
         lam, times, gamma_margin=cfg.gamma_margin, rate_margin=cfg.rate_margin
     )
     return bounds, times, lam
+
+
+def _bound_times(cfg: Any) -> np.ndarray:
+    """The sample times [s] of λ along the reference: every sample_period over [0, horizon]."""
+    return np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
+
+
+_lambda_cache: dict[str, np.ndarray] = {}
+
+
+def _lambda_along_reference(params: Params) -> np.ndarray:
+    """λ samples of the design condition along the reference, computed once per process for
+    the same reference, design condition, horizon and sample period: a tune study designs the
+    gains of every trial on its setup from the same λ (only the margins differ), ≈ 1 s each."""
+    import json
+
+    from stsmc.pipeline.simulate import JointForces, compiled_model, plant_variation
+
+    cfg = params.controllers.bounds
+    condition = params.conditions.get(cfg.design_condition)
+    data = params.to_dict()
+    key = json.dumps([data["reference"], data["conditions"][cfg.design_condition], cfg.horizon,
+                      cfg.sample_period], sort_keys=True)
+    if key not in _lambda_cache:
+        forces = JointForces(condition)
+        lam = uncertainty_along_reference(
+            compiled_model(),
+            compiled_model(plant_variation(condition)),
+            forces.friction,
+            forces.disturbance,
+            Reference(params.reference),
+            _bound_times(cfg),
+            batched=True,
+        )
+        lam.setflags(write=False)  # shared by every caller of the same setup
+        while len(_lambda_cache) >= LAMBDA_CACHE_SIZE:
+            _lambda_cache.pop(next(iter(_lambda_cache)))
+        _lambda_cache[key] = lam
+    return _lambda_cache[key]
 
 
 def resolve_gains(params: Params) -> dict[str, Any]:
@@ -99,7 +131,12 @@ def resolve_gains(params: Params) -> dict[str, Any]:
     reference = Reference(params.reference)
     start = reference(0.0)
     # S(0) = α e(0) + (x̂₂(0) − q̇_d(0)) with x̂₂(0) = 0: the robot starts at rest.
-    initial_sliding = np.abs(np.asarray(ctl.sliding_slope) * reference.initial_error - start.v)
+    def initial_sliding_of(slope) -> np.ndarray:
+        return np.abs(np.asarray(slope) * reference.initial_error - start.v)
+
+    initial_sliding = initial_sliding_of(ctl.sliding_slope)
+    own_alpha = {name: getattr(ctl, name).sliding_slope for name in OWN_SLOPE_CONTROLLERS
+                 if getattr(ctl, name).sliding_slope is not None}
     try:
         gains = design_gains(
             bounds,
@@ -113,6 +150,8 @@ def resolve_gains(params: Params) -> dict[str, Any]:
             hostsmc_rule=ctl.hostsmc.rule,
             initial_sliding=initial_sliding if ctl.reaching_time is not None else None,
             reaching_time=ctl.reaching_time,
+            own_alpha=own_alpha,
+            own_initial_sliding={name: initial_sliding_of(slope) for name, slope in own_alpha.items()},
         )
     except ValueError as exc:
         raise ParamsError(f"{params.source}: controllers: {exc}") from None
