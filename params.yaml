@@ -227,14 +227,25 @@ infer:
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
   population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
   max_generations: 10     # -, generations at most (0: the prior); the budget binds first (≈ 5 generations)
-  budget_runs: 21600      # runs, at most this many for the search, 6 per setup: 3 600 setups, ≈ 30 min on 2 cores with the
-                          # compiled twin (measured ≈ 0.5 s a setup of 5 s runs on 2 workers), ≈ 3 h on Drake (≈ 3.1 s)
+  budget_runs: 14400      # runs, at most this many for the search, 6 per setup: 2 400 setups of ≈ 7.8 s runs on average
+                          # (the duration prior's mean), ≈ 30 min on 2 cores with the compiled twin (≈ 0.5 s a setup of
+                          # 5 s runs on 2 workers), ≈ 3 h on Drake
   minimum_epsilon: 0.22   # -, stop at this distance (a typical cell within 25 %, the issue's target)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances
-  duration: 5.0           # s, simulated time of every run (the issue's widened calibration's)
+  duration: 5.0           # s, simulated time of every run when the priors leave the duration out (they hold it below)
   fixed: {}               # factor: value held, not inferred
   priors:                 # the scenario space widened where the paper's error shape lies (SPEC §8, §13)
-    sliding_slope: {distribution: log_uniform, low: 0.1, high: 50.0}                           # 1/s, α
+    # the mechanisms of the paper's error shape (SPEC §8, §13): slow sliding surfaces, each of the paper's
+    # three its own slope (a shared α is an assumption to test: the three marginals say whether they must
+    # differ; the shared α stays for the baselines'), a fixed-step model's sample periods, the run's length
+    # and a real drive's delays on the applied torque, in both conditions
+    sliding_slope: {distribution: log_uniform, low: 0.1, high: 50.0}                           # 1/s, α (the baselines')
+    tsmc_sliding_slope: {distribution: log_uniform, low: 0.1, high: 50.0}                      # 1/s, TSMC's α
+    esmc_sliding_slope: {distribution: log_uniform, low: 0.1, high: 50.0}                      # 1/s, ESMC's α
+    hostsmc_sliding_slope: {distribution: log_uniform, low: 0.1, high: 50.0}                   # 1/s, HOSTSMC's α
     control_period: {distribution: choice, values: [0.0005, 0.001, 0.002, 0.005, 0.01, 0.02]}  # s, Ts
+    duration: {distribution: log_uniform, low: 2.0, high: 20.0}                                # s, the run's length
+    computation_delay: {distribution: choice, values: [0, 1, 2]}                               # samples, on τ
+    actuator_lag: {distribution: uniform, low: 0.0, high: 0.02}                                # s, first-order (< 1e-4: none)
   versus: [computed_torque, boundary_layer]   # run on the posterior's setups (4 runs each, outside the budget)

@@ -11,14 +11,19 @@ from stsmc.cli.calibrate import parse_fixed
 from stsmc.cli.common import (
     EXIT_FAILED,
     ConnectTimeoutOption,
+    DrakeCheckOption,
+    EngineOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
+    TolerancesOption,
     WorkersOption,
     check_duration_option,
     check_workers_option,
     fail,
     handles_errors,
+    report_drake_check,
+    study_engine_options,
 )
 from stsmc.cli.run import default_jobs
 from stsmc.pipeline.config import ParamsError, load_params
@@ -61,6 +66,9 @@ def register(app: typer.Typer) -> None:
             "--resume", help="Go on with the inference in --out (its history and parts); "
             "without it an existing history is refused.")] = False,
         connect_timeout: ConnectTimeoutOption = 10.0,
+        engine: EngineOption = "compiled",
+        drake_check: DrakeCheckOption = None,
+        tolerances: TolerancesOption = None,
         analyse_only: Annotated[bool, typer.Option(
             "--analyse-only", help="Infer nothing: make inference.json, posterior.parquet, "
             "best.yaml, tables/ and figures/ again from DIR's history.db and runs.parquet (the "
@@ -79,6 +87,7 @@ def register(app: typer.Typer) -> None:
         _check_counts(population, generations, budget)
         check_duration_option(duration)
         check_workers_option(workers)
+        tolerance_table = study_engine_options(engine, tolerances, drake_check)
         params_ = with_overrides(load_params(params), population=population,
                                  generations=generations, budget_runs=budget, duration=duration,
                                  fixed=parse_fixed(fix) if fix else None)
@@ -102,7 +111,8 @@ def register(app: typer.Typer) -> None:
             try:
                 result = run_inference(params_, out=out, workers=workers, scheduler=scheduler,
                                        connect_timeout_s=connect_timeout, resume=resume,
-                                       progress=progress)
+                                       progress=progress, engine=engine,
+                                       drake_check=drake_check, tolerances=tolerance_table)
                 document = write_inference(out, params_, stop=result.outcome.stop)
             except StudyError as exc:
                 raise fail(str(exc), EXIT_FAILED) from None
@@ -125,3 +135,4 @@ def register(app: typer.Typer) -> None:
             if entry["probability"] is not None:
                 typer.echo(f"  P({name.split('/')[-1]}) = {entry['probability']:.2f} ± "
                            f"{entry['standard_error']:.2f}")
+        report_drake_check(result.drake_check)

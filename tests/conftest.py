@@ -31,7 +31,7 @@ SHORT_DURATION = 0.5  # s of simulated time per run of the shared session run (5
 # alone at the end.
 LONGEST_MODULES_FIRST = ("test_dvc", "test_sweep", "test_calibrate", "test_verify", "test_tune",
                          "test_claims_cli", "test_twin", "test_example_plugin", "test_drake_check",
-                         "test_regression", "test_robustness", "test_mechanisms")
+                         "test_regression", "test_robustness", "test_mechanisms", "test_infer")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

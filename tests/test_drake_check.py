@@ -56,6 +56,14 @@ def test_a_drake_task_is_the_same_call_on_drake_under_its_own_key() -> None:
     assert on_drake.args == ("data", "source", 7, {}, None, "drake", True)
     longer = check.drake_task(Task(7, print, ("a", "compiled", False, None)), 1)
     assert longer.args == ("a", "drake", True, None)
+    # a study whose own keys pass KEY_OFFSET (the inference's t·10⁷ + j) gives its own offset
+    from stsmc.pipeline.studies.abc_smc import KEY_STRIDE
+    from stsmc.pipeline.studies.infer import DRAKE_CHECK_OFFSET, VERSUS_OFFSET
+
+    proposal = 9 * KEY_STRIDE + 3
+    apart = check.drake_task(Task(proposal, print, task.args), 5, DRAKE_CHECK_OFFSET)
+    assert apart.key == DRAKE_CHECK_OFFSET + proposal
+    assert apart.key > VERSUS_OFFSET + proposal and check.KEY_OFFSET + 3 == KEY_STRIDE + 3
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -269,3 +277,35 @@ def test_a_study_on_drake_has_no_check(write_params, tmp_path) -> None:
     metadata = read_sweep_metadata(out / "runs.parquet")
     assert metadata["engine"] == "drake" and metadata["drake_check"] is None
     assert set(pd.read_parquet(out / "runs.parquet").engine) == {"drake"}
+
+
+def test_the_committed_sweep_holds_on_drake_over_a_sample_that_covers_the_space() -> None:
+    """The committed sweep (results/sweep, on the twin) re-ran 64 of its scenarios on Drake
+    (issue 25's equivalence sample): every controller × condition, the three reference
+    families, every Ts, noise, the encoder and the torque limit among them. The check's rule:
+    no value beyond tolerance in a run that stays on Drake's trajectory, the twin following it
+    in at least MIN_FOLLOWING_SHARE of the runs, every flipped verdict named with both margins."""
+    from stsmc.pipeline.studies.drake_check import MIN_FOLLOWING_SHARE
+    from stsmc.pipeline.studies.sweep import read_sweep_metadata
+    from tests.conftest import REPO
+
+    path = REPO / "results" / "sweep" / "runs.parquet"
+    metadata = read_sweep_metadata(path)
+    assert metadata["engine"] == "compiled"
+    drake = metadata["drake_check"]
+    assert len(drake["units"]) >= 64 and drake["beyond_tolerance"] == 0
+    scenarios = {int(name.split()[-1]) for name in drake["units"]}
+    table = pd.read_parquet(path)
+    sample = table[table.scenario.isin(scenarios)]
+    assert len(sample) == 10 * len(scenarios)  # 5 controllers × 2 conditions each
+    assert set(table.engine) == {"compiled"}
+    assert set(sample.reference_family) == {"sinusoid", "van_script", "setpoint"}
+    assert set(sample.control_period) == {0.0005, 0.001, 0.002}
+    assert (sample.noise_std > 0).any() and set(sample.quantization) == {"none", "encoder"}
+    assert set(sample.torque_limit) == {"none", "script_400"}
+    trajectories = drake["trajectories"]
+    assert trajectories["runs"] == len(sample)
+    assert trajectories["following"] >= MIN_FOLLOWING_SHARE * trajectories["runs"]
+    assert trajectories["following"] + trajectories["separated"] == trajectories["runs"]
+    for flip in drake["claims"]["flipped_scenarios"]:
+        assert flip["scenario"] in scenarios and {"margin_compiled", "margin_drake"} <= set(flip)

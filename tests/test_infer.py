@@ -355,6 +355,8 @@ def test_weighted_statistics_against_hand_computations() -> None:
 
 def tiny_params(folder: Path, **changes) -> Path:
     data = yaml.safe_load((REPO / "params.yaml").read_text(encoding="utf-8"))
+    # 1 s runs (infer.duration): without the committed prior's duration (2–20 s)
+    data["infer"]["priors"].pop("duration", None)
     data["infer"].update({**TINY, **changes})
     path = folder / "params.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), encoding="utf-8")
@@ -411,8 +413,17 @@ def test_tiny_inference_writes_its_posterior_and_what_it_says(study) -> None:
     assert (posterior.distance <= summary["posterior"]["epsilon"]).all()
     assert summary["best"]["distance"] == posterior.distance.min()
     # the paper's three and both baselines on every particle's setup, keyed by the particle
-    runs, _ = read_runs(out / "runs.parquet")
+    runs, metadata = read_runs(out / "runs.parquet")
     assert len(runs) == 4 * 10 and set(runs.scenario) == set(posterior.key)
+    # the search ran on the compiled twin, and 2 of the 4 particles' six runs again on Drake
+    # (the least sample, drake_check.check_size) with nothing beyond tolerance
+    assert set(runs.engine) == {"compiled"} and metadata["engine"] == "compiled"
+    check = metadata["drake_check"]
+    assert len(check["units"]) == 2 and check["values"] > 0 and check["beyond_tolerance"] == 0
+    assert check["trajectories"]["runs"] == 2 * 6
+    assert set(check["units"]) <= {f"particle {key}" for key in posterior.key}
+    assert summary["provenance"]["engine"] == "compiled"
+    assert summary["provenance"]["drake_check"] == check
     factors = summary["marginals"]["factors"]
     assert "sliding_slope" in factors and "direction_j6" in factors
     assert factors["sliding_slope"]["prior"]["low"] == 0.1  # infer.priors widened it
@@ -524,10 +535,12 @@ def test_report_says_what_the_tables_imply(study, short_logs, tmp_path) -> None:
         ({"fixed": {"control_period": 0.003}}, (), "infer.fixed.control_period: 0.003 is not one of"),
         ({"versus": ["tsmc"]}, (), "infer.versus: 'tsmc' is not a registered controller beside"),
         ({"budget": 5}, (), "unknown key 'infer.budget'"),
+        ({}, ("--engine", "simulink"), "unknown engine 'simulink'"),
+        ({}, ("--drake-check", "1"), "--drake-check must be at least 2"),
     ],
     ids=["population-0", "population-option-0", "unknown-fixed", "unknown-prior", "empty-range",
          "inverted-range", "prior-not-a-distribution", "fixed-not-a-choice", "versus-paper",
-         "unknown-key"],
+         "unknown-key", "unknown-engine", "drake-check-1"],
 )
 def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, changes, extra, message) -> None:
     from typer.testing import CliRunner

@@ -40,7 +40,7 @@ DRAKE_SHARE = 0.02  # -, the least share of a study's units re-run on Drake
 DRAKE_MINIMUM = 2  # -, and at least this many units
 KEY_OFFSET = 10_000_000  # a check task's key = KEY_OFFSET + the unit's key (no study has 10⁷ units)
 SEED_TAG = 0xD4A6E  # keeps the check's sample apart from `stsmc verify`'s and the studies' seeds
-STUDY_TAGS = {"sweep": 0, "tune": 1, "calibration": 2}
+STUDY_TAGS = {"sweep": 0, "tune": 1, "calibration": 2, "inference": 3}
 TWIN_AGREEMENT_COLUMNS = ("twin_position_difference_rad", "twin_first_sign_difference_s",
                           "twin_separation_s")
 # round-off alone keeps the twin's q within this of Drake's (SPEC §12; ≤ 2e-10 rad over the ten
@@ -88,14 +88,15 @@ def sample_positions(seed: int, study: str, count: int, size: int) -> list[int]:
     return sorted(int(i) for i in rng.choice(size, size=min(count, size), replace=False))
 
 
-def drake_task(task: Task, engine_argument: int) -> Task:
+def drake_task(task: Task, engine_argument: int, key_offset: int = KEY_OFFSET) -> Task:
     """The unit's task on Drake: the same function and arguments, its `engine` argument
     (position `engine_argument`) "drake" and the next one, `against_twin`, True (each Drake
-    run also run on the twin, its row with `TWIN_AGREEMENT_COLUMNS`), under a key of its own."""
+    run also run on the twin, its row with `TWIN_AGREEMENT_COLUMNS`), under a key of its own:
+    `key_offset` + the unit's (a study whose keys reach KEY_OFFSET gives an offset above them)."""
     args = list(task.args)
     args[engine_argument] = "drake"
     args[engine_argument + 1: engine_argument + 2] = [True]
-    return Task(KEY_OFFSET + task.key, task.function, tuple(args))
+    return Task(key_offset + task.key, task.function, tuple(args))
 
 
 # --------------------------------------------------------------------------------- trajectories

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params
+from stsmc.pipeline.simulators import DEFAULT_ENGINE
 from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
 
 HISTORY_FILE = "history.db"
@@ -61,6 +62,9 @@ ORIGIN = "inference"  # calibrate.evaluated's origin of every setup here
 VERSUS_STREAM = 29  # SeedSequence((infer.seed, VERSUS_STREAM), spawn_key=(key,)): a particle's
 # baseline design factors
 VERSUS_OFFSET = 10**15  # task key of the baselines' runs on particle `key`: VERSUS_OFFSET + key
+# task key of a Drake check's run of particle `key`: DRAKE_CHECK_OFFSET + key (the proposals' keys
+# t·KEY_STRIDE + j pass drake_check.KEY_OFFSET from the second generation on)
+DRAKE_CHECK_OFFSET = 2 * 10**15
 STOPPING_KEYS = ("max_generations", "budget_runs", "minimum_epsilon", "epsilon_drop")  # not in
 # the identity: `--resume` with a larger budget or more generations goes on from the history
 
@@ -120,13 +124,18 @@ def versus_coordinates(study: Params, key: int, names: list[str]) -> dict[str, f
 
 
 def evaluate_setup(params_data: dict[str, Any], source: str, key: int,
-                   coordinates: dict[str, float], provenance: dict[str, str]) -> list[dict[str, Any]]:
+                   coordinates: dict[str, float], provenance: dict[str, str],
+                   engine: str = DEFAULT_ENGINE, against_twin: bool = False) -> list[dict[str, Any]]:
     """The Dask task: one setup's runs (those of the parameters' sweep.controllers, both
-    conditions) at `coordinates` of the cube, as the sweep's rows with `scenario` = `key`: the
-    calibration's evaluation of a setup."""
+    conditions) at `coordinates` of the cube on `engine`, as the sweep's rows with `scenario` =
+    `key`: the calibration's evaluation of a setup (`against_twin`: see `drake_check`)."""
     from stsmc.pipeline.studies.calibrate import evaluate_setup as calibration_evaluation
 
-    return calibration_evaluation(params_data, source, key, coordinates, provenance)
+    return calibration_evaluation(params_data, source, key, coordinates, provenance, engine,
+                                  against_twin)
+
+
+ENGINE_ARGUMENT = 5  # evaluate_setup's `engine`, by position (a Drake check's task sets it)
 
 
 # --------------------------------------------------------------------------------- identity
@@ -149,9 +158,10 @@ def params_identity(params: Params) -> str:
     return infer_hash(study_params(params))
 
 
-def store_identity(study: Params) -> dict[str, Any]:
-    """The history's and the parts' identity: the parameters, the code (the files' hash), and
-    the versions of what draws the proposals (pyabc, numpy's RNG and LAPACK, scipy)."""
+def store_identity(study: Params, engine: str = DEFAULT_ENGINE) -> dict[str, Any]:
+    """The history's and the parts' identity: the parameters, the code (the files' hash), the
+    versions of what draws the proposals (pyabc, numpy's RNG and LAPACK, scipy) and the engine
+    (its last bits may steer the search elsewhere)."""
     import numpy
     import pyabc
     import scipy
@@ -159,7 +169,8 @@ def store_identity(study: Params) -> dict[str, Any]:
     from stsmc.pipeline.provenance import source_hash
 
     return {"infer_hash": infer_hash(study), "source_hash": source_hash(),
-            "pyabc": pyabc.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__}
+            "pyabc": pyabc.__version__, "numpy": numpy.__version__, "scipy": scipy.__version__,
+            "engine": engine}
 
 
 def abc_settings(params: Params):
@@ -186,6 +197,7 @@ class InferenceResult:
     # taken from a finished inference's runs.parquet
     computed: int  # tasks computed by this call
     wall_s: float
+    drake_check: Any = None  # drake_check.DrakeCheck; None on Drake
 
 
 def final_population(history_path: Path) -> tuple[int, list[int]]:
@@ -204,18 +216,27 @@ def final_population(history_path: Path) -> tuple[int, list[int]]:
 
 def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str | None = None,
                   connect_timeout_s: float = 10.0, resume: bool = False,
-                  progress: Callable[[int, int], None] | None = None) -> InferenceResult:
-    """Run (or go on with) the inference into `out`: history.db and runs.parquet."""
+                  progress: Callable[[int, int], None] | None = None,
+                  engine: str = DEFAULT_ENGINE, drake_check: int | None = None,
+                  tolerances: Mapping[str, Any] | None = None) -> InferenceResult:
+    """Run (or go on with) the inference into `out` on `engine`: history.db and runs.parquet.
+    On the compiled twin, `drake_check` of the final population's setups (None: the least,
+    `drake_check.check_size`) run again on Drake, compared within `tolerances` (None:
+    results/tolerances.yaml's): the check goes into runs.parquet's metadata, a difference
+    beyond tolerance is a StudyError (the history and the parts stay)."""
+    from stsmc.pipeline.simulators import check_engine
     from stsmc.pipeline.studies import abc_smc
+    from stsmc.pipeline.studies import drake_check as check
     from stsmc.pipeline.studies.calibrate import _check_coordinates, evaluated
     from stsmc.pipeline.studies.scenarios import factor_names
     from stsmc.pipeline.studies.sweep import RowsParquet, sweep_provenance
 
+    check_engine(engine)
     start = time.perf_counter()
     study = study_params(params)
     out = Path(out)
     history_path = out / HISTORY_FILE
-    identity = store_identity(study)
+    identity = store_identity(study, engine)
     abc_smc.open_history(history_path, identity, resume=resume)  # refuse before connecting
     settings = abc_settings(study)
     names = dimensions(study)
@@ -231,7 +252,7 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
                  resume=resume, progress=progress, total=settings.max_evaluations) as session:
 
         def evaluate(batch) -> dict[int, float]:
-            tasks = [Task(key, evaluate_setup, (data, source, key, dict(theta), provenance))
+            tasks = [Task(key, evaluate_setup, (data, source, key, dict(theta), provenance, engine))
                      for key, theta in batch]
             results = session.run(tasks)
             asked.update(results)
@@ -246,14 +267,55 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
         t, keys = final_population(history_path)
         kept_table = _kept_runs(out / RUNS_FILE, identity) if resume else {}
         frames, from_table = _particle_runs(session, store, asked, keys, kept_table, data, source,
-                                            provenance)
-        versus, from_table_versus = _versus_runs(session, study, keys, kept_table, provenance)
-        computed = session.computed
-    write_runs(out / RUNS_FILE, frames + versus, study, identity, t)
+                                            provenance, engine)
+        versus, from_table_versus = _versus_runs(session, study, keys, kept_table, provenance,
+                                                 engine)
+        computed = session.computed  # the study's setups, not the check's
+        result_check = None
+        if engine != "drake":
+            result_check = _drake_check(session, keys, frames, names, data, source, provenance,
+                                        engine, settings.seed, drake_check,
+                                        check.default_tolerances() if tolerances is None
+                                        else tolerances)
+    if result_check is not None and result_check.failure is not None:
+        raise result_check.failure
+    write_runs(out / RUNS_FILE, frames + versus, study, identity, t, engine=engine,
+               drake_check=None if result_check is None else result_check.provenance())
     store.remove()
     return InferenceResult(out=out, outcome=outcome, particles=len(keys),
                            kept=kept_parts + from_table + from_table_versus, computed=computed,
-                           wall_s=time.perf_counter() - start)
+                           wall_s=time.perf_counter() - start, drake_check=result_check)
+
+
+def _drake_check(session: Session, keys: list[int], frames: list[Any],
+                 names: list[str], data: dict[str, Any], source: str,
+                 provenance: dict[str, str], engine: str, seed: int, requested: int | None,
+                 tolerances: Mapping[str, Any]) -> Any:
+    """A seeded sample of the final population's setups run again on Drake beside the twin
+    (`drake_check`), each at the coordinates its rows were run with."""
+    import dataclasses
+
+    from stsmc.pipeline.studies import drake_check as check
+    from stsmc.pipeline.studies.calibrate import COORDINATE_PREFIX
+    from stsmc.pipeline.studies.sweep import ID_COLUMNS
+
+    positions = check.sample_positions(seed, "inference", check.check_size(len(keys), requested),
+                                       len(keys))
+    units = []
+    for i in positions:
+        frame = frames[i]
+        coordinates = {name: float(frame[COORDINATE_PREFIX + name].iloc[0]) for name in names}
+        task = Task(keys[i], evaluate_setup, (data, source, keys[i], coordinates, provenance,
+                                              engine))
+        units.append(check.CheckUnit(f"particle {keys[i]}",
+                                     check.drake_task(task, ENGINE_ARGUMENT, DRAKE_CHECK_OFFSET),
+                                     frame,
+                                     tuple(ID_COLUMNS)))
+    done = session.kept + session.computed
+    drake = session.run([u.task for u in units], total=done + len(units))
+    result = check.compare_units("inference", units, drake, tolerances)
+    return dataclasses.replace(result, trajectories=check.trajectory_summary(
+        [row for u in units for row in drake[u.task.key]]))
 
 
 def _kept_runs(path: Path, identity: Mapping[str, Any]) -> dict[int, Any]:
@@ -268,7 +330,7 @@ def _kept_runs(path: Path, identity: Mapping[str, Any]) -> dict[int, Any]:
 
 def _particle_runs(session: Session, store: PartStore, asked: set[int], keys: list[int],
                    kept_table: Mapping[int, Any], data: dict[str, Any], source: str,
-                   provenance: dict[str, str]) -> tuple[list[Any], int]:
+                   provenance: dict[str, str], engine: str) -> tuple[list[Any], int]:
     """The six rows of each particle — from runs.parquet (a finished inference resumed), from
     its part when this session evaluated it (a task is asked once a session), else from the
     session (kept parts given back, the rest computed) — and how many came from runs.parquet."""
@@ -289,8 +351,8 @@ def _particle_runs(session: Session, store: PartStore, asked: set[int], keys: li
     if todo:
         # the coordinates are the stored particle's; the task recomputes the six runs exactly
         coordinates = _particle_coordinates(store.folder.parent / HISTORY_FILE)
-        results = session.run([Task(k, evaluate_setup, (data, source, k, coordinates[k], provenance))
-                               for k in todo])
+        results = session.run([Task(k, evaluate_setup, (data, source, k, coordinates[k], provenance,
+                                                        engine)) for k in todo])
         frames.update({k: pd.DataFrame(results[k]) for k in todo})
     from_table = sum(1 for key in keys if key in kept_table)
     return [frames[key] for key in keys], from_table
@@ -310,7 +372,7 @@ def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
 
 
 def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: Mapping[int, Any],
-                 provenance: dict[str, str]) -> tuple[list[Any], int]:
+                 provenance: dict[str, str], engine: str) -> tuple[list[Any], int]:
     """infer.versus' runs on every particle's setup (module docstring), and how many came from
     runs.parquet."""
     import pandas as pd
@@ -340,7 +402,9 @@ def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: M
 # --------------------------------------------------------------------------------- runs.parquet
 
 
-def runs_metadata(study: Params, identity: Mapping[str, Any], t: int) -> dict[str, Any]:
+def runs_metadata(study: Params, identity: Mapping[str, Any], t: int, *,
+                  engine: str = DEFAULT_ENGINE,
+                  drake_check: Mapping[str, Any] | None = None) -> dict[str, Any]:
     from stsmc.pipeline.provenance import package_version, source_revision
     from stsmc.pipeline.studies.scenarios import factor_names
 
@@ -349,12 +413,15 @@ def runs_metadata(study: Params, identity: Mapping[str, Any], t: int) -> dict[st
             "package_version": package_version(), "git_revision": source_revision(),
             "infer": data["infer"], "sweep": data["sweep"],
             "factors": factor_names(study.sweep.factors), "dimensions": dimensions(study),
-            "versus_factors": versus_factors(study), "generation": t}
+            "versus_factors": versus_factors(study), "generation": t, "engine": engine,
+            "drake_check": None if drake_check is None else dict(drake_check)}
 
 
 def write_runs(path: Path, frames: list[Any], study: Params, identity: Mapping[str, Any],
-               t: int) -> None:
-    """runs.parquet (atomic): every run of the final population, in the sweep's row order."""
+               t: int, *, engine: str = DEFAULT_ENGINE,
+               drake_check: Mapping[str, Any] | None = None) -> None:
+    """runs.parquet (atomic): every run of the final population, in the sweep's row order, with
+    the engine and its Drake check in the metadata."""
     import pandas as pd
 
     from stsmc.pipeline.metrics import atomic_file
@@ -364,7 +431,9 @@ def write_runs(path: Path, frames: list[Any], study: Params, identity: Mapping[s
     rows = pd.concat(frames, ignore_index=True).to_dict("records")
     frame = rows_frame(rows, factor_names(study.sweep.factors))
     with atomic_file(path, "wb") as stream:
-        write_parquet(frame, stream, runs_metadata(study, identity, t), key=PARQUET_METADATA_KEY)
+        write_parquet(frame, stream, runs_metadata(study, identity, t, engine=engine,
+                                                   drake_check=drake_check),
+                      key=PARQUET_METADATA_KEY)
 
 
 def read_runs(path: Path):

@@ -373,6 +373,8 @@ def summary_document(*, params: Params, metadata: Mapping[str, Any],
             "epsilon_quantile": settings["epsilon_quantile"], "fixed": settings["fixed"],
             "priors": settings["priors"], "versus": settings["versus"],
             "dimensions": metadata["dimensions"],
+            # the engine that ran the search (a table before the twin: Drake) and its Drake check
+            "engine": metadata.get("engine", "drake"), "drake_check": metadata.get("drake_check"),
         },
         "method": "ABC-SMC (pyabc): prior = the factors' distributions (the unit cube, uniform), "
                   "discrepancy = the distance to Tables 1–2 (RMS over the 12 cells of "
