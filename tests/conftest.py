@@ -127,6 +127,22 @@ def _tree_bytes(folder: Path) -> dict[str, bytes]:
 # `import conftest`.
 
 
+@pytest.fixture(scope="module")
+def params():
+    """The repo's params.yaml, loaded (a module's own `params` fixture overrides it)."""
+    from stsmc.pipeline.config import load_params
+
+    return load_params(PARAMS)
+
+
+@pytest.fixture(scope="module")
+def gains(params):
+    """The gains params.yaml's rules give (a module's own `gains` fixture overrides it)."""
+    from stsmc.pipeline.design import resolve_gains
+
+    return resolve_gains(params)
+
+
 @pytest.fixture(scope="session")
 def run_stsmc() -> Callable[..., subprocess.CompletedProcess]:
     """`run_stsmc("run", "--duration", 0.3, ...)`: the real CLI in a subprocess."""

@@ -13,7 +13,7 @@ import pytest
 
 from stsmc.models.puma560 import GEAR_RATIO, DrakeDynamics, PlantVariation
 from stsmc.models.rigid_body import CompiledDynamics, KinematicTree
-from stsmc.pipeline.config import load_params, with_duration
+from stsmc.pipeline.config import with_duration
 from stsmc.pipeline.controllers import make_controller
 from stsmc.pipeline.controllers.compiled import (
     RECORD_CHANNELS,
@@ -22,7 +22,6 @@ from stsmc.pipeline.controllers.compiled import (
     VELOCITY_ESTIMATE,
 )
 from stsmc.pipeline.controllers.registry import BUILTIN_NAMES
-from stsmc.pipeline.design import resolve_gains
 from stsmc.pipeline.interfaces import ReferenceSample, RunBuffers
 from stsmc.pipeline.simulate import simulate_run
 
@@ -90,16 +89,6 @@ def test_tree_refuses_what_it_cannot_represent():
     plant.Finalize()
     with pytest.raises(ValueError, match="damping"):
         KinematicTree.from_plant(plant)
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_params(REPO / "params.yaml")
-
-
-@pytest.fixture(scope="module")
-def gains(params):
-    return resolve_gains(params)
 
 
 @pytest.mark.parametrize("limited", [False, True], ids=["free", "torque-limited"])

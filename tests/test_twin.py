@@ -27,7 +27,7 @@ import pytest
 from stsmc.models.forward_dynamics import ForwardDynamicsWork, forward_dynamics_into
 from stsmc.models.rigid_body import dynamics_terms
 from stsmc.pipeline.check import load_tolerances, tolerance_for
-from stsmc.pipeline.config import load_params, with_values
+from stsmc.pipeline.config import with_values
 from stsmc.pipeline.design import resolve_gains
 from stsmc.pipeline.interfaces import BUILTIN_CONTROLLER_NAMES, CONDITION_NAMES
 from stsmc.pipeline.metrics import run_metrics
@@ -39,16 +39,6 @@ REPO = Path(__file__).resolve().parents[1]
 TOLERANCES = load_tolerances(REPO / "results" / "tolerances.yaml")
 # Before the first sign flip of S the two differ by round-off only (module docstring) [rad].
 TRAJECTORY_ATOL = 1e-9
-
-
-@pytest.fixture(scope="module")
-def params():
-    return load_params(REPO / "params.yaml")
-
-
-@pytest.fixture(scope="module")
-def gains(params):
-    return resolve_gains(params)
 
 
 def both_engines(params, gains, controller: str, condition: str):
