@@ -199,7 +199,8 @@ class DrakeCheck:
         first = self.beyond[0]
         more = f" (and {len(self.beyond) - 1} more values)" if len(self.beyond) > 1 else ""
         return StudyError(f"{self.study}: the compiled twin differs from Drake beyond tolerance in "
-                          f"{first}{more}: rerun with --engine drake, and report it")
+                          f"{first.describe('twin', 'Drake')}{more}: rerun with --engine drake, "
+                          "and report it")
 
     def provenance(self) -> dict[str, Any]:
         """What the study's provenance records of the check (JSON; no wall times, so the table

@@ -98,10 +98,16 @@ class Difference:
         return self.absolute / scale if scale > 0 else (0.0 if self.absolute == 0 else math.inf)
 
     def __str__(self) -> str:
+        return self.describe()
+
+    def describe(self, reference: str = "committed", candidate: str = "fresh") -> str:
+        """One line naming the two values as `reference` and `candidate` (a Drake check's: the
+        twin's and Drake's)."""
+        line = (f"{self.unit}, {self.row}, {self.column}: {reference} {self.committed!r}, "
+                f"{candidate} {self.fresh!r}")
         if self.allowed is None:
-            return f"{self.unit}, {self.row}, {self.column}: committed {self.committed!r}, fresh {self.fresh!r}"
-        return (f"{self.unit}, {self.row}, {self.column}: committed {self.committed!r}, fresh "
-                f"{self.fresh!r}, |difference| {self.absolute:.3g} > allowed {self.allowed:.3g}")
+            return line
+        return f"{line}, |difference| {self.absolute:.3g} > allowed {self.allowed:.3g}"
 
 
 @dataclass(frozen=True)
