@@ -246,6 +246,7 @@ def test_a_drake_check_beyond_tolerance_is_one_line_exit_1_and_keeps_the_parts(
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: sweep: the compiled twin differs "
                                                    "from Drake beyond tolerance in scenario ")
+    assert ": twin " in lines[0] and ", Drake " in lines[0]  # the two values, named
     assert not (out / "runs.parquet").exists()
     assert len(list((out / "parts").glob("scenario-*.parquet"))) == 4  # 2 scenarios + 2 checks
 
