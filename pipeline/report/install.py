@@ -176,6 +176,7 @@ def write_report(
         from stsmc.pipeline.report.verdicts import evidence_rows, forest_plot
 
         # from the committed claims.json files beside report.md (results/sweep, tune, calibration)
+        # and the inference's inference.json (results/inference)
         evidence = evidence_rows(out_dir, verdicts, versus_verdicts(metrics, unavailable=unavailable),
                                  added_in(metrics) or _added_in_sweep(out_dir))
         forest_plot(evidence, folder / "figures" / VERDICTS_FIGURE)

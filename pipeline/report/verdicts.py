@@ -6,13 +6,14 @@ Rows: the paper's three claims, then HOSTSMC against each controller beside the 
 whose, in both directions. Tuned, the error claims are at a matched chattering budget and the
 chattering claims at a matched RMS budget (`studies.tuned`). Columns: the single run at the
 default (the report's own verdicts), the sweep's share over the scenario space, the tuned share
-with an equal budget, the share near the paper (the calibration's near set; the posterior
-probability once the inference exists), each k/n with its exact 95 % interval, and a verdict by
-`VERDICT_RULE`.
+with an equal budget, the share near the paper (the calibration's near set), each k/n with its
+exact 95 % interval, the posterior probability given the paper's tables (the inference's
+weighted share of its particles, `studies.inferred.claim_probability`) with its Wilson 95 %
+interval at n_eff, and a verdict by `VERDICT_RULE`.
 
-The study columns are read from the committed claims.json files alone (`results/sweep/`,
-`results/tune/`, `results/calibration/`); a study that is not there, or a claim it does not
-make, is an empty cell with the reason, never an error.
+The study columns are read from the committed files alone (the claims.json of `results/sweep/`,
+`results/tune/`, `results/calibration/`, and `results/inference/inference.json`); a study that
+is not there, or a claim it does not make, is an empty cell with the reason, never an error.
 """
 
 from __future__ import annotations
@@ -29,17 +30,21 @@ from stsmc.pipeline.report.common import CONTROLLER_LABELS, escape_cell
 
 HALF = 0.5
 VERDICT_RULE = (
-    "**reproduced** where the single run holds and every study's 95 % interval lies above ½; "
-    "**refuted** where the single run fails and every interval lies below ½; **open** otherwise "
-    "(an empty cell is left out).")
-STUDIES = ("sweep", "tuned", "near")
+    "**reproduced** where the single run holds and every study's 95 % interval (the posterior's "
+    "Wilson interval at n_eff among them) lies above ½; **refuted** where the single run fails "
+    "and every interval lies below ½; **open** otherwise (an empty cell is left out).")
+STUDIES = ("sweep", "tuned", "near", "posterior")
 STUDY_TITLES = {"sweep": "over the sweep", "tuned": "tuned, equal budget",
-                "near": "near the paper"}
+                "near": "near the paper", "posterior": "given the paper's tables (posterior)"}
 # the report's sections each column's cells link to (GitHub's anchors of their headings)
 ANCHORS = {"single": "#verdicts-on-the-papers-claims", "sweep": "#over-the-scenario-space",
            "tuned": "#tuned-with-the-same-budget", "near": "#nearest-the-paper",
+           "posterior": "#what-the-papers-tables-imply",
            "baselines": "#against-the-textbook-baselines"}
-FOLDERS = {"sweep": "sweep", "tuned": "tune", "near": "calibration"}
+# each study's folder beside report.md (install.py's *_LINK) and the file its column reads
+FOLDERS = {"sweep": "sweep", "tuned": "tune", "near": "calibration", "posterior": "inference"}
+FILES = {"sweep": "claims.json", "tuned": "claims.json", "near": "claims.json",
+         "posterior": "inference.json"}
 
 
 @dataclass(frozen=True)
@@ -66,19 +71,46 @@ class Share:
 
 
 @dataclass(frozen=True)
+class Posterior:
+    """The inference's evidence on one claim: its posterior probability given the paper's
+    tables (the weighted share of the particles where it holds, among those where it is
+    decided), the Wilson 95 % interval at the effective sample size n_eff; or why there is none
+    (`reason`). Read by `decide` and `forest_plot` as a Share is (`share`, `ci95`)."""
+
+    probability: float | None = None
+    ci95: tuple[float, float] | None = None
+    n_eff: float | None = None
+    reason: str = ""
+    link: str = ""
+    key: str = ""  # the claim's name in inference.json's claims
+
+    @property
+    def share(self) -> float | None:
+        return self.probability
+
+    def text(self) -> str:
+        if self.probability is None:
+            return f"— ({self.reason})" if self.reason else "—"
+        low, high = self.ci95
+        return (f"[P = {100 * self.probability:.0f} % [{100 * low:.0f}, {100 * high:.0f}] %, "
+                f"n_eff {self.n_eff:.0f}]({self.link})")
+
+
+@dataclass(frozen=True)
 class Evidence:
     claim: str  # in words
     single: str | None  # the single run's outcome ("reproduced", …) or None (not a single-run claim)
     single_link: str
-    shares: Mapping[str, Share]  # by STUDIES
+    shares: Mapping[str, Share | Posterior]  # by STUDIES
 
     @property
     def verdict(self) -> str:
         return decide(self.single, [self.shares[s] for s in STUDIES])
 
 
-def decide(single: str | None, shares: Sequence[Share]) -> str:
-    """VERDICT_RULE on one row: the single run's outcome and the studies' shares."""
+def decide(single: str | None, shares: Sequence[Share | Posterior]) -> str:
+    """VERDICT_RULE on one row: the single run's outcome and the studies' shares (the
+    posterior's interval like the others')."""
     intervals = [s.ci95 for s in shares if s.ci95 is not None]
     if single is None and not intervals:
         return "open"
@@ -92,16 +124,16 @@ def decide(single: str | None, shares: Sequence[Share]) -> str:
 
 
 def read_claims(path: Path, study: str) -> tuple[Mapping[str, Any] | None, str]:
-    """(the claims of one committed claims.json, or None with why)."""
+    """(the claims of one committed claims.json, or inference.json's, or None with why)."""
     if not path.is_file():
         return None, f"no {path.parent.name}/{path.name}"
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         return None, f"{path.parent.name}/{path.name} unreadable ({type(exc).__name__})"
-    if study == "near":
+    if study == "near" and isinstance(document, Mapping):
         document = document.get("near_paper", {})
-    claims = document.get("claims")
+    claims = document.get("claims") if isinstance(document, Mapping) else None
     if not isinstance(claims, Mapping):
         return None, f"{path.parent.name}/{path.name} has no claims"
     return claims, ""
@@ -121,6 +153,28 @@ def _share(claims: Mapping[str, Any] | None, reason: str, key: str | None, study
                  link=ANCHORS[study], key=key)
 
 
+def _posterior(claims: Mapping[str, Any] | None, reason: str, key: str | None,
+               absent: str = "") -> Posterior:
+    """One claim's cell of inference.json's claims (`studies.inferred.claim_probability`)."""
+    if claims is None:
+        return Posterior(reason=reason)
+    if key is None:
+        return Posterior(reason=absent)
+    entry = claims.get(key)
+    if entry is None:
+        return Posterior(reason=absent or "not in its claims")
+    if not isinstance(entry, Mapping):
+        return Posterior(reason="its entry in inference.json unreadable")
+    if entry.get("probability") is None:
+        return Posterior(reason="decided on no particle")
+    try:
+        low, high = (float(x) for x in entry["ci95"])
+        probability, n_eff = float(entry["probability"]), float(entry["n_eff"])
+    except (KeyError, TypeError, ValueError):
+        return Posterior(reason="its entry in inference.json unreadable")
+    return Posterior(probability, (low, high), n_eff, link=ANCHORS["posterior"], key=key)
+
+
 def _single(verdicts: Sequence[Verdict], prefix: str) -> str | None:
     found = [v for v in verdicts if not v.steady_state and v.claim.startswith(prefix)]
     return found[0].outcome if found else "not evaluated"
@@ -128,29 +182,33 @@ def _single(verdicts: Sequence[Verdict], prefix: str) -> str | None:
 
 def evidence_rows(results: Path, verdicts: Sequence[Verdict], versus: Sequence[Verdict],
                   added: Sequence[str]) -> list[Evidence]:
-    """Every row of the table, from the committed claims.json files under `results`."""
-    read = {s: read_claims(results / FOLDERS[s] / "claims.json", s) for s in STUDIES}
+    """Every row of the table, from the committed claims.json files and inference.json under
+    `results`. The posterior's claims are named as the sweep's (`studies.inferred.
+    claims_probabilities`: the sweep's catalogue)."""
+    read = {s: read_claims(results / FOLDERS[s] / FILES[s], s) for s in STUDIES}
 
     def shares(sweep: str | None, tuned: str | None, near: str | None, *, no_tuned: str = "",
-               no_near: str = "", no_sweep: str = "") -> dict[str, Share]:
+               no_near: str = "", no_sweep: str = "", posterior: str | None = None,
+               no_posterior: str = "") -> dict[str, Share | Posterior]:
         return {"sweep": _share(*read["sweep"], sweep, "sweep", no_sweep),
                 "tuned": _share(*read["tuned"], tuned, "tuned", no_tuned),
-                "near": _share(*read["near"], near, "near", no_near)}
+                "near": _share(*read["near"], near, "near", no_near),
+                "posterior": _posterior(*read["posterior"], posterior, no_posterior)}
 
     rows = [
         Evidence("(a) ranking HOSTSMC < ESMC < TSMC, RMS and average error, both conditions",
                  _single(verdicts, "(a)"), ANCHORS["single"],
                  shares("paper/error_ranking", "tuned/ranking/rms_error_m/matched_tv",
-                        "paper/error_ranking")),
+                        "paper/error_ranking", posterior="paper/error_ranking")),
         Evidence("(b) HOSTSMC nearly insensitive (±5 %), RMS and average error",
                  _single(verdicts, "(b)"), ANCHORS["single"],
                  shares("paper/hostsmc_insensitivity", "tuned/insensitivity/hostsmc/rms_error_m",
-                        "paper/hostsmc_insensitivity")),
+                        "paper/hostsmc_insensitivity", posterior="paper/hostsmc_insensitivity")),
         Evidence("(c) chattering ranking HOSTSMC < ESMC < TSMC, both measures, both conditions",
                  _single(verdicts, "(c)"), ANCHORS["single"],
                  shares("paper/chattering_ranking",
                         "tuned/ranking/torque_total_variation_nm_per_s/matched_rms",
-                        "paper/chattering_ranking")),
+                        "paper/chattering_ranking", posterior="paper/chattering_ranking")),
     ]
     no_near = "the calibration runs the paper's three"
     for other in added:
@@ -159,18 +217,22 @@ def evidence_rows(results: Path, verdicts: Sequence[Verdict], versus: Sequence[V
             Evidence(f"HOSTSMC < {name}: RMS and average error, both conditions",
                      _single(versus, f"HOSTSMC < {name}: RMS"), ANCHORS["baselines"],
                      shares(f"versus/{other}/errors", f"tuned/versus/hostsmc<{other}/rms_error_m/"
-                            "matched_tv", None, no_near=no_near)),
+                            "matched_tv", None, no_near=no_near,
+                            posterior=f"versus/{other}/errors")),
             Evidence(f"HOSTSMC < {name}: chattering, both measures, both conditions",
                      _single(versus, f"HOSTSMC < {name}: torque"), ANCHORS["baselines"],
                      shares(f"versus/{other}/chattering",
                             f"tuned/versus/hostsmc<{other}/torque_total_variation_nm_per_s/"
-                            "matched_rms", None, no_near=no_near)),
+                            "matched_rms", None, no_near=no_near,
+                            posterior=f"versus/{other}/chattering")),
             Evidence(f"HOSTSMC's tuned front dominates {name}'s", None, "",
                      shares(None, f"tuned/versus/hostsmc>{other}/dominates", None,
-                            no_sweep="a tuned claim", no_near=no_near)),
+                            no_sweep="a tuned claim", no_near=no_near,
+                            no_posterior="a tuned claim")),
             Evidence(f"{name}'s tuned front dominates HOSTSMC's", None, "",
                      shares(None, f"tuned/versus/{other}>hostsmc/dominates", None,
-                            no_sweep="a tuned claim", no_near=no_near)),
+                            no_sweep="a tuned claim", no_near=no_near,
+                            no_posterior="a tuned claim")),
         ]
     return rows
 
@@ -187,27 +249,34 @@ def verdict_table_markdown(rows: Sequence[Evidence], figure: str | None) -> list
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", f"Verdict: {VERDICT_RULE} Shares are k/n of the scenarios (sweep) or setups "
               "(tuned, near the paper: every evaluated setup within the calibration's distance) "
-              "where the claim holds, with the exact (Clopper–Pearson) 95 % interval.", ""]
+              "where the claim holds, with the exact (Clopper–Pearson) 95 % interval. The "
+              "posterior's P is the weighted share of the inference's posterior setups (its "
+              "particles, all within ε of Tables 1–2) where the claim holds, among those where "
+              "it is decided, with the Wilson 95 % interval at their effective sample size "
+              "n_eff.", ""]
     if figure is not None:
-        lines += [f"![Every claim across all the evidence: shares with 95 % intervals]({figure})",
+        lines += [f"![Every claim across all the evidence: shares and posterior probabilities "
+                  f"with 95 % intervals]({figure})",
                   ""]
     return lines
 
 
 def forest_plot(rows: Sequence[Evidence], path: Path) -> None:
-    """Each claim a row, each kind of evidence a marker at its share with its interval, the
-    single run at 1 (holds) or 0 (fails), a line at ½; the row's verdict on the right."""
+    """Each claim a row, each kind of evidence a marker at its share (the posterior: its
+    probability) with its interval, the single run at 1 (holds) or 0 (fails), a line at ½; the
+    row's verdict on the right."""
     import textwrap
 
     from matplotlib.figure import Figure
 
     from stsmc.pipeline.report.figures import save_figure
 
-    markers = {"sweep": ("o", "tab:blue"), "tuned": ("s", "tab:orange"), "near": ("D", "tab:green")}
-    height = 0.62 * len(rows) + 1.9
+    markers = {"sweep": ("o", "tab:blue"), "tuned": ("s", "tab:orange"), "near": ("D", "tab:green"),
+               "posterior": ("^", "tab:purple")}
+    height = 0.62 * len(rows) + 2.1
     figure = Figure(figsize=(11, height))
     axis = figure.subplots()
-    offsets = {"single": -0.27, "sweep": -0.09, "tuned": 0.09, "near": 0.27}
+    offsets = {"single": -0.3, "sweep": -0.15, "tuned": 0.0, "near": 0.15, "posterior": 0.3}
     labelled: set[str] = set()
     for i, row in enumerate(rows):
         y = len(rows) - 1 - i
@@ -223,7 +292,8 @@ def forest_plot(rows: Sequence[Evidence], path: Path) -> None:
             marker, colour = markers[study]
             low, high = share.ci95
             axis.errorbar([share.share], [y + offsets[study]],
-                          xerr=[[share.share - low], [high - share.share]], fmt=marker,
+                          xerr=[[max(0.0, share.share - low)], [max(0.0, high - share.share)]],
+                          fmt=marker,
                           color=colour, ms=5, capsize=2, lw=1,
                           label=None if study in labelled else STUDY_TITLES[study])
             labelled.add(study)
@@ -234,11 +304,13 @@ def forest_plot(rows: Sequence[Evidence], path: Path) -> None:
                     [textwrap.fill(r.claim, 44) for r in reversed(rows)], fontsize=8)
     axis.set_xlim(-0.05, 1.05)
     axis.set_ylim(-0.6, len(rows) - 0.4)
-    axis.set_xlabel("share of scenarios / setups where the claim holds, with its 95 % interval")
+    axis.set_xlabel("share of scenarios / setups where the claim holds (posterior: its "
+                    "probability), with its 95 % interval")
     axis.grid(True, axis="x", alpha=0.3)
     if labelled:  # no study and no single-run verdict: an empty plot says so in its rows
-        axis.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, fontsize=8,
+        axis.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=8,
                     frameon=False)
     figure.suptitle("Every claim across all the evidence (verdict on the right)")
-    figure.subplots_adjust(left=0.33, right=0.9, top=1 - 0.85 / height, bottom=0.75 / height)
+    # the legend's two rows (five kinds of evidence) and the title above the axes
+    figure.subplots_adjust(left=0.33, right=0.9, top=1 - 1.05 / height, bottom=0.75 / height)
     save_figure(figure, path)
