@@ -87,6 +87,9 @@ def test_the_committed_table_cites_the_committed_claims() -> None:
              "near": REPO / "results/calibration/claims.json"}
     documents = {s: json.loads(p.read_text()) for s, p in files.items()}
     documents["near"] = documents["near"]["near_paper"]
+    inference = REPO / "results/inference/inference.json"  # once the inference is committed
+    if inference.is_file():
+        documents["posterior"] = json.loads(inference.read_text())
     rows = evidence_rows(REPO / "results", verdicts(), [], ["computed_torque", "boundary_layer"])
     table = report.split("## Every claim across all the evidence")[1].split("\n\n")[1]
     cited = 0
@@ -94,7 +97,14 @@ def test_the_committed_table_cites_the_committed_claims() -> None:
         line = next(line for line in table.splitlines() if line.startswith(f"| {row.claim} |"))
         for study in STUDIES:
             entry = row.shares[study]
-            if study == "posterior" or entry.n is None:  # the posterior: test_posterior_*
+            if entry.ci95 is None:
+                continue
+            if study == "posterior":
+                cited_claim = documents[study]["claims"][entry.key]
+                low, high = cited_claim["ci95"]
+                text = (f"[P = {100 * cited_claim['probability']:.0f} % [{100 * low:.0f}, "
+                        f"{100 * high:.0f}] %, n_eff {cited_claim['n_eff']:.0f}]({entry.link})")
+                assert text in line, (row.claim, study, text)
                 continue
             cited_claim = documents[study]["claims"][entry.key]
             low, high = cited_claim["ci95"]
