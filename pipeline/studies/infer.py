@@ -371,6 +371,21 @@ def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
             for p in population.particles}
 
 
+def versus_tasks(study: Params, coordinates: Mapping[int, Mapping[str, float]],
+                 provenance: dict[str, str]) -> list[Task]:
+    """The tasks of infer.versus' runs on the particles `coordinates` ({key: its cube
+    coordinates}): each the particle's setup with its baselines' design draws
+    (`versus_coordinates`), keyed VERSUS_OFFSET + key (`stsmc verify` runs them again)."""
+    if not study.infer.versus:
+        return []
+    versus = versus_params(study)
+    data, source = versus.to_dict(), versus.source or "<params>"
+    extra = versus_factors(study)
+    return [Task(VERSUS_OFFSET + k, evaluate_setup,
+                 (data, source, k, {**point, **versus_coordinates(study, k, extra)}, provenance))
+            for k, point in coordinates.items()]
+
+
 def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: Mapping[int, Any],
                  provenance: dict[str, str], engine: str) -> tuple[list[Any], int]:
     """infer.versus' runs on every particle's setup (module docstring), and how many came from
@@ -379,9 +394,6 @@ def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: M
 
     if not study.infer.versus:
         return [], 0
-    versus = versus_params(study)
-    data, source = versus.to_dict(), versus.source or "<params>"
-    extra = versus_factors(study)
     coordinates = _particle_coordinates(session.store.folder.parent / HISTORY_FILE)
     frames, todo = {}, []
     for key in keys:
@@ -390,9 +402,7 @@ def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: M
             frames[key] = rows[rows["controller"].isin(study.infer.versus)]
         else:
             todo.append(key)
-    tasks = [Task(VERSUS_OFFSET + k, evaluate_setup,
-                  (data, source, k, {**coordinates[k], **versus_coordinates(study, k, extra)},
-                   provenance)) for k in todo]
+    tasks = versus_tasks(study, {k: coordinates[k] for k in todo}, provenance)
     done = session.kept + session.computed
     results = session.run(tasks, total=done + len(tasks)) if tasks else {}
     frames.update({k: pd.DataFrame(results[VERSUS_OFFSET + k]) for k in todo})
