@@ -35,6 +35,7 @@ def _sample_option(study: str, unit: str):
 SweepSamples = _sample_option("sweep", "Scenarios")
 TuneSamples = _sample_option("tune", "Trials")
 CalibrationSamples = _sample_option("calibration", "Setups")
+InferenceSamples = _sample_option("inference", "Final-population particles")
 
 
 def _difference_text(report) -> str:
@@ -71,10 +72,11 @@ def register(app: typer.Typer) -> None:
         params: ParamsOption = Path("params.yaml"),
         results: Annotated[Path, typer.Option(
             "--results", "-r", help="The committed results folder (its sweep/, tune/, "
-            "calibration/).")] = Path("results"),
+            "calibration/, inference/).")] = Path("results"),
         sweep: SweepSamples = 3,
         tune: TuneSamples = 6,
         calibration: CalibrationSamples = 2,
+        inference: InferenceSamples = 2,
         seed: Annotated[int, typer.Option("--seed", help="Seeds the sample of every study.")] = 0,
         tolerances: Annotated[Path, typer.Option(
             "--tolerances", help="Per-metric tolerances (YAML).")] = Path("results/tolerances.yaml"),
@@ -84,8 +86,9 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[Path | None, typer.Option(
             "--json", help="Also write the comparison as JSON here.", show_default=False)] = None,
         units_only: Annotated[bool, typer.Option(
-            "--units-only", help="Compare the studies' units only, not the tune's and the "
-            "calibration's analyses (after a change to the claims: `make analyses`).")] = False,
+            "--units-only", help="Compare the studies' units only, not the tune's, the "
+            "calibration's and the inference's analyses (after a change to the claims: `make "
+            "analyses`).")] = False,
         against_head: Annotated[bool, typer.Option(
             "--against-head", help="Instead: check that the files under --results differ from "
             "git HEAD in nothing but the source-revision stamps (after `dvc repro` or `stsmc "
@@ -93,8 +96,9 @@ def register(app: typer.Typer) -> None:
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Evaluate a seeded sample of each committed study (sweep scenarios, tune trials,
-        calibration setups) with the current code; compare every value with the committed row
-        within the tolerances. Exit 1, naming the unit, if any is beyond them."""
+        calibration setups, the inference's particles) with the current code; compare every
+        value with the committed row within the tolerances. Exit 1, naming the unit, if any is
+        beyond them."""
         from stsmc.pipeline.check import load_tolerances
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
         from stsmc.pipeline.studies.verify import verify_studies
@@ -108,12 +112,13 @@ def register(app: typer.Typer) -> None:
             tolerance_table = load_tolerances(tolerances)
         except (OSError, ValueError) as exc:
             raise ParamsError(f"{tolerances}: {exc}") from None
-        samples = {"sweep": sweep, "tune": tune, "calibration": calibration}
+        samples = {"sweep": sweep, "tune": tune, "calibration": calibration,
+                   "inference": inference}
         if not any(samples.values()):
             raise ParamsError("nothing to verify: every sample is 0")
         start = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="stsmc-verify-") as scratch, \
-                progress_bar("units", quiet=quiet) as progress:
+                progress_bar("tasks", quiet=quiet) as progress:
             try:
                 reports = verify_studies(
                     params_, results=results, samples=samples, seed=seed,
@@ -152,7 +157,11 @@ def register(app: typer.Typer) -> None:
         if failed:
             for difference in failed[:10]:
                 typer.echo(f"  {difference}", err=True)
+            # `make results` leaves the inference as it is (its DVC stage is frozen)
+            inference = ("; the inference, frozen in dvc.yaml: remove "
+                         f"{results / 'inference' / 'history.db'}, then `make infer`"
+                         if any(r.study == "inference" and r.beyond for r in reports) else "")
             raise fail(f"verify: {len(failed)} values beyond tolerance, first in "
-                       f"{failed[0].unit}: the committed results are stale (`make results`)",
-                       EXIT_FAILED)
+                       f"{failed[0].unit}: the committed results are stale (`make results`"
+                       f"{inference})", EXIT_FAILED)
         typer.echo("verify passed: the committed studies hold with this code")

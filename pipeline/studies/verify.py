@@ -11,7 +11,11 @@ study committed:
   design), by the study's own task (`tune.evaluate_trial`);
 - calibration (results/calibration/trials.parquet + runs.parquet): whole setups (the six
   paired runs, by `calibrate.evaluate_setup`), their rows and their distance to the paper and
-  12 cells.
+  12 cells;
+- inference (results/inference/runs.parquet + history.db): particles of the final population,
+  each with every run runs.parquet holds of it — its setup's six runs (`infer.evaluate_setup`)
+  and the baselines' (`infer.versus_tasks`) — and its distance to the paper against the
+  history's.
 
 The sample is a function of (seed, the study's units) alone. Every column the study wrote is
 compared but the provenance stamps (package version, source revision): strings (status,
@@ -20,9 +24,10 @@ column's metric name, `check.tolerance_for`), a missing value only with a missin
 the machine that made the studies the values are bit-identical; on another CPU they differ in
 the last bits (the logs' floating point, SPEC §12), which the tolerances are there to absorb.
 
-What a sample cannot see: the searches' proposals (tune, calibrate) and the analyses of the
-tables are not re-run here — a change there shows as a changed committed file when the cheap
-stages (claims, report) run again after `dvc commit`, which `make verify-results` does.
+What a sample cannot see: the searches' proposals (tune, calibrate, infer: which setups a
+search evaluated and kept) and the analyses of the tables are not re-run here — a change there
+shows as a changed committed file when the cheap stages (claims, report) run again after `dvc
+commit`, which `make verify-results` does.
 """
 
 from __future__ import annotations
@@ -42,7 +47,7 @@ import yaml
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
 
-STUDIES = ("sweep", "tune", "calibration")
+STUDIES = ("sweep", "tune", "calibration", "inference")
 # where and how, not what, was computed (the engine: a row's simulator, `simulators.ENGINES`)
 STAMP_COLUMNS = frozenset({"package_version", "git_revision", "engine"})
 # columns a study adds when it writes its table, which its units' results lack by construction:
@@ -63,10 +68,13 @@ class Unit:
 
     study: str  # one of STUDIES
     name: str  # e.g. "scenario 17", "trial 3 of hostsmc on setup 9 (certain)"
-    task: Task
+    task: Task | None  # None: a table an analysis wrote (compared, not run)
     committed: Any  # DataFrame: the unit's rows as the study wrote them
     keys: tuple[str, ...]  # columns that pair fresh rows with committed ones
-    extra: Mapping[str, Any] = field(default_factory=dict)  # committed summary values (calibration)
+    extra: Mapping[str, Any] = field(default_factory=dict)  # committed summary values (calibration,
+    # inference)
+    more: tuple[Task, ...] = ()  # further tasks whose rows are the unit's too (an inference
+    # particle's baselines)
 
 
 @dataclass(frozen=True)
@@ -321,6 +329,73 @@ def calibration_summary_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]]
     return [fresh]
 
 
+def inference_units(params: Params, folder: Path, count: int, seed: int) -> tuple[list[Unit], str]:
+    """A seeded sample of the final population's particles (runs.parquet's scenarios): each
+    unit the particle's setup run again on the inference's engine at its coordinates (the
+    `u_<name>` columns of its rows) and infer.versus' runs on it as the inference made them,
+    compared with every row runs.parquet holds of the particle; its distance to the paper is
+    compared with the history's (`inference_summary_rows`)."""
+    from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
+    from stsmc.pipeline.studies.calibrate import COORDINATE_PREFIX
+    from stsmc.pipeline.studies.infer import (
+        HISTORY_FILE,
+        RUNS_FILE,
+        evaluate_setup,
+        params_identity,
+        read_runs,
+        study_params,
+        versus_tasks,
+    )
+    from stsmc.pipeline.studies.inferred import open_history
+    from stsmc.pipeline.studies.sweep import ID_COLUMNS
+
+    runs, metadata = read_runs(folder / RUNS_FILE)
+    if metadata.get("params_identity") != params_identity(params):
+        raise VerificationError(f"{folder / RUNS_FILE}: an inference of other parameters: run "
+                                "`make infer`")
+    history = open_history(folder / HISTORY_FILE)
+    t = int(history.max_t)
+    if int(metadata["generation"]) != t:
+        raise VerificationError(f"{folder / RUNS_FILE}: the runs of generation "
+                                f"{metadata['generation']}, the history's last is {t}: run "
+                                "`make infer`")
+    distances = {int(p.sum_stat["key"]): float(p.distance)
+                 for p in history.get_population(t).particles}
+    study = study_params(params)
+    data, source = study.to_dict(), study.source or "<params>"
+    engine = study_engine(metadata)
+    keys = sorted(int(k) for k in runs["scenario"].unique())
+    units = []
+    for i in sample_indices(seed, "inference", count, len(keys)):
+        key = keys[i]
+        committed = runs[runs["scenario"] == key]
+        paper = committed[committed["controller"].isin(PAPER_CONTROLLER_NAMES)]
+        if paper.empty or key not in distances:
+            raise VerificationError(f"{folder / RUNS_FILE}: particle {key} is not one of the "
+                                    f"history's generation {t}: not this inference's runs")
+        first = paper.iloc[0]
+        coordinates = {name: float(first[COORDINATE_PREFIX + name])
+                       for name in metadata["dimensions"]}
+        provenance = {k: str(first[k]) for k in ("package_version", "git_revision", "sweep_hash")}
+        units.append(Unit("inference", f"inference particle {key}",
+                          Task(key, evaluate_setup, (data, source, key, coordinates, provenance,
+                                                     engine)),
+                          committed, tuple(ID_COLUMNS),
+                          extra={"key": key, "distance": distances[key]},
+                          more=tuple(versus_tasks(study, {key: coordinates}, provenance))))
+    return units, str(metadata.get("git_revision"))
+
+
+def inference_summary_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The fresh setup's distance to the paper (from its six runs) beside the history's."""
+    from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
+    from stsmc.pipeline.studies.calibrate import evaluated
+    from stsmc.pipeline.studies.infer import ORIGIN
+
+    paper = [row for row in fresh_rows if row.get("controller") in PAPER_CONTROLLER_NAMES]
+    return [{"distance": evaluated(int(unit.extra["key"]), ORIGIN, {}, paper).distance}]
+
+
 # --------------------------------------------------------------------------------- the analyses
 
 
@@ -369,10 +444,13 @@ def compare_documents(name: str, committed: Any, fresh: Any, tolerances: Mapping
 
 def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any],
                      scratch: Path, studies: Sequence[str]) -> list[StudyReport]:
-    """The tune study's claims (from its trials.parquet) and the calibration's summary and
-    claims (from its tables, its best setup run again), made again with the current code into
-    `scratch` and compared with the committed documents. Figures are drawn but not compared:
-    their pixels follow the logs' last bits on another CPU."""
+    """The tune study's claims (from its trials.parquet), the calibration's summary and
+    claims (from its tables, its best setup run again) and the inference's summary, posterior
+    and best.yaml (from copies of its history.db and runs.parquet, its best setup run again),
+    made again with the current code into `scratch` and compared with the committed files
+    (history.db itself, which holds pyabc's timestamps, only read). Figures are drawn but not
+    compared: their pixels follow the logs' last bits on another CPU; the tables are the
+    documents' numbers as text (`stsmc verify --against-head` after `dvc repro` compares them)."""
     import json
     import shutil
 
@@ -408,7 +486,55 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
         revision = committed[SUMMARY_FILE].get("provenance", {}).get("git_revision")
         reports.append(_report("calibration analysis", (SUMMARY_FILE, CLAIMS_FILE), n, same, found,
                                str(revision), time.perf_counter() - start))
+    if "inference" in studies:
+        reports.append(inference_analysis_report(params, paths["inference"], tolerances,
+                                                 Path(scratch) / "inference"))
     return reports
+
+
+def inference_analysis_report(params: Params, committed: Path, tolerances: Mapping[str, Any],
+                              folder: Path) -> StudyReport:
+    """`inferred.write_inference` made again into `folder` from copies of the committed
+    history.db and runs.parquet; inference.json and best.yaml compared leaf by leaf,
+    posterior.parquet row by row (paired on the particle's key)."""
+    import json
+    import shutil
+
+    import pandas as pd
+
+    from stsmc.pipeline.studies.infer import HISTORY_FILE, RUNS_FILE
+    from stsmc.pipeline.studies.inferred import (
+        BEST_FILE,
+        POSTERIOR_FILE,
+        SUMMARY_FILE,
+        write_inference,
+    )
+
+    start = time.perf_counter()
+    for name in (SUMMARY_FILE, POSTERIOR_FILE, BEST_FILE):
+        if not (committed / name).is_file():
+            raise VerificationError(f"{committed / name}: the committed inference's analysis is "
+                                    "not there (`dvc repro infer_report`; --units-only leaves the "
+                                    "analyses out)")
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in (HISTORY_FILE, RUNS_FILE):
+        shutil.copyfile(committed / name, folder / name)
+    write_inference(folder, params)
+    summary = json.loads((committed / SUMMARY_FILE).read_text(encoding="utf-8"))
+    n, same, found = compare_documents(f"inference {SUMMARY_FILE}", summary, json.loads(
+        (folder / SUMMARY_FILE).read_text(encoding="utf-8")), tolerances)
+    m, s, f = compare_documents(
+        f"inference {BEST_FILE}", yaml.safe_load((committed / BEST_FILE).read_text(encoding="utf-8")),
+        yaml.safe_load((folder / BEST_FILE).read_text(encoding="utf-8")), tolerances)
+    n, same, found = n + m, same + s, found + f
+    posterior = Unit("inference analysis", f"inference {POSTERIOR_FILE}", None,
+                     pd.read_parquet(committed / POSTERIOR_FILE), ("key",))
+    m, s, f = compare_rows(posterior, pd.read_parquet(folder / POSTERIOR_FILE).to_dict("records"),
+                           tolerances)
+    n, same, found = n + m, same + s, found + f
+    return _report("inference analysis", (SUMMARY_FILE, POSTERIOR_FILE, BEST_FILE), n, same,
+                   found, str(summary.get("provenance", {}).get("git_revision")),
+                   time.perf_counter() - start)
 
 
 def _report(study: str, units: Sequence[str], compared: int, identical: int,
@@ -428,7 +554,8 @@ def _report(study: str, units: Sequence[str], compared: int, identical: int,
 def committed_paths(results: Path) -> dict[str, Path]:
     return {"sweep": results / "sweep" / "runs.parquet",
             "tune": results / "tune" / "trials.parquet",
-            "calibration": results / "calibration"}
+            "calibration": results / "calibration",
+            "inference": results / "inference"}
 
 
 def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int], seed: int,
@@ -436,12 +563,14 @@ def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int],
                    connect_timeout_s: float = 10.0, scratch: Path, analyses: bool = True,
                    progress: Callable[[int, int], None] | None = None) -> list[StudyReport]:
     """Evaluate every study's sample (one Dask session for all) and compare, then (unless not
-    `analyses`) the tune's and the calibration's analyses; a study whose committed files are
-    absent is a VerificationError naming them."""
+    `analyses`) the tune's, the calibration's and the inference's analyses; a study whose
+    committed files are absent is a VerificationError naming them."""
     import pandas as pd
 
     paths = committed_paths(results)
-    builders = {"sweep": sweep_units, "tune": tune_units, "calibration": calibration_units}
+    builders = {"sweep": sweep_units, "tune": tune_units, "calibration": calibration_units,
+                "inference": inference_units}
+    summaries = {"calibration": calibration_summary_rows, "inference": inference_summary_rows}
     chosen = [s for s in STUDIES if samples.get(s, 0) > 0]
     units: dict[str, list[Unit]] = {}
     revisions: dict[str, str] = {}
@@ -451,13 +580,16 @@ def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int],
             raise VerificationError(f"{path}: the committed {study} is not there (nothing to verify; "
                                     f"--{study} 0 leaves it out)")
         units[study], revisions[study] = builders[study](params, path, samples[study], seed)
-    # one key space for all the units of the session
-    tasks, owners = [], {}
+    # one key space for all the units' tasks of the session
+    tasks: list[Task] = []
+    owners: list[tuple[Unit, list[int]]] = []
     for study in chosen:
         for unit in units[study]:
-            key = len(tasks)
-            tasks.append(Task(key, unit.task.function, unit.task.args))
-            owners[key] = unit
+            keys = []
+            for task in (unit.task, *unit.more):
+                keys.append(len(tasks))
+                tasks.append(Task(len(tasks), task.function, task.args))
+            owners.append((unit, keys))
     store = PartStore(Path(scratch) / "parts", {"verify": seed}, format=JsonFormat(), task="unit",
                       study="verification")
     start = time.perf_counter()
@@ -470,17 +602,19 @@ def verify_studies(params: Params, *, results: Path, samples: Mapping[str, int],
     for study in chosen:
         compared = identical = 0
         differences: list[Difference] = []
-        for key, unit in owners.items():
+        for unit, keys in owners:
             if unit.study != study:
                 continue
-            value = results_by_key[key]
-            fresh_rows = [value] if isinstance(value, Mapping) else list(value)
+            fresh_rows = []
+            for key in keys:
+                value = results_by_key[key]
+                fresh_rows += [value] if isinstance(value, Mapping) else list(value)
             if study == "tune":
                 fresh_rows = [{k: v for k, v in fresh_rows[0].items() if k != "design"}
                               | {"condition": unit.committed.iloc[0]["condition"]}]
             n, same, found = compare_rows(unit, fresh_rows, tolerances)
-            if study == "calibration":
-                fresh_summary = calibration_summary_rows(unit, fresh_rows)
+            if study in summaries:
+                fresh_summary = summaries[study](unit, fresh_rows)
                 summary = Unit(study, unit.name, unit.task,
                                pd.DataFrame([{k: unit.extra.get(k) for k in fresh_summary[0]}]), ())
                 m, same2, found2 = compare_rows(summary, fresh_summary, tolerances)
