@@ -516,6 +516,106 @@ def test_report_says_what_the_tables_imply(study, short_logs, tmp_path) -> None:
     assert len(refused.stderr.strip().splitlines()) == 1
 
 
+# --------------------------------------------------------------------------------- stsmc verify
+
+
+def committed_results(out: Path, folder: Path) -> Path:
+    """A results folder whose only study is the tiny inference `out` (a copy: a test may alter
+    it)."""
+    import shutil
+
+    results = folder / "results"
+    shutil.copytree(out, results / "inference")
+    return results
+
+
+def verify_args(params: Path, results: Path, *extra: str) -> list[str]:
+    # the committed tolerances (results/tolerances.yaml): the errors' rtol 1e-3, atol 1e-9
+    return [str(STSMC), "verify", "-p", str(params), "--results", str(results), "--tolerances",
+            str(REPO / "results" / "tolerances.yaml"), "--sweep", "0", "--tune", "0",
+            "--calibration", "0", "--workers", "2", "--quiet", *extra]
+
+
+def sampled_particles(results: Path, count: int) -> list[int]:
+    import pandas as pd
+
+    from stsmc.pipeline.studies.verify import sample_indices
+
+    keys = sorted(int(k) for k in pd.read_parquet(results / "inference" / "runs.parquet")
+                  ["scenario"].unique())
+    return [keys[i] for i in sample_indices(0, "inference", count, len(keys))]
+
+
+def test_verify_finds_the_committed_inference_bit_identical(study, tmp_path) -> None:
+    """`stsmc verify`'s inference unit: the default sample (2 of the 4 particles, seeded) run
+    again on the inference's engine — each particle's six runs and its four baselines' — and
+    its distance against the history's, then the analysis made again from copies of history.db
+    and runs.parquet. The same code on the same machine: every value bit-identical (exact, no
+    tolerance used)."""
+    params, out = study
+    results = committed_results(out, tmp_path)
+    before = (results / "inference" / "history.db").read_bytes()
+    files = sorted(p.relative_to(results) for p in results.rglob("*"))
+    done = run_cli(*verify_args(params, results, "--json", str(tmp_path / "verify.json")))
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "verify passed" in done.stdout
+    reports = {r["study"]: r for r in json.loads((tmp_path / "verify.json").read_text())}
+    assert set(reports) == {"inference", "inference analysis"}
+    units = reports["inference"]
+    assert units["units"] == [f"inference particle {k}" for k in sampled_particles(results, 2)]
+    # 10 rows a particle (the paper's three and both baselines, both conditions), ≥ 40 columns
+    assert units["values"] > 2 * 10 * 40 and units["identical"] == units["values"]
+    analysis = reports["inference analysis"]
+    assert analysis["units"] == ["inference.json", "posterior.parquet", "best.yaml"]
+    assert analysis["values"] > 100 and analysis["identical"] == analysis["values"]
+    assert "inference (computed at " in done.stdout and "every value bit-identical" in done.stdout
+    # the committed history is read, never written, and nothing is left beside it (the
+    # analysis is made from copies: its history holds pyabc's timestamps)
+    assert (results / "inference" / "history.db").read_bytes() == before
+    assert sorted(p.relative_to(results) for p in results.rglob("*")) == files
+
+
+def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
+    """One stored value of runs.parquet altered: HOSTSMC's uncertain RMS error of the sampled
+    particle 1 % larger, ten times the committed tolerance (rtol 1e-3 + atol 1e-9). The unit's
+    comparison names it in one line and exits 1 (the runs, `--units-only`); with the analyses,
+    the inference's analysis refuses runs that no longer give the history's distance — one line
+    naming the particle, exit 1."""
+    from stsmc.pipeline.studies.infer import PARQUET_METADATA_KEY, RUNS_FILE, read_runs
+    from stsmc.pipeline.studies.sweep import write_parquet
+
+    params, out = study
+    results = committed_results(out, tmp_path)
+    [key] = sampled_particles(results, 1)
+    path = results / "inference" / RUNS_FILE
+    runs, metadata = read_runs(path)
+    row = (runs["scenario"] == key) & (runs["controller"] == "hostsmc") & (
+        runs["condition"] == "uncertain")
+    assert row.sum() == 1
+    committed = float(runs.loc[row, "rms_error_m"].iloc[0])
+    runs.loc[row, "rms_error_m"] = committed * 1.01
+    with path.open("wb") as stream:
+        write_parquet(runs, stream, metadata, key=PARQUET_METADATA_KEY)
+
+    done = run_cli(*verify_args(params, results, "--inference", "1", "--units-only"))
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert "inference (computed at " in done.stdout and "1 BEYOND TOLERANCE" in done.stdout
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 2 and "Traceback" not in done.stderr, lines
+    assert lines[0].strip().startswith(
+        f"inference particle {key}, {key}/hostsmc/uncertain, rms_error_m: committed "
+        f"{committed * 1.01!r}, fresh {committed!r}, |difference| "), lines
+    assert lines[1].startswith(f"error: verify: 1 values beyond tolerance, first in inference "
+                               f"particle {key}: the committed results are stale"), lines
+    assert "remove " in lines[1] and "then `make infer`" in lines[1]
+
+    done = run_cli(*verify_args(params, results, "--inference", "1"))
+    assert done.returncode == 1, done.stdout + done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"particle {key}'s runs give distance" in lines[0], lines
+    assert "not this inference's runs" in lines[0]
+
+
 # --------------------------------------------------------------------------------- bad input
 
 

@@ -36,11 +36,15 @@ def invoke(*args: str):
 def test_the_committed_studies_hold_with_this_code() -> None:
     # one unit of each study, evaluated on a local cluster of 2 workers: the staleness test.
     # A refactor passes it; a change that moves a number fails it (the next tests).
-    result = invoke("--sweep", "1", "--tune", "2", "--calibration", "1", "--workers", "2",
-                    "--quiet")
+    # The inference (its DVC stage frozen, committed by `make infer`) is in it once committed;
+    # a tiny one is verified in test_infer.py.
+    inference = (RESULTS / "inference" / "runs.parquet").is_file()
+    result = invoke("--sweep", "1", "--tune", "2", "--calibration", "1",
+                    "--inference", "1" if inference else "0", "--workers", "2", "--quiet")
     assert result.exit_code == 0, result.output
     assert "verify passed" in result.output
-    for study in ("sweep", "tune", "calibration", "tune analysis", "calibration analysis"):
+    studies = ["sweep", "tune", "calibration", "tune analysis", "calibration analysis"]
+    for study in studies + (["inference", "inference analysis"] if inference else []):
         assert f"{study} (computed at " in result.output, study
 
 
@@ -133,7 +137,7 @@ def test_documents_compare_leaf_by_leaf_within_tolerance() -> None:
 
 
 def test_bad_input_is_one_line(tmp_path: Path) -> None:
-    result = invoke("--sweep", "0", "--tune", "0", "--calibration", "0")
+    result = invoke("--sweep", "0", "--tune", "0", "--calibration", "0", "--inference", "0")
     assert result.exit_code == 2 and "nothing to verify" in result.output
     result = CliRunner().invoke(app, ["verify", "--params", str(REPO / "params.yaml"),
                                       "--results", str(tmp_path), "--tune", "0",
@@ -141,6 +145,14 @@ def test_bad_input_is_one_line(tmp_path: Path) -> None:
     assert result.exit_code == 1, result.output
     assert "the committed sweep is not there" in result.output
     assert "Traceback" not in result.output
+    # a missing study is named like the others, however long it takes to make (the inference)
+    result = CliRunner().invoke(app, ["verify", "--params", str(REPO / "params.yaml"),
+                                      "--results", str(tmp_path), "--sweep", "0", "--tune", "0",
+                                      "--calibration", "0", "--quiet"])
+    assert result.exit_code == 1, result.output
+    assert result.stderr.strip().splitlines() == [
+        f"error: {tmp_path / 'inference'}: the committed inference is not there (nothing to "
+        "verify; --inference 0 leaves it out)"]
 
 
 # --------------------------------------------------------------------------------- text numbers and figures
