@@ -63,23 +63,28 @@ results: $(BIN)/.stsmc-installed
 
 # After a change to the source that should move no number (a refactor), instead of `make
 # results`: a seeded sample of every committed study evaluated again and compared with its rows
-# (stsmc verify: sweep scenarios, tune trials, calibration setups, and the tune's and the
-# calibration's analyses), then dvc.lock records the new code for the studies (dvc commit),
-# the cheap stages run again (the single runs, the sweep's claims, the report, the replays),
-# and every committed file must be as it was but for the revision stamps. ≈ 3–4 min on 2 cores.
+# (stsmc verify: sweep scenarios, tune trials, calibration setups, the inference's particles,
+# and the tune's, the calibration's and the inference's analyses), then dvc.lock records the new
+# code for the studies (dvc commit; the inference's stage too: frozen, DVC would never rerun it,
+# but its entry would go on naming the code before the change, which the sample has just shown
+# to give the same numbers), the cheap stages run again (the single runs, the sweep's claims,
+# the studies' analyses, the report, the replays), and every committed file must be as it was
+# but for the revision stamps. ≈ 3–4 min on 2 cores before the inference, which adds its
+# particles' runs on the twin and its best setup's six runs on Drake (here and in infer_report).
 verify-results: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc verify
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate infer
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	$(BIN)/stsmc verify --against-head
 
 # After a change to the claims, the reports or their figures only (the studies' runs do not
 # move: their units are verified), instead of `make results`: the studies recorded as they are,
-# then every stage after them (the sweep's claims, the tune's claims, the calibration's report,
-# the single runs, the report) run again from the committed tables; commit what changed.
+# then every stage after them (the sweep's claims, the tune's claims, the calibration's and the
+# inference's reports, the single runs, the report) run again from the committed tables; commit
+# what changed.
 analyses: $(BIN)/.stsmc-installed
 	$(BIN)/stsmc verify --units-only
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc commit --force sweep tune calibrate infer
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 
 check: $(BIN)/.stsmc-installed
