@@ -372,9 +372,9 @@ def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
 
 
 def versus_tasks(study: Params, coordinates: Mapping[int, Mapping[str, float]],
-                 provenance: dict[str, str]) -> list[Task]:
+                 provenance: dict[str, str], engine: str = DEFAULT_ENGINE) -> list[Task]:
     """The tasks of infer.versus' runs on the particles `coordinates` ({key: its cube
-    coordinates}): each the particle's setup with its baselines' design draws
+    coordinates}) on `engine`: each the particle's setup with its baselines' design draws
     (`versus_coordinates`), keyed VERSUS_OFFSET + key (`stsmc verify` runs them again)."""
     if not study.infer.versus:
         return []
@@ -382,7 +382,8 @@ def versus_tasks(study: Params, coordinates: Mapping[int, Mapping[str, float]],
     data, source = versus.to_dict(), versus.source or "<params>"
     extra = versus_factors(study)
     return [Task(VERSUS_OFFSET + k, evaluate_setup,
-                 (data, source, k, {**point, **versus_coordinates(study, k, extra)}, provenance))
+                 (data, source, k, {**point, **versus_coordinates(study, k, extra)}, provenance,
+                  engine))
             for k, point in coordinates.items()]
 
 
@@ -402,7 +403,7 @@ def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: M
             frames[key] = rows[rows["controller"].isin(study.infer.versus)]
         else:
             todo.append(key)
-    tasks = versus_tasks(study, {k: coordinates[k] for k in todo}, provenance)
+    tasks = versus_tasks(study, {k: coordinates[k] for k in todo}, provenance, engine)
     done = session.kept + session.computed
     results = session.run(tasks, total=done + len(tasks)) if tasks else {}
     frames.update({k: pd.DataFrame(results[VERSUS_OFFSET + k]) for k in todo})

@@ -382,7 +382,8 @@ def inference_units(params: Params, folder: Path, count: int, seed: int) -> tupl
                                                      engine)),
                           committed, tuple(ID_COLUMNS),
                           extra={"key": key, "distance": distances[key]},
-                          more=tuple(versus_tasks(study, {key: coordinates}, provenance))))
+                          more=tuple(versus_tasks(study, {key: coordinates}, provenance,
+                                                  engine))))
     return units, str(metadata.get("git_revision"))
 
 
