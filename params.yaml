@@ -199,7 +199,7 @@ tune:
   batch: 8                # -, trials asked together and told in trial order (any number of workers)
   duration: 10.0          # s, simulated time of every run
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
-  scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the committed sweep's five nearest to the paper
+  scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the N = 128 sweep's five nearest to the paper
   controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]  # the baselines too (SPEC §11)
 
 calibrate:
