@@ -5,6 +5,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import types
 import typing
 from pathlib import Path
@@ -104,11 +105,19 @@ def plugin_config(spec: Any, data: Any, key: str, src: str) -> Any:
     return _build(spec.config, {} if data is None else data, key, src, defaults=True)
 
 
+@functools.cache
+def _field_types(cls: type) -> dict[str, Any]:
+    """The dataclass's resolved field annotations, once per class: `typing.get_type_hints`
+    evaluates every string annotation (`from __future__ import annotations`) on each call, which
+    was a third of a tune trial's time (3 loads a trial). Read, never changed."""
+    return typing.get_type_hints(cls)
+
+
 def _build(cls: type, data: Any, prefix: str, src: str, *, defaults: bool = False) -> Any:
     where = prefix or "the top level"
     if not isinstance(data, dict):
         raise ParamsError(f"{src}: {where} must be a mapping of keys, got {data!r}")
-    hints = typing.get_type_hints(cls)
+    hints = _field_types(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.name != "source"}
     extra_field = next((f for f in fields.values() if "extra" in f.metadata), None)
     kwargs = {}
