@@ -1,0 +1,487 @@
+# stsmc infer: the posterior's setup nearest the paper's Tables 1–2 (particle 20000201, distance 0.3104).
+# A complete parameter file: `stsmc run --params` on this file gives its 12 cells (inference.json).
+run:
+  controllers:
+  - tsmc
+  - esmc
+  - hostsmc
+  conditions:
+  - certain
+  - uncertain
+simulation:
+  duration: 2.4187952423810795
+  control_period: 0.001
+  integrator: runge_kutta3
+  error_control: false
+  max_step: 0.001
+  accuracy: 1.0e-06
+  divergence:
+    max_joint_error: 3.0
+    max_torque: 5000.0
+  measurement:
+    noise_std: 1.0e-05
+    quantization: encoder
+    encoder_counts: 1000
+  seed: 1513222772
+  computation_delay: 2
+  actuator_lag: 0.009319683398228982
+reference:
+  profile: sinusoid
+  offset:
+  - 0.0
+  - 0.7853981633974483
+  - -1.5707963267948966
+  - 0.0
+  - 0.7853981633974483
+  - 0.0
+  amplitude:
+  - 0.4653808730837978
+  - 0.37230469846703823
+  - 0.37230469846703823
+  - 0.4653808730837978
+  - 0.37230469846703823
+  - 0.4653808730837978
+  frequency:
+  - 0.10519595170920387
+  - 0.10519595170920387
+  - 0.10519595170920387
+  - 0.10519595170920387
+  - 0.10519595170920387
+  - 0.10519595170920387
+  phase:
+  - 1.5707963267948966
+  - -1.5707963267948966
+  - 1.5707963267948966
+  - -1.5707963267948966
+  - 1.5707963267948966
+  - -1.5707963267948966
+  setpoint:
+  - 0.0
+  - 0.7853981633974483
+  - -1.5707963267948966
+  - 0.0
+  - 0.7853981633974483
+  - 0.0
+  initial_error:
+  - -0.044124406510450215
+  - 0.044124406510450215
+  - 0.044124406510450215
+  - 0.044124406510450215
+  - 0.044124406510450215
+  - 0.044124406510450215
+conditions:
+  certain:
+    payload_mass: 0.0
+    payload_com:
+    - 0.0
+    - 0.0
+    - 0.0
+    payload_inertia:
+    - 0.0
+    - 0.0
+    - 0.0
+    link_mass_scale: 1.0
+    viscous_friction:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    coulomb_friction:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    coulomb_smoothing_velocity: 0.01
+    disturbance_amplitude:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    disturbance_frequency:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    disturbance_phase:
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+  uncertain:
+    payload_mass: 3.8150788595122034
+    payload_com:
+    - 0.0
+    - 0.0
+    - 0.05
+    payload_inertia:
+    - 0.010399803740267177
+    - 0.010399803740267177
+    - 0.010399803740267177
+    link_mass_scale: 1.078431901114666
+    viscous_friction:
+    - 6.215806687125425
+    - 10.181062677188196
+    - 4.265329416337792
+    - 0.4415366129475302
+    - 0.4576119750694063
+    - 0.23148521455501583
+    coulomb_friction:
+    - 26.47076296068931
+    - 14.574994990500997
+    - 7.59828782960677
+    - 0.9130805685225625
+    - 0.7137460782112989
+    - 0.3257940056700223
+    coulomb_smoothing_velocity: 0.007214129434493119
+    disturbance_amplitude:
+    - 20.444161534964167
+    - 20.444161534964167
+    - 10.222080767482083
+    - 1.0222080767482082
+    - 1.0222080767482082
+    - 0.40888323069928334
+    disturbance_frequency:
+    - 0.5
+    - 0.6
+    - 0.7
+    - 0.8
+    - 0.9
+    - 1.0
+    disturbance_phase:
+    - 0.0
+    - 0.5
+    - 1.0
+    - 1.5
+    - 2.0
+    - 2.5
+controllers:
+  sliding_slope:
+  - 2.190117831384239
+  - 2.190117831384239
+  - 2.190117831384239
+  - 2.190117831384239
+  - 2.190117831384239
+  - 2.190117831384239
+  torque_limit:
+  - 400.0
+  - 400.0
+  - 400.0
+  - 400.0
+  - 400.0
+  - 400.0
+  reaching_time: null
+  bounds:
+    design_condition: uncertain
+    horizon: 10.0
+    gamma_margin: 2.0165984824583347
+    rate_margin: 1.5805828025637956
+    sample_period: 0.002
+  tsmc:
+    gain_margin: 4.871577003684769
+    switching_gain: null
+    sliding_slope:
+    - 0.3780474317587837
+    - 0.3780474317587837
+    - 0.3780474317587837
+    - 0.3780474317587837
+    - 0.3780474317587837
+    - 0.3780474317587837
+  observer:
+    k:
+    - 2.0
+    - 2.12
+    - 1.1
+    lipschitz: null
+    accuracy_factor: 2.065897172977878
+  esmc:
+    gain_margin: 7.943432186906987
+    switching_gain: null
+    sliding_slope:
+    - 0.680151822358114
+    - 0.680151822358114
+    - 0.680151822358114
+    - 0.680151822358114
+    - 0.680151822358114
+    - 0.680151822358114
+  hostsmc:
+    rule: eq27
+    gain_margin: 4.517094054933343
+    root_gain: null
+    integral_gain: null
+    sliding_slope:
+    - 0.6148037412075541
+    - 0.6148037412075541
+    - 0.6148037412075541
+    - 0.6148037412075541
+    - 0.6148037412075541
+    - 0.6148037412075541
+  computed_torque:
+    bandwidth:
+    - 2.0
+    - 2.0
+    - 2.0
+    - 2.0
+    - 2.0
+    - 2.0
+  boundary_layer:
+    gain_margin: 1.0
+    layer_width: 1.0
+report:
+  chattering_cutoff_hz: 10.0
+  reaching_band: 0.01
+  steady_state_from_s: 1.0
+sweep:
+  seed: 2018
+  scenarios: 512
+  duration: 5.0
+  controllers:
+  - tsmc
+  - esmc
+  - hostsmc
+  conditions:
+  - certain
+  - uncertain
+  torque_limit_sets:
+  - name: script_400
+    limits:
+    - 400.0
+    - 400.0
+    - 400.0
+    - 400.0
+    - 400.0
+    - 400.0
+    citation: '|τ_i| ≤ 400 N·m of the public script reproducing M. Van et al.''s papers
+      (SPEC §3)'
+  factors:
+    initial_error:
+      distribution: log_uniform
+      low: 0.01
+      high: 1.0
+    reference_family:
+      distribution: choice
+      values:
+      - sinusoid
+      - van_script
+      - setpoint
+    amplitude_scale:
+      distribution: uniform
+      low: 0.25
+      high: 1.0
+    reference_frequency:
+      distribution: log_uniform
+      low: 0.05
+      high: 0.5
+    payload_mass:
+      distribution: uniform
+      low: 0.0
+      high: 5.0
+    payload_radius:
+      distribution: uniform
+      low: 0.02
+      high: 0.1
+    link_mass_scale:
+      distribution: uniform
+      low: 0.8
+      high: 1.3
+    friction_scale:
+      distribution: uniform
+      low: 0.0
+      high: 2.0
+    coulomb_smoothing_velocity:
+      distribution: log_uniform
+      low: 0.005
+      high: 0.1
+    disturbance_scale:
+      distribution: uniform
+      low: 0.0
+      high: 3.0
+    control_period:
+      distribution: choice
+      values:
+      - 0.0005
+      - 0.001
+      - 0.002
+      - 0.005
+      - 0.01
+      - 0.02
+    noise_std:
+      distribution: choice
+      values:
+      - 0.0
+      - 1.0e-05
+      - 0.0001
+    quantization:
+      distribution: choice
+      values:
+      - none
+      - encoder
+    torque_limit:
+      distribution: choice
+      values:
+      - none
+      - script_400
+    sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    gamma_margin:
+      distribution: uniform
+      low: 1.0
+      high: 3.0
+    rate_margin:
+      distribution: uniform
+      low: 1.0
+      high: 3.0
+    tsmc_gain_margin:
+      distribution: uniform
+      low: 1.0
+      high: 5.0
+    esmc_gain_margin:
+      distribution: log_uniform
+      low: 1.0
+      high: 100.0
+    hostsmc_gain_margin:
+      distribution: uniform
+      low: 1.0
+      high: 5.0
+    observer_accuracy:
+      distribution: log_uniform
+      low: 1.0
+      high: 20.0
+    hostsmc_rule:
+      distribution: choice
+      values:
+      - moreno_osorio
+      - eq27
+    reaching_time: null
+    computed_torque_bandwidth:
+      distribution: log_uniform
+      low: 2.0
+      high: 50.0
+    boundary_layer_gain_margin:
+      distribution: uniform
+      low: 1.0
+      high: 5.0
+    boundary_layer_width:
+      distribution: log_uniform
+      low: 1.0
+      high: 100.0
+    duration:
+      distribution: log_uniform
+      low: 2.0
+      high: 20.0
+    computation_delay:
+      distribution: choice
+      values:
+      - 0
+      - 1
+      - 2
+    actuator_lag:
+      distribution: uniform
+      low: 0.0
+      high: 0.02
+    tsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    esmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    hostsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+tune:
+  seed: 2026
+  trials: 48
+  batch: 8
+  duration: 10.0
+  default_setup: true
+  scenarios:
+  - 9
+  - 110
+  - 105
+  - 82
+  - 65
+  controllers:
+  - tsmc
+  - esmc
+  - hostsmc
+  - computed_torque
+  - boundary_layer
+calibrate:
+  seed: 1729
+  trials: 300
+  batch: 12
+  sampler: cmaes
+  duration: 10.0
+  warm_start: 12
+  cmaes_sigma: 0.1
+  fixed: {}
+  near_distance: 0.5
+  around: 32
+  around_radius: 0.05
+infer:
+  seed: 2013
+  population: 128
+  max_generations: 10
+  budget_runs: 10800
+  minimum_epsilon: 0.22
+  epsilon_drop: 0.05
+  epsilon_quantile: 0.5
+  duration: 5.0
+  fixed: {}
+  priors:
+    sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    tsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    esmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    hostsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    control_period:
+      distribution: choice
+      values:
+      - 0.0005
+      - 0.001
+      - 0.002
+      - 0.005
+      - 0.01
+      - 0.02
+    duration:
+      distribution: log_uniform
+      low: 2.0
+      high: 20.0
+    computation_delay:
+      distribution: choice
+      values:
+      - 0
+      - 1
+      - 2
+    actuator_lag:
+      distribution: uniform
+      low: 0.0
+      high: 0.02
+  versus:
+  - computed_torque
+  - boundary_layer
