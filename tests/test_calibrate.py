@@ -231,3 +231,26 @@ def test_report_has_nearest_the_paper_from_the_calibration(study, short_logs, tm
                       tmp_path / "other", "--calibration", out / SUMMARY_FILE)
     assert refused.returncode == 2 and "a calibration of other parameters" in refused.stderr
     assert len(refused.stderr.strip().splitlines()) == 1
+
+
+def test_the_setup_in_words_names_the_mechanisms_when_the_setup_has_them() -> None:
+    """A setup without the mechanisms' factors (the committed calibration's) reads as before; one
+    with them (the inference's) names the run's length, the delay, the lag and each α."""
+    from stsmc.pipeline.studies.calibrated import setup_text
+
+    row = {**{f"initial_error_j{j}": 0.1 for j in range(1, 7)}, "initial_error": 0.1,
+           "reference_family": "sinusoid", "amplitude_scale": 1.0, "reference_frequency": 0.25,
+           "noise_std": 0.0, "torque_limit": "none", "sliding_slope": 2.0, "gamma_margin": 1.5,
+           "rate_margin": 1.5, "tsmc_gain_margin": 2.0, "esmc_gain_margin": 2.0,
+           "hostsmc_gain_margin": 2.0, "hostsmc_rule": "eq27", "observer_accuracy": 2.0,
+           "control_period": 0.001, "payload_mass": 1.0, "payload_radius": 0.05,
+           "link_mass_scale": 1.0, "friction_scale": 1.0, "coulomb_smoothing_velocity": 0.01,
+           "disturbance_scale": 1.0, "quantization": "none"}
+    plain = setup_text({**row, "duration": math.nan, "actuator_lag": None})  # absent factors
+    assert plain == setup_text(row) and "α = 2 1/s" in plain and "runs" not in plain
+    text = setup_text({**row, "duration": 2.5, "computation_delay": 2, "actuator_lag": 0.005,
+                       "tsmc_sliding_slope": 0.3, "esmc_sliding_slope": 0.5,
+                       "hostsmc_sliding_slope": 0.7})
+    assert "Ts = 1 ms; 2.5 s runs; computation delay 2 samples; actuator lag 5 ms;" in text
+    assert "α = TSMC 0.3, ESMC 0.5, HOSTSMC 0.7 1/s (the baselines' 2)" in text
+    assert "no actuator lag" in setup_text({**row, "actuator_lag": 5e-5})  # below 1e-4 s: none

@@ -96,16 +96,39 @@ def setup_text(row: Mapping[str, Any]) -> str:
                       f"amplitude, {row['reference_frequency']:.3g} Hz")
     noise = "no noise" if row["noise_std"] == 0 else f"noise σ = {row['noise_std']:g} rad"
     limit = "no torque limit" if row["torque_limit"] == "none" else f"torque limit {row['torque_limit']}"
-    design = (f"α = {row['sliding_slope']:.3g} 1/s, Γ and L margins {row['gamma_margin']:.2f} "
+    slopes = [f"{name.upper()} {float(row[f'{name}_sliding_slope']):.3g}"
+              for name in ("tsmc", "esmc", "hostsmc") if _given(row, f"{name}_sliding_slope")]
+    slope = (f"α = {row['sliding_slope']:.3g} 1/s" if not slopes else
+             f"α = {', '.join(slopes)} 1/s (the baselines' {row['sliding_slope']:.3g})")
+    design = (f"{slope}, Γ and L margins {row['gamma_margin']:.2f} "
               f"and {row['rate_margin']:.2f}, gain margins TSMC ×{row['tsmc_gain_margin']:.2f}, "
               f"ESMC ×{row['esmc_gain_margin']:.3g}, HOSTSMC ×{row['hostsmc_gain_margin']:.2f} "
               f"({row['hostsmc_rule']}), observer μ = {row['observer_accuracy']:.3g}")
+    # the mechanisms (SPEC §13), when the setup has them as factors
+    run = [f"{float(row['duration']):.3g} s runs"] if _given(row, "duration") else []
+    if _given(row, "computation_delay"):
+        run.append(f"computation delay {int(row['computation_delay'])} samples")
+    if _given(row, "actuator_lag"):
+        lag = float(row["actuator_lag"])
+        run.append("no actuator lag" if lag < 1e-4 else f"actuator lag {1e3 * lag:.3g} ms")
+    mechanisms = "".join(f"; {part}" for part in run)
     return (f"initial error {row['initial_error']:.3g} rad per joint (signs {signs}); {reference}; "
-            f"Ts = {1e3 * row['control_period']:g} ms; payload {row['payload_mass']:.2f} kg "
+            f"Ts = {1e3 * row['control_period']:g} ms{mechanisms}; payload {row['payload_mass']:.2f} kg "
             f"(r = {100 * row['payload_radius']:.1f} cm), link masses ×{row['link_mass_scale']:.2f}; "
             f"friction ×{row['friction_scale']:.2f} (v_s = {row['coulomb_smoothing_velocity']:.3g} "
             f"rad/s), disturbance ×{row['disturbance_scale']:.2f}; {noise}, quantization "
             f"{row['quantization']}; {limit}; design: {design}")
+
+
+def _given(row: Mapping[str, Any], name: str) -> bool:
+    """`row` has a value of factor `name` (not absent, None or NaN: a factor the study lacks)."""
+    value = row.get(name)
+    if value is None:
+        return False
+    try:
+        return not math.isnan(float(value))
+    except (TypeError, ValueError):
+        return True
 
 
 # --------------------------------------------------------------------------------- claims near the paper
