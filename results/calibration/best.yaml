@@ -1,4 +1,4 @@
-# stsmc calibrate: the setup nearest the paper's Tables 1–2 (trial 236, distance 0.4309).
+# stsmc calibrate: the setup nearest the paper's Tables 1–2 (trial 123, distance 0.4438).
 # A complete parameter file: `stsmc run --params results/calibration/best.yaml` gives its 12 cells (calibration.json).
 run:
   controllers:
@@ -13,7 +13,7 @@ simulation:
   control_period: 0.002
   integrator: runge_kutta3
   error_control: false
-  max_step: 0.001
+  max_step: 0.0006821464701441439
   accuracy: 1.0e-06
   divergence:
     max_joint_error: 3.0
@@ -33,19 +33,19 @@ reference:
   - 0.7853981633974483
   - 0.0
   amplitude:
-  - 0.6522905245364417
-  - 0.9784357868046625
-  - 0.6522905245364417
+  - 0.720993131810869
+  - 1.0814896977163035
+  - 0.720993131810869
   - 0.0
   - 0.0
   - 0.0
   frequency:
-  - 0.26746565742364925
-  - 0.26746565742364925
-  - 0.26746565742364925
-  - 0.26746565742364925
-  - 0.26746565742364925
-  - 0.26746565742364925
+  - 0.1754048338973442
+  - 0.1754048338973442
+  - 0.1754048338973442
+  - 0.1754048338973442
+  - 0.1754048338973442
+  - 0.1754048338973442
   phase:
   - 0.0
   - 2.6179938779914944
@@ -61,12 +61,12 @@ reference:
   - 0.7853981633974483
   - 0.0
   initial_error:
-  - 0.8807584261772071
-  - 0.8807584261772071
-  - -0.8807584261772071
-  - -0.8807584261772071
-  - -0.8807584261772071
-  - -0.8807584261772071
+  - 0.8708417815565987
+  - 0.8708417815565987
+  - -0.8708417815565987
+  - -0.8708417815565987
+  - -0.8708417815565987
+  - -0.8708417815565987
 conditions:
   certain:
     payload_mass: 0.0
@@ -116,38 +116,38 @@ conditions:
     - 0.0
     - 0.0
   uncertain:
-    payload_mass: 1.5611761328050966
+    payload_mass: 1.3315868450973656
     payload_com:
     - 0.0
     - 0.0
     - 0.05
     payload_inertia:
-    - 0.0030997213881545633
-    - 0.0030997213881545633
-    - 0.0030997213881545633
-    link_mass_scale: 1.0264865214361412
+    - 0.0020838723318953646
+    - 0.0020838723318953646
+    - 0.0020838723318953646
+    link_mass_scale: 1.0746749207795996
     viscous_friction:
-    - 9.815644221817053
-    - 16.077348294355517
-    - 6.7355627591089435
-    - 0.6972492102394182
-    - 0.7226344970199796
-    - 0.3655481296400833
+    - 9.65194945061301
+    - 15.809227548417862
+    - 6.623234278179273
+    - 0.6856212368366483
+    - 0.7105831750709923
+    - 0.3594519105745535
     coulomb_friction:
-    - 41.80110556532434
-    - 23.01599334770895
-    - 11.998778884945327
-    - 1.4418842891358843
-    - 1.1271067330569238
-    - 0.5144751454193766
-    coulomb_smoothing_velocity: 0.01596978177523099
+    - 41.10399162588644
+    - 22.632157332471884
+    - 11.798676138766593
+    - 1.4178380917107387
+    - 1.1083100576048732
+    - 0.5058952815493716
+    coulomb_smoothing_velocity: 0.00985325548348317
     disturbance_amplitude:
-    - 1.3029459966699113
-    - 1.3029459966699113
-    - 0.6514729983349556
-    - 0.06514729983349557
-    - 0.06514729983349557
-    - 0.02605891993339823
+    - 9.112926264880892
+    - 9.112926264880892
+    - 4.556463132440446
+    - 0.4556463132440446
+    - 0.4556463132440446
+    - 0.18225852529761785
     disturbance_frequency:
     - 0.5
     - 0.6
@@ -164,12 +164,12 @@ conditions:
     - 2.5
 controllers:
   sliding_slope:
-  - 2.254339961407111
-  - 2.254339961407111
-  - 2.254339961407111
-  - 2.254339961407111
-  - 2.254339961407111
-  - 2.254339961407111
+  - 2.2108645920326304
+  - 2.2108645920326304
+  - 2.2108645920326304
+  - 2.2108645920326304
+  - 2.2108645920326304
+  - 2.2108645920326304
   torque_limit:
   - 400.0
   - 400.0
@@ -181,11 +181,11 @@ controllers:
   bounds:
     design_condition: uncertain
     horizon: 10.0
-    gamma_margin: 2.3522324019449528
-    rate_margin: 1.9460884776726868
+    gamma_margin: 1.9512375018329127
+    rate_margin: 1.4915352947115694
     sample_period: 0.002
   tsmc:
-    gain_margin: 1.7527756789412023
+    gain_margin: 2.8884591503514323
     switching_gain: null
   observer:
     k:
@@ -193,13 +193,13 @@ controllers:
     - 2.12
     - 1.1
     lipschitz: null
-    accuracy_factor: 3.7507683575002937
+    accuracy_factor: 4.290141140107076
   esmc:
-    gain_margin: 18.553356831487044
+    gain_margin: 55.014298902184365
     switching_gain: null
   hostsmc:
     rule: eq27
-    gain_margin: 1.8927289029748269
+    gain_margin: 2.790716503410827
     root_gain: null
     integral_gain: null
   computed_torque:
@@ -219,7 +219,7 @@ report:
   steady_state_from_s: 1.0
 sweep:
   seed: 2018
-  scenarios: 128
+  scenarios: 512
   duration: 10.0
   controllers:
   - tsmc
@@ -380,3 +380,56 @@ calibrate:
   near_distance: 0.5
   around: 32
   around_radius: 0.05
+infer:
+  seed: 2013
+  population: 128
+  max_generations: 10
+  budget_runs: 10800
+  minimum_epsilon: 0.22
+  epsilon_drop: 0.05
+  epsilon_quantile: 0.5
+  duration: 5.0
+  fixed: {}
+  priors:
+    sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    tsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    esmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    hostsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    control_period:
+      distribution: choice
+      values:
+      - 0.0005
+      - 0.001
+      - 0.002
+      - 0.005
+      - 0.01
+      - 0.02
+    duration:
+      distribution: log_uniform
+      low: 2.0
+      high: 20.0
+    computation_delay:
+      distribution: choice
+      values:
+      - 0
+      - 1
+      - 2
+    actuator_lag:
+      distribution: uniform
+      low: 0.0
+      high: 0.02
+  versus:
+  - computed_torque
+  - boundary_layer
