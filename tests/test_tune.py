@@ -222,3 +222,42 @@ def test_tuned_claims_against_a_baseline_in_both_directions() -> None:
                            ("tuned/versus/hostsmc<computed_torque/torque_total_variation_nm_per_s/"
                             "matched_rms", (1, 2))):
         assert (claims[name].k, claims[name].n) == expected, name
+
+
+@pytest.mark.parametrize("setup", ["default", "9"])
+@pytest.mark.parametrize("controller", ["tsmc", "hostsmc", "boundary_layer"])
+def test_a_trial_from_the_cached_setup_equals_the_chain_of_builds(setup, controller) -> None:
+    """A trial's parameters from the per-process setup cache and one build (design and
+    duration together) equal the chain it replaces: the setup's parameters, then the design,
+    then the duration, each checked through the file's loader. Exact equality (dataclass ==
+    and to_dict ==): any difference would move the tune's numbers, so no tolerance."""
+    from stsmc.pipeline.config import load_params, params_from_dict, with_duration
+    from stsmc.pipeline.studies import tune
+    from stsmc.pipeline.studies.scenarios import apply_design
+
+    params = load_params(Path(__file__).resolve().parents[1] / "params.yaml")
+    design = tune.rule_design(params, controller)
+    design = {k: v * 1.5 if isinstance(v, float) else v for k, v in design.items()}
+    data = tune.setup_params(params, setup).to_dict()
+    apply_design(data["controllers"], dict(design))
+    chained = with_duration(params_from_dict(data, source=tune.setup_params(params, setup).source),
+                            params.tune.duration)
+
+    study, cached = tune.study_and_setup_params(params.to_dict(), params.source, setup)
+    again = tune.study_and_setup_params(params.to_dict(), params.source, setup)[1]
+    assert again is cached  # built once per process
+    built = tune.with_design(cached, design, duration=params.tune.duration)
+    assert study == params
+    assert built == chained and built.to_dict() == chained.to_dict()
+    assert built.source == chained.source
+
+
+def test_a_bad_study_file_is_raised_by_the_trial_not_cached() -> None:
+    from stsmc.pipeline.config import ParamsError, load_params
+    from stsmc.pipeline.studies import tune
+
+    data = load_params(Path(__file__).resolve().parents[1] / "params.yaml").to_dict()
+    data["tune"]["duration"] = -1.0
+    for _ in range(2):  # the second call must raise too: the error is not cached
+        with pytest.raises(ParamsError, match="duration"):
+            tune.evaluate_trial(data, "bad.yaml", "default", "tsmc", {}, "uncertain")

@@ -97,14 +97,45 @@ def setup_params(params: Params, name: str) -> Params:
     return params_from_dict(data, source=f"{params.source or '<params>'} setup {name}")
 
 
-def with_design(params: Params, values: Mapping[str, Any]) -> Params:
-    """`params` with the design factor values of one trial in its controllers section."""
+def with_design(params: Params, values: Mapping[str, Any],
+                duration: float | None = None) -> Params:
+    """`params` with the design factor values of one trial in its controllers section (and
+    simulation.duration replaced, if given), checked like the file in one build."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.scenarios import apply_design
 
     data = params.to_dict()
     apply_design(data["controllers"], dict(values))
-    return params_from_dict(data, source=params.source)
+    source = params.source
+    if duration is not None:
+        data["simulation"]["duration"] = duration
+        source = f"{params.source or '<params>'} with tune.duration {duration:g}"
+    return dataclasses.replace(params_from_dict(data, source=source), source=params.source)
+
+
+SETUP_CACHE_SIZE = 8  # the last few setups' parameters, per process (a batch spans a few setups)
+_setup_cache: dict[str, tuple[Params, Params | ParamsError]] = {}
+
+
+def study_and_setup_params(params_data: dict[str, Any], source: str,
+                           setup: str) -> tuple[Params, Params | ParamsError]:
+    """(the study's parameters, `setup_params` of `setup` or the ParamsError it raised), built
+    once per process for the same file and setup: every trial of a setup starts from them
+    (≈ 0.14 s a trial otherwise, a third of a twin trial). The study's own ParamsError is
+    raised, not cached. The cached values are frozen dataclasses, shared read-only."""
+    from stsmc.pipeline.config import params_from_dict
+
+    key = json.dumps([params_data, source, setup], sort_keys=True, default=str)
+    if key not in _setup_cache:
+        params = params_from_dict(params_data, source=source)
+        try:
+            built: Params | ParamsError = setup_params(params, setup)
+        except ParamsError as exc:  # the trial's error row, as often as it is asked
+            built = exc
+        while len(_setup_cache) >= SETUP_CACHE_SIZE:
+            _setup_cache.pop(next(iter(_setup_cache)))
+        _setup_cache[key] = (params, built)
+    return _setup_cache[key]
 
 
 # --------------------------------------------------------------------------------- the search space
@@ -175,17 +206,18 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
     `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every metric,
     every gain (JSON-able; a failed run has no metrics); `against_twin` (a Drake check's run):
     also the twin's agreement with it (`drake_check.twin_agreement`)."""
-    from stsmc.pipeline.config import params_from_dict, with_duration
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
     from stsmc.pipeline.simulators import simulate
     from stsmc.pipeline.studies.sweep import gain_columns
 
-    params = params_from_dict(params_data, source=source)
+    params, setup_run = study_and_setup_params(params_data, source, setup)
     try:
-        run_params = with_design(setup_params(params, setup), design)
-        if setup == DEFAULT_SETUP or "duration" not in params.sweep.factors.names():
-            run_params = with_duration(run_params, params.tune.duration)  # else the setup's
+        if isinstance(setup_run, ParamsError):
+            raise setup_run
+        keeps_duration = setup != DEFAULT_SETUP and "duration" in params.sweep.factors.names()
+        run_params = with_design(setup_run, design,  # a duration factor: the setup's own
+                                 duration=None if keeps_duration else params.tune.duration)
         gains = resolve_gains(run_params)
     except ParamsError as exc:
         return {"design": design, "status": "error", "message": f"{exc}"}
