@@ -195,11 +195,14 @@ tune:
   # with the same budget, the same seeded sampler (Optuna's multi-objective TPE) and the same two
   # objectives on the uncertain condition: RMS e_p (whole run) and τ total variation.
   seed: 2026              # -, seeds every search (with its setup, controller and batch)
-  trials: 48              # -, T per controller and setup; raise it on a cluster
+  trials: 64              # -, T per controller and setup; raise it on a cluster
   batch: 8                # -, trials asked together and told in trial order (any number of workers)
   duration: 10.0          # s, simulated time of every run
   default_setup: true     # -, the setup of this file (reference, conditions, Ts above)
-  scenarios: [9, 110, 105, 82, 65]  # -, sweep scenario indices: the N = 128 sweep's five nearest to the paper
+  # -, sweep scenario indices: the five of the N = 128 sweep nearest to the paper, then the sweep's
+  # first Sobol points (a sample of the whole scenario space, not only near the paper): with the
+  # default setup 32 setups: a share near ½ within ±18 % at 95 % (exact: [32, 68] %; 6 setups: ±37 %)
+  scenarios: [9, 110, 105, 82, 65, 0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26]
   controllers: [tsmc, esmc, hostsmc, computed_torque, boundary_layer]  # the baselines too (SPEC §11)
 
 calibrate:
