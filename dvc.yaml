@@ -133,6 +133,7 @@ stages:
       - sweep.factors
       - sweep.torque_limit_sets
       - calibrate
+      - infer.priors
     outs:
       - results/calibration/trials.parquet:
           cache: false
@@ -158,6 +159,7 @@ stages:
       - sweep.factors
       - sweep.torque_limit_sets
       - calibrate
+      - infer.priors
     metrics:
       - results/calibration/calibration.json:
           cache: false

@@ -211,12 +211,17 @@ calibrate:
   batch: 12               # -, trials asked together, told in trial order (CMA-ES: its population)
   sampler: cmaes          # -, tpe or cmaes (Optuna): CMA-ES found the lower distance on the same budget (docs/method.md)
   duration: 10.0          # s, simulated time of every run (the sweep's)
-  warm_start: 12          # -, the committed sweep's setups nearest the paper, evaluated first (0: none)
+  warm_start: 0           # -, the committed sweep's setups nearest the paper, evaluated first (0: none; space sweep only)
   cmaes_sigma: 0.1        # -, CMA-ES's initial step in the factors' unit cube, around the best warm start
   fixed: {}               # factor: value held, not searched (e.g. control_period: 0.001)
   near_distance: 0.5      # -, the claims near the paper: every evaluated setup within this distance (a typical cell within ×1.65)
   around: 32              # -, setups sampled around the best (Sobol in a box), for the claims there
   around_radius: 0.05     # -, the box's half-width in the unit cube of every searched factor
+  # -, sweep: the sweep's factors (28 dimensions), or infer: each replaced by its infer.priors entry
+  # (SPEC §13's mechanisms: each controller's α, Ts to 20 ms, the run's length, delay, lag; 34
+  # dimensions). The sweep's space cannot hold the paper's error shape (SPEC §8); the inference's
+  # reached 0.151 in 332 setups where the sweep's reached 0.444 (docs/method.md)
+  space: infer
 
 infer:
   # `stsmc infer` (SPEC §13): which setups give the paper's Tables 1–2? ABC-SMC (pyabc) over the

@@ -85,7 +85,7 @@ def register(app: typer.Typer) -> None:
         """Search the scenario space for the setup nearest the paper's Tables 1–2; write its
         parameter file (best.yaml), its cells beside the paper's and the claims near it."""
         from stsmc.pipeline.studies.calibrate import run_calibration
-        from stsmc.pipeline.studies.calibrated import write_calibration
+        from stsmc.pipeline.studies.calibrated import rerun_text, write_calibration
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
 
         if trials is not None and trials < 1:
@@ -116,7 +116,7 @@ def register(app: typer.Typer) -> None:
                 best = document["best"]
                 typer.echo(f"{out}: best.yaml, calibration.json, claims.json, tables/, figures/ "
                            f"from its tables; nearest the paper: trial {best['trial']} at "
-                           f"{best['distance']:.3f}")
+                           f"{best['distance']:.3f} ({rerun_text(document['rerun'])})")
             return
         with progress_bar("setups", quiet=quiet) as progress:
             try:
@@ -131,7 +131,8 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"{out}: {len(result.trials)} setups ({result.computed} computed now, "
                    f"{result.kept} kept), {result.wall_s:.1f} s wall; nearest the paper: trial "
                    f"{best['trial']} at {best['distance']:.3f} (worst cell ×"
-                   f"{best['worst_cell_factor']:.2f}) → {out}/best.yaml")
+                   f"{best['worst_cell_factor']:.2f}) → {out}/best.yaml "
+                   f"({rerun_text(document['rerun'])})")
         report_drake_check(result.drake_check)
         for name, shares in (document["claims"] or {}).items():
             if shares:

@@ -80,6 +80,7 @@ def register(app: typer.Typer) -> None:
 
         The posterior's setups over the scenario space, each factor's marginal beside its prior,
         the best setup (best.yaml) and each claim's posterior probability."""
+        from stsmc.pipeline.studies.calibrated import rerun_text
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
         from stsmc.pipeline.studies.infer import HISTORY_FILE, run_inference, with_overrides
         from stsmc.pipeline.studies.inferred import write_inference
@@ -101,8 +102,7 @@ def register(app: typer.Typer) -> None:
             if not quiet:
                 typer.echo(f"{out}: inference.json, posterior.parquet, best.yaml, tables/, "
                            f"figures/ from its history; best particle {document['best']['key']} "
-                           f"at {document['best']['distance']:.3f} (best.yaml reruns its cells to "
-                           f"{document['reproduced_max_relative_difference']:.1e} relative)")
+                           f"at {document['best']['distance']:.3f} ({rerun_text(document['rerun'])})")
             return
         if (out / HISTORY_FILE).exists() and not resume:
             raise fail(f"{out / HISTORY_FILE}: an inference is there already: run with --resume "
@@ -128,8 +128,7 @@ def register(app: typer.Typer) -> None:
         identified = document["marginals"]["identified"]
         typer.echo(f"  posterior: n_eff {post['n_eff']:.0f}; identified: "
                    f"{', '.join(identified) or 'none'}; best particle {best['key']} at "
-                   f"{best['distance']:.3f} → {out}/best.yaml (reruns its cells to "
-                   f"{document['reproduced_max_relative_difference']:.1e} relative)")
+                   f"{best['distance']:.3f} → {out}/best.yaml ({rerun_text(document['rerun'])})")
         for name in ("paper/error_ranking", "paper/hostsmc_insensitivity", "paper/chattering_ranking"):
             entry = document["claims"][name]
             if entry["probability"] is not None:

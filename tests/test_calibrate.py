@@ -30,7 +30,8 @@ from tests.process_control import interrupt_then_resume
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
 SWEEP = REPO / "results" / "sweep" / "runs.parquet"
-TINY = {"trials": 8, "batch": 4, "duration": 1.0, "warm_start": 2, "around": 2}
+# the sweep's space: its warm start from the committed sweep (the inference's space has none)
+TINY = {"trials": 8, "batch": 4, "duration": 1.0, "warm_start": 2, "around": 2, "space": "sweep"}
 
 
 def tiny_params(folder: Path, **changes) -> Path:
@@ -254,3 +255,60 @@ def test_the_setup_in_words_names_the_mechanisms_when_the_setup_has_them() -> No
     assert "Ts = 1 ms; 2.5 s runs; computation delay 2 samples; actuator lag 5 ms;" in text
     assert "α = TSMC 0.3, ESMC 0.5, HOSTSMC 0.7 1/s (the baselines' 2)" in text
     assert "no actuator lag" in setup_text({**row, "actuator_lag": 5e-5})  # below 1e-4 s: none
+
+
+@pytest.fixture(scope="module")
+def separating_setup():
+    """A setup whose runs leave the twin's trajectory on Drake: scenario 121 of the default
+    sweep at 8 s (three certain runs' q part from the twin's at 5.7–6.2 s, through a switching
+    decision taken the other way; the cells then differ by ≈ 4e-5 relative, beyond
+    REPRODUCE_RTOL), and its six runs' cells on the twin."""
+    from stsmc.pipeline.config import load_params, with_duration
+    from stsmc.pipeline.studies.calibrated import rerun
+    from stsmc.pipeline.studies.scenarios import scenario
+
+    params = load_params(Path(__file__).resolve().parents[1] / "params.yaml")
+    setup = with_duration(scenario(params, 121).params, 8.0)
+    return params, setup, rerun(setup, params.report, engine="compiled")["cells"]
+
+
+def test_best_yaml_check_of_a_twin_study_reports_runs_that_leave_the_trajectory(separating_setup) -> None:
+    """A twin study's best setup whose Drake runs separate is reproduced on the twin exactly
+    and, on Drake, judged by the Drake check's rule: the separated runs' cells are reported,
+    not judged (the old rule — every Drake cell within 1e-6 of the twin's — failed here)."""
+    from stsmc.pipeline.studies.calibrated import REPRODUCE_RTOL, rerun_and_check, rerun_text
+
+    params, setup, twin_cells = separating_setup
+    again = rerun_and_check(twin_cells, setup, params.report, engine="compiled",
+                            study="calibration", unit="trial")
+    check = again["check"]
+    assert check["largest_relative_difference"] == 0.0  # the same runs on the same engine
+    assert "hostsmc/certain" in check["separated_runs"]
+    assert all(5.0 < t < 8.0 for t in check["separated_runs"].values())
+    assert check["drake_largest_relative_difference"] > REPRODUCE_RTOL  # what the old rule refused
+    # both cells of every separated run, and no other, are reported with Drake's values
+    assert {"/".join(c.split("/")[1:]) for c in check["drake_cells_of_separated_runs"]} == set(
+        check["separated_runs"])
+    assert len(check["drake_cells_of_separated_runs"]) == 2 * len(check["separated_runs"])
+    # the cells returned are Drake's (what `stsmc run --params best.yaml` gives)
+    for cell, value in again["cells"].items():
+        run = f"{cell[1]}/{cell[2]}"
+        if run not in check["separated_runs"]:
+            assert math.isclose(value, twin_cells[cell], rel_tol=REPRODUCE_RTOL, abs_tol=0.0)
+    assert "left the twin's trajectory" in rerun_text(check)
+
+
+def test_best_yaml_check_fails_in_one_line_when_the_study_engine_does_not_reproduce(
+        separating_setup) -> None:
+    """A stored cell 1e-5 away from what its own engine gives again is a StudyError naming the
+    cell: REPRODUCE_RTOL (1e-6) is ten times tighter than the change."""
+    from stsmc.pipeline.studies.calibrated import rerun_and_check
+    from stsmc.pipeline.studies.engine import StudyError
+
+    params, setup, twin_cells = separating_setup
+    cell = ("rms_error_m", "esmc", "uncertain")
+    stored = {**twin_cells, cell: twin_cells[cell] * (1 + 1e-5)}
+    with pytest.raises(StudyError, match=r"on the study's engine \(compiled\) gives "
+                                         r"rms_error_m/esmc/uncertain = .*: not reproduced"):
+        rerun_and_check(stored, setup, params.report, engine="compiled", study="calibration",
+                        unit="trial")

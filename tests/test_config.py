@@ -70,6 +70,10 @@ def test_committed_params_load_and_hash_is_stable() -> None:
         ("conditions.certain.payload_mass", 1.0, ("conditions.certain must be the nominal plant",)),
         ("simulation.seed", 1.5, ("simulation.seed", "integer")),
         ("simulation.divergence.max_torque", True, ("simulation.divergence.max_torque", "number")),
+        ("calibrate.space", "grid", ("calibrate.space", "sweep", "infer")),
+        ("calibrate.warm_start", 12, ("calibrate.warm_start is 12 with calibrate.space infer",)),
+        ("calibrate.fixed", {"actuator_lag": 0.5},
+         ("calibrate.fixed.actuator_lag", "[0, 0.02]")),  # the prior's range: not the sweep's factor
     ],
 )
 def test_bad_values_are_one_line_errors_naming_the_key(raw, dotted, value, words) -> None:
@@ -128,3 +132,23 @@ def test_setpoint_profile_is_constant(raw) -> None:
     sample = reference(np.array([0.0, 3.0, 7.5]))
     np.testing.assert_array_equal(sample.q, np.tile(raw["reference"]["setpoint"], (3, 1)))
     assert not sample.v.any() and not sample.a.any()
+
+
+def test_the_calibration_in_the_inference_space_searches_the_priors(raw) -> None:
+    """calibrate.space infer: every infer.priors entry in place of its sweep factor (the
+    mechanisms' factors added: 34 dimensions against the sweep space's 28), the rest as the
+    sweep's; space sweep: the sweep's factors unchanged."""
+    from stsmc.pipeline.studies.calibrate import dimensions, study_params
+
+    wide = study_params(params_from_dict(edited(raw, "calibrate.space", "infer"), source="w.yaml"))
+    narrow = study_params(params_from_dict(edited(edited(raw, "calibrate.space", "sweep"),
+                                                  "calibrate.warm_start", 12), source="n.yaml"))
+    base = params_from_dict(raw, source="p.yaml")
+    for name in base.infer.priors:
+        assert wide.sweep.factors.spec(name) == params_from_dict(
+            edited(raw, f"sweep.factors.{name}", raw["infer"]["priors"][name]),
+            source="x.yaml").sweep.factors.spec(name), name
+    assert narrow.sweep.factors == base.sweep.factors
+    assert len(dimensions(wide)) == 34 and len(dimensions(narrow)) == 28
+    assert {"actuator_lag", "computation_delay", "duration"} <= set(dimensions(wide)) - set(
+        dimensions(narrow))

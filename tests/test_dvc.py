@@ -89,12 +89,13 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
     assert shown.returncode == 0, shown.stderr
     assert "rms_error_m" in shown.stdout
     assert "ranking/rms_error_m/certain" in shown.stdout  # the sweep's claims.json
-    # an experiment on the sweep's size re-runs the sweep, its claims, the calibration (warm-
-    # started from the sweep) and the report, never the single runs (every `report` key is read
-    # by the sweep's metrics too, so a report-only experiment does not exist; 2 scenarios of
-    # 1.5 s and a calibration of 2 setups of 1 s keep it short)
+    # an experiment on the sweep's size re-runs the sweep, its claims, the calibration (in the
+    # sweep's space, warm-started from the sweep) and the report, never the single runs (every
+    # `report` key is read by the sweep's metrics too, so a report-only experiment does not
+    # exist; 2 scenarios of 1.5 s and a calibration of 2 setups of 1 s keep it short)
     experiment = run(DVC, "exp", "run", "-S", "sweep.scenarios=2", "-S", "sweep.duration=1.5",
                      "-S", "calibrate.trials=2", "-S", "calibrate.warm_start=2",
+                     "-S", "calibrate.space=sweep",
                      "-S", "calibrate.around=1", "-S", "calibrate.duration=1.0",
                      cwd=clone, timeout=900)
     assert experiment.returncode == 0, experiment.stdout + experiment.stderr

@@ -256,6 +256,8 @@ class CalibrateConfig:
     # best (a Sobol sample in a box of the unit cube), for the claims there
     around_radius: float = field(metadata=_positive(max=0.5))  # -, the box's half-width in
     # the unit cube of every searched factor
+    space: Literal["sweep", "infer"] = "sweep"  # -, the searched space: the sweep's factors, or
+    # the inference's (each factor replaced by its infer.priors entry: SPEC §13's mechanisms)
 
 
 @dataclass(frozen=True)

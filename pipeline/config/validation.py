@@ -121,10 +121,21 @@ def validate_sweep(params: Params) -> None:
 
 
 def validate_calibrate(params: Params) -> None:
-    """calibrate.fixed names factors that the sweep varies, each with a value in its range."""
-    check_held_factors(params.calibrate.fixed, params.sweep.factors, "calibrate.fixed",
-                       params.source or "<params>", space="the sweep")
+    """calibrate.fixed names factors that the searched space varies (calibrate.space: the
+    sweep's, or the inference's prior), each with a value in its range; a warm start needs the
+    sweep's space (its setups are points of the sweep's cube)."""
+    settings, src = params.calibrate, params.source or "<params>"
     validate_infer(params)
+    if settings.space == "infer":
+        if settings.warm_start:
+            raise ParamsError(f"{src}: calibrate.warm_start is {settings.warm_start} with "
+                              "calibrate.space infer: the sweep's setups are not points of the "
+                              "inference's space (set calibrate.warm_start: 0)")
+        check_held_factors(settings.fixed, prior_factors(params), "calibrate.fixed", src,
+                           space="the inference's prior (calibrate.space: infer)")
+    else:
+        check_held_factors(settings.fixed, params.sweep.factors, "calibrate.fixed", src,
+                           space="the sweep")
 
 
 def check_held_factors(fixed: dict[str, Any], factors: FactorsConfig, key: str, src: str, *,

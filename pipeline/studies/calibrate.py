@@ -86,14 +86,19 @@ def dimensions(params: Params) -> list[str]:
 
 def study_params(params: Params) -> Params:
     """`params` with sweep.duration = calibrate.duration and sweep.controllers = the paper's
-    three (the 12 cells are theirs), both conditions: what every trial's runs read."""
+    three (the 12 cells are theirs), both conditions, and with calibrate.space "infer" each of
+    infer.priors in place of its sweep factor: what every trial's runs read."""
     from stsmc.pipeline.config import with_values
     from stsmc.pipeline.interfaces import CONDITION_NAMES
     from stsmc.pipeline.paper import PAPER_CONTROLLER_NAMES
 
-    return with_values(params, {"sweep.duration": params.calibrate.duration,
-                                "sweep.controllers": list(PAPER_CONTROLLER_NAMES),
-                                "sweep.conditions": list(CONDITION_NAMES)}, "calibrate")
+    values: dict[str, Any] = {"sweep.duration": params.calibrate.duration,
+                              "sweep.controllers": list(PAPER_CONTROLLER_NAMES),
+                              "sweep.conditions": list(CONDITION_NAMES)}
+    if params.calibrate.space == "infer":
+        values.update({f"sweep.factors.{name}": prior
+                       for name, prior in params.infer.priors.items()})
+    return with_values(params, values, "calibrate")
 
 
 def noise_seed(params: Params) -> int:

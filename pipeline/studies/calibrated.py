@@ -42,6 +42,11 @@ from stsmc.pipeline.studies.engine import StudyError
 # 1.5e-10 relative, SPEC §12); 1e-3's tightest tolerance is results/tolerances.yaml's on errors,
 # and a file that gives another setup moves a cell by far more
 REPRODUCE_RTOL = 1e-6
+SPACES = {  # calibrate.space in words
+    "sweep": "the sweep's space",
+    "infer": "the inference's space (the sweep's factors widened by infer.priors: SPEC §13's "
+             "mechanisms)",
+}
 SETS = {
     "near_paper": "every evaluated setup within the stated distance of Tables 1–2",
     "around_best": "the setups sampled in a box round the best one",
@@ -62,12 +67,13 @@ def best_row(trials) -> Mapping[str, Any]:
     return search.iloc[0].to_dict()
 
 
-def rerun(best: Params, report) -> dict[str, Any]:
-    """The best setup's six runs again (in this process): {controller: {condition: RunLog}}
+def rerun(best: Params, report, engine: str = "drake") -> dict[str, Any]:
+    """The best setup's six runs again (in this process) on `engine` (`simulators.ENGINES`;
+    "drake": what `stsmc run --params best.yaml` gives): {controller: {condition: RunLog}}
     and its 12 cells."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
-    from stsmc.pipeline.simulate import simulate_run
+    from stsmc.pipeline.simulators import simulate
     from stsmc.pipeline.studies.claims import PAPER_CELLS
 
     gains = resolve_gains(best)
@@ -76,15 +82,80 @@ def rerun(best: Params, report) -> dict[str, Any]:
     cells = {}
     for metric, controller, condition in PAPER_CELLS:
         if (controller, condition) not in metrics:
-            outcome = simulate_run(params=best, controller_name=controller,
-                                   condition_name=condition, gains=gains,
-                                   metadata={"gains": gains}, true_uncertainty=False)
+            outcome, _ = simulate(engine, params=best, controller_name=controller,
+                                  condition_name=condition, gains=gains,
+                                  metadata={"gains": gains}, true_uncertainty=False)
             logs.setdefault(controller, {})[condition] = outcome.log
             metrics[controller, condition] = run_metrics(
                 outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
                 reaching_band=report.reaching_band, steady_state_from_s=report.steady_state_from_s)
         cells[(metric, controller, condition)] = float(metrics[controller, condition][metric])
     return {"logs": logs, "cells": cells}
+
+
+def _relative(value: float, stored: float) -> float:
+    return 0.0 if value == stored else abs(value - stored) / abs(stored)
+
+
+def rerun_and_check(stored: Mapping[tuple[str, str, str], float], best: Params, report, *,
+                    engine: str, study: str, unit: str) -> dict[str, Any]:
+    """best.yaml's check: its six runs again, on Drake (what `stsmc run --params best.yaml`
+    gives) and, for a study on the twin, on the twin too. Returns Drake's {"logs", "cells"} and
+    "check" (what the document records); a StudyError (one line) where a cell is not reproduced.
+
+    - The study's engine must give the stored cells to REPRODUCE_RTOL: the same runs.
+    - On the twin, Drake judges by the Drake check's rule (SPEC §12): a run whose q stays within
+      `drake_check.TRAJECTORY_ATOL` of the twin's must give its cells to REPRODUCE_RTOL; a run
+      that leaves the twin's trajectory (a switching decision taken the other way) agrees only
+      statistically, so its cells are reported beside the stored ones, not judged."""
+    from stsmc.pipeline.studies.drake_check import separation_time
+
+    drake = rerun(best, report)
+    same = drake if engine == "drake" else rerun(best, report, engine=engine)
+    where = "" if engine == "drake" else f" on the study's engine ({engine})"
+    for cell, value in same["cells"].items():
+        if not math.isclose(value, stored[cell], rel_tol=REPRODUCE_RTOL, abs_tol=0.0):
+            raise StudyError(f"{study}: the best setup run again from {BEST_FILE}{where} gives "
+                             f"{'/'.join(cell)} = {value!r}, the {unit} {stored[cell]!r}: not reproduced")
+    separated = {}
+    if same is not drake:
+        for controller, conditions in drake["logs"].items():
+            for condition, log in conditions.items():
+                when = separation_time(log, same["logs"][controller][condition])
+                if math.isfinite(when):
+                    separated[f"{controller}/{condition}"] = when
+    judged = {cell: value for cell, value in drake["cells"].items()
+              if f"{cell[1]}/{cell[2]}" not in separated}
+    for cell, value in judged.items():
+        if not math.isclose(value, stored[cell], rel_tol=REPRODUCE_RTOL, abs_tol=0.0):
+            raise StudyError(f"{study}: the best setup run again on Drake from {BEST_FILE} gives "
+                             f"{'/'.join(cell)} = {value!r}, the {unit} {stored[cell]!r} on the "
+                             f"{engine} engine, with their trajectories together: not reproduced")
+    check = {
+        "engine": engine,
+        "within": REPRODUCE_RTOL,  # relative, every judged cell
+        "largest_relative_difference": max(_relative(v, stored[c]) for c, v in same["cells"].items()),
+        # Drake's cells where they differ from the stored ones (stsmc run gives these)
+        "drake_largest_relative_difference": max(_relative(v, stored[c])
+                                                 for c, v in drake["cells"].items()),
+        "separated_runs": {run: float(t) for run, t in sorted(separated.items())},  # s
+        "drake_cells_of_separated_runs": {
+            "/".join(cell): value for cell, value in drake["cells"].items()
+            if f"{cell[1]}/{cell[2]}" in separated},
+    }
+    return {**drake, "check": check}
+
+
+def rerun_text(check: Mapping[str, Any]) -> str:
+    """best.yaml's check in words (`rerun_and_check`'s "check"), for the command's output."""
+    if check["engine"] == "drake":
+        return f"best.yaml reruns its cells to {check['largest_relative_difference']:.1e} relative"
+    text = (f"best.yaml reruns its cells to {check['largest_relative_difference']:.1e} relative on "
+            f"the {check['engine']} engine, to {check['drake_largest_relative_difference']:.1e} on Drake")
+    if check["separated_runs"]:
+        runs = ", ".join(f"{run} at {t:.3g} s" for run, t in check["separated_runs"].items())
+        text += f" (left the twin's trajectory, so not judged: {runs})"
+    return text
 
 
 def setup_text(row: Mapping[str, Any]) -> str:
@@ -267,7 +338,9 @@ def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any]
             "sampler": settings["sampler"], "seed": settings["seed"], "trials": settings["trials"],
             "batch": settings["batch"], "duration_s": settings["duration"],
             "warm_start": settings["warm_start"], "fixed": settings["fixed"],
-            "dimensions": metadata["dimensions"],
+            "dimensions": metadata["dimensions"], "space": settings.get("space", "sweep"),
+            # the engine that ran the search (a table before the twin: Drake)
+            "engine": metadata.get("engine", "drake"),
         },
         "distance": "RMS over the 12 cells of Tables 1–2 of ln(ours/paper) (SPEC §10); +∞ for a "
                     "setup where any of its six runs did not finish",
@@ -341,14 +414,14 @@ def write_calibration(out: Path, params: Params) -> dict[str, Any]:
     if not math.isfinite(row["distance"]):
         raise StudyError(f"{out / TRIALS_FILE}: no setup finished all six runs")
     best = best_params(study_params(params), row)
-    again = rerun(best, params.report)
-    for cell, value in again["cells"].items():
-        stored = float(row[cell_column(cell)])
-        if not math.isclose(value, stored, rel_tol=REPRODUCE_RTOL, abs_tol=0.0):
-            raise StudyError(f"calibration: the best setup run again from {BEST_FILE} gives "
-                             f"{'/'.join(cell)} = {value!r}, the trial {stored!r}: not reproduced")
+    from stsmc.pipeline.studies.claims import PAPER_CELLS
+
+    stored = {cell: float(row[cell_column(cell)]) for cell in PAPER_CELLS}
+    again = rerun_and_check(stored, best, params.report, engine=metadata.get("engine", "drake"),
+                            study="calibration", unit="trial")
     claims = claims_near_paper(trials, runs, metadata, params, out / RUNS_FILE)
     document = summary_document(trials, metadata, row, claims, params)
+    document["best"]["reproduced_within"] = REPRODUCE_RTOL  # relative, every judged cell
     header = (f"# stsmc calibrate: the setup nearest the paper's Tables 1–2 (trial {int(row['trial'])}, "
               f"distance {row['distance']:.4f}).\n# A complete parameter file: "
               f"`stsmc run --params {out / BEST_FILE}` gives its 12 cells (calibration.json).\n")
@@ -363,7 +436,7 @@ def write_calibration(out: Path, params: Params) -> dict[str, Any]:
         distance_figure(trials, document, figures / "distance_by_trial.png")
         position_error_figures(again["logs"], figures)
         install_entries(folder, out, OWNED_ENTRIES)
-    return document
+    return {**document, "rerun": again["check"]}  # the check: not written (CPU-dependent bits)
 
 
 # --------------------------------------------------------------------------------- report section
@@ -405,7 +478,8 @@ def calibration_section_markdown(document: Mapping[str, Any], link: str) -> str:
         "",
         f"Can any setup give the paper's numbers? A seeded search ({provenance['sampler'].upper()}, "
         f"{document['trials_used']} setups, {provenance['warm_start']} of them the sweep's nearest; "
-        f"{provenance['duration_s']:g} s runs) over the scenario space's factors, the design factors "
+        f"{provenance['duration_s']:g} s runs) over {SPACES[provenance.get('space', 'sweep')]}, "
+        f"{len(provenance['dimensions'])} dimensions: the scenario space's factors, the design factors "
         f"and the initial error's direction minimised the distance to Tables 1–2 (RMS over the 12 "
         f"cells of ln(ours/paper), SPEC §10). The nearest setup is at **{best['distance']:.3f}** "
         f"(a typical cell within ×{math.exp(best['distance']):.2f}, the worst ×"

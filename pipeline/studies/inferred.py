@@ -331,22 +331,6 @@ def stored_cells(row: Mapping[str, Any]) -> dict[tuple[str, str, str], float]:
     return {cell: float(row[cell_column(cell)]) for cell in PAPER_CELLS}
 
 
-def check_reproduced(row: Mapping[str, Any], cells: Mapping[tuple[str, str, str], float]) -> float:
-    """The largest relative difference of the rerun cells from the particle's; a StudyError
-    beyond `calibrated.REPRODUCE_RTOL`."""
-    from stsmc.pipeline.studies.calibrate import cell_column
-    from stsmc.pipeline.studies.calibrated import REPRODUCE_RTOL
-
-    largest = 0.0
-    for cell, value in cells.items():
-        stored = float(row[cell_column(cell)])
-        if not math.isclose(value, stored, rel_tol=REPRODUCE_RTOL, abs_tol=0.0):
-            raise StudyError(f"inference: the best setup run again from {BEST_FILE} gives "
-                             f"{'/'.join(cell)} = {value!r}, the particle {stored!r}: not reproduced")
-        largest = max(largest, abs(value - stored) / abs(stored))
-    return largest
-
-
 def summary_document(*, params: Params, metadata: Mapping[str, Any],
                      records, table, posterior, margins, best, claims: Mapping[str, Any], stop: str | None) -> dict[str, Any]:
     from stsmc.pipeline.studies.abc_smc import STOP_REASONS
@@ -490,7 +474,8 @@ def tables(document: Mapping[str, Any], cells: Mapping[tuple[str, str, str], flo
 def write_inference(out: Path, params: Params, *, stop: str | None = None) -> dict[str, Any]:
     """inference.json, posterior.parquet, best.yaml, tables/ and figures/ from DIR's history.db
     and runs.parquet, staged and swapped in as a whole; returns inference.json's content and
-    the rerun's largest relative difference (`reproduced_max_relative_difference`).
+    best.yaml's check (`calibrated.rerun_and_check`: "rerun", not written: its last bits
+    depend on the CPU).
     `stop`: why the search stopped (the run knows; --analyse-only recomputes it from the
     database)."""
     import yaml
@@ -500,7 +485,7 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None) -> di
     from stsmc.pipeline.report.tables import write_tables
     from stsmc.pipeline.studies.abc_smc import generation_records, stop_reason
     from stsmc.pipeline.studies.calibrate import best_params
-    from stsmc.pipeline.studies.calibrated import rerun
+    from stsmc.pipeline.studies.calibrated import rerun_and_check
     from stsmc.pipeline.studies.infer import abc_settings
     from stsmc.pipeline.studies.sweep import write_parquet
 
@@ -525,8 +510,8 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None) -> di
     best = best_row(posterior)
     best_file = best_params(study, {"trial": int(best["key"]),
                                     **{k: v for k, v in best.items() if k.startswith(COORDINATE_PREFIX)}})
-    again = rerun(best_file, params.report)
-    reproduced = check_reproduced(best, again["cells"])
+    again = rerun_and_check(stored_cells(best), best_file, params.report,
+                            engine=metadata.get("engine", "drake"), study="inference", unit="particle")
     weights = dict(zip(posterior["key"].astype(int), posterior["weight"].astype(float), strict=True))
     claims = claims_probabilities(runs, weights, metadata["infer"]["versus"])
     table = generation_table(history, records)
@@ -552,7 +537,7 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None) -> di
         marginals_figure(study, posterior, margins, figures / "marginals.png")
         epsilon_figure(table, figures / "epsilon_by_generation.png")
         install_entries(folder, out, OWNED_ENTRIES)
-    return {**document, "reproduced_max_relative_difference": reproduced}
+    return {**document, "rerun": again["check"]}
 
 
 # --------------------------------------------------------------------------------- report section
