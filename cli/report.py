@@ -38,11 +38,11 @@ InferenceOption = Annotated[Path | None, typer.Option(
     "files, from `stsmc infer`, are linked as OUT/inference/).")]
 
 
-def load_inference(params_path: Path, summary: Path) -> dict:
-    """inference.json, which must be an inference of these parameters (one line if not)."""
+def _load_summary(params_path: Path, summary: Path, read_summary, params_identity, what: str,
+                  command: str) -> dict:
+    """A study's summary JSON (`read_summary`), which must be of these parameters: one line
+    naming `what` it is of and the `command` that makes it, if not."""
     from stsmc.pipeline.studies.engine import StudyError
-    from stsmc.pipeline.studies.infer import params_identity
-    from stsmc.pipeline.studies.inferred import read_summary
 
     try:
         document = read_summary(summary)
@@ -51,27 +51,27 @@ def load_inference(params_path: Path, summary: Path) -> dict:
     expected = params_identity(load_params(params_path))
     found = document["provenance"].get("params_identity")
     if found != expected:
-        raise ParamsError(f"{summary}: an inference of other parameters (identity {found}, "
-                          f"these give {expected}): run `stsmc infer`")
+        raise ParamsError(f"{summary}: {what} of other parameters (identity {found}, "
+                          f"these give {expected}): run `{command}`")
     return document
+
+
+def load_inference(params_path: Path, summary: Path) -> dict:
+    """inference.json, which must be an inference of these parameters (one line if not)."""
+    from stsmc.pipeline.studies.infer import params_identity
+    from stsmc.pipeline.studies.inferred import read_summary
+
+    return _load_summary(params_path, summary, read_summary, params_identity, "an inference",
+                         "stsmc infer")
 
 
 def load_calibration(params_path: Path, summary: Path) -> dict:
     """calibration.json (with claims.json beside it), which must be a calibration of these
     parameters (one line if not)."""
     from stsmc.pipeline.studies.calibrated import params_identity, read_summary
-    from stsmc.pipeline.studies.engine import StudyError
 
-    try:
-        document = read_summary(summary)
-    except StudyError as exc:
-        raise ParamsError(str(exc)) from None
-    expected = params_identity(load_params(params_path))
-    found = document["provenance"].get("params_identity")
-    if found != expected:
-        raise ParamsError(f"{summary}: a calibration of other parameters (identity {found}, "
-                          f"these give {expected}): run `stsmc calibrate`")
-    return document
+    return _load_summary(params_path, summary, read_summary, params_identity, "a calibration",
+                         "stsmc calibrate")
 
 
 def load_tuned_analysis(params_path: Path, trials: Path):
