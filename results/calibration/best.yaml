@@ -1,4 +1,4 @@
-# stsmc calibrate: the setup nearest the paper's Tables 1–2 (trial 123, distance 0.4438).
+# stsmc calibrate: the setup nearest the paper's Tables 1–2 (trial 208, distance 0.1762).
 # A complete parameter file: `stsmc run --params results/calibration/best.yaml` gives its 12 cells (calibration.json).
 run:
   controllers:
@@ -9,20 +9,22 @@ run:
   - certain
   - uncertain
 simulation:
-  duration: 10.0
-  control_period: 0.002
+  duration: 10.184501392231741
+  control_period: 0.005
   integrator: runge_kutta3
   error_control: false
-  max_step: 0.0006821464701441439
+  max_step: 0.001
   accuracy: 1.0e-06
   divergence:
     max_joint_error: 3.0
     max_torque: 5000.0
   measurement:
     noise_std: 0.0
-    quantization: none
+    quantization: encoder
     encoder_counts: 1000
   seed: 1513222772
+  computation_delay: 1
+  actuator_lag: 0.012763823302536274
 reference:
   profile: sinusoid
   offset:
@@ -33,19 +35,19 @@ reference:
   - 0.7853981633974483
   - 0.0
   amplitude:
-  - 0.720993131810869
-  - 1.0814896977163035
-  - 0.720993131810869
+  - 0.6315315663633128
+  - 0.9472973495449691
+  - 0.6315315663633128
   - 0.0
   - 0.0
   - 0.0
   frequency:
-  - 0.1754048338973442
-  - 0.1754048338973442
-  - 0.1754048338973442
-  - 0.1754048338973442
-  - 0.1754048338973442
-  - 0.1754048338973442
+  - 0.31825595602171614
+  - 0.31825595602171614
+  - 0.31825595602171614
+  - 0.31825595602171614
+  - 0.31825595602171614
+  - 0.31825595602171614
   phase:
   - 0.0
   - 2.6179938779914944
@@ -61,12 +63,12 @@ reference:
   - 0.7853981633974483
   - 0.0
   initial_error:
-  - 0.8708417815565987
-  - 0.8708417815565987
-  - -0.8708417815565987
-  - -0.8708417815565987
-  - -0.8708417815565987
-  - -0.8708417815565987
+  - -0.08045468499368394
+  - 0.08045468499368394
+  - 0.08045468499368394
+  - 0.08045468499368394
+  - -0.08045468499368394
+  - -0.08045468499368394
 conditions:
   certain:
     payload_mass: 0.0
@@ -116,38 +118,38 @@ conditions:
     - 0.0
     - 0.0
   uncertain:
-    payload_mass: 1.3315868450973656
+    payload_mass: 3.9984540028948574
     payload_com:
     - 0.0
     - 0.0
     - 0.05
     payload_inertia:
-    - 0.0020838723318953646
-    - 0.0020838723318953646
-    - 0.0020838723318953646
-    link_mass_scale: 1.0746749207795996
+    - 0.010357290004590432
+    - 0.010357290004590432
+    - 0.010357290004590432
+    link_mass_scale: 1.052098057602017
     viscous_friction:
-    - 9.65194945061301
-    - 15.809227548417862
-    - 6.623234278179273
-    - 0.6856212368366483
-    - 0.7105831750709923
-    - 0.3594519105745535
+    - 2.1370892483444046
+    - 3.5004048033227315
+    - 1.4664853807604707
+    - 0.15180702936515425
+    - 0.1573339843177691
+    - 0.07958815131765369
     coulomb_friction:
-    - 41.10399162588644
-    - 22.632157332471884
-    - 11.798676138766593
-    - 1.4178380917107387
-    - 1.1083100576048732
-    - 0.5058952815493716
-    coulomb_smoothing_velocity: 0.00985325548348317
+    - 9.101052488639102
+    - 5.0111058237041215
+    - 2.6124073742692806
+    - 0.3139310413085229
+    - 0.2453967998960989
+    - 0.11201295370632741
+    coulomb_smoothing_velocity: 0.030564128832404974
     disturbance_amplitude:
-    - 9.112926264880892
-    - 9.112926264880892
-    - 4.556463132440446
-    - 0.4556463132440446
-    - 0.4556463132440446
-    - 0.18225852529761785
+    - 8.994042621994623
+    - 8.994042621994623
+    - 4.497021310997312
+    - 0.4497021310997311
+    - 0.4497021310997311
+    - 0.17988085243989246
     disturbance_frequency:
     - 0.5
     - 0.6
@@ -164,44 +166,59 @@ conditions:
     - 2.5
 controllers:
   sliding_slope:
-  - 2.2108645920326304
-  - 2.2108645920326304
-  - 2.2108645920326304
-  - 2.2108645920326304
-  - 2.2108645920326304
-  - 2.2108645920326304
-  torque_limit:
-  - 400.0
-  - 400.0
-  - 400.0
-  - 400.0
-  - 400.0
-  - 400.0
+  - 15.930401772275534
+  - 15.930401772275534
+  - 15.930401772275534
+  - 15.930401772275534
+  - 15.930401772275534
+  - 15.930401772275534
+  torque_limit: null
   reaching_time: null
   bounds:
     design_condition: uncertain
-    horizon: 10.0
-    gamma_margin: 1.9512375018329127
-    rate_margin: 1.4915352947115694
+    horizon: 10.184501392231741
+    gamma_margin: 2.045642640172514
+    rate_margin: 1.4424260541787355
     sample_period: 0.002
   tsmc:
-    gain_margin: 2.8884591503514323
+    gain_margin: 4.220631168397395
     switching_gain: null
+    sliding_slope:
+    - 1.017918671194467
+    - 1.017918671194467
+    - 1.017918671194467
+    - 1.017918671194467
+    - 1.017918671194467
+    - 1.017918671194467
   observer:
     k:
     - 2.0
     - 2.12
     - 1.1
     lipschitz: null
-    accuracy_factor: 4.290141140107076
+    accuracy_factor: 3.5975983843988373
   esmc:
-    gain_margin: 55.014298902184365
+    gain_margin: 7.846436056816873
     switching_gain: null
+    sliding_slope:
+    - 0.5280786215589712
+    - 0.5280786215589712
+    - 0.5280786215589712
+    - 0.5280786215589712
+    - 0.5280786215589712
+    - 0.5280786215589712
   hostsmc:
-    rule: eq27
-    gain_margin: 2.790716503410827
+    rule: moreno_osorio
+    gain_margin: 2.485319152551665
     root_gain: null
     integral_gain: null
+    sliding_slope:
+    - 1.0215580943477038
+    - 1.0215580943477038
+    - 1.0215580943477038
+    - 1.0215580943477038
+    - 1.0215580943477038
+    - 1.0215580943477038
   computed_torque:
     bandwidth:
     - 2.0
@@ -288,6 +305,9 @@ sweep:
       - 0.0005
       - 0.001
       - 0.002
+      - 0.005
+      - 0.01
+      - 0.02
     noise_std:
       distribution: choice
       values:
@@ -306,7 +326,7 @@ sweep:
       - script_400
     sliding_slope:
       distribution: log_uniform
-      low: 2.0
+      low: 0.1
       high: 50.0
     gamma_margin:
       distribution: uniform
@@ -350,9 +370,35 @@ sweep:
       distribution: log_uniform
       low: 1.0
       high: 100.0
+    duration:
+      distribution: log_uniform
+      low: 2.0
+      high: 20.0
+    computation_delay:
+      distribution: choice
+      values:
+      - 0
+      - 1
+      - 2
+    actuator_lag:
+      distribution: uniform
+      low: 0.0
+      high: 0.02
+    tsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    esmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
+    hostsmc_sliding_slope:
+      distribution: log_uniform
+      low: 0.1
+      high: 50.0
 tune:
   seed: 2026
-  trials: 48
+  trials: 64
   batch: 8
   duration: 10.0
   default_setup: true
@@ -362,6 +408,32 @@ tune:
   - 105
   - 82
   - 65
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
+  - 5
+  - 6
+  - 7
+  - 8
+  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
   controllers:
   - tsmc
   - esmc
@@ -374,12 +446,13 @@ calibrate:
   batch: 12
   sampler: cmaes
   duration: 10.0
-  warm_start: 12
+  warm_start: 0
   cmaes_sigma: 0.1
   fixed: {}
   near_distance: 0.5
   around: 32
   around_radius: 0.05
+  space: infer
 infer:
   seed: 2013
   population: 128

@@ -404,7 +404,7 @@ sweep:
       high: 50.0
 tune:
   seed: 2026
-  trials: 48
+  trials: 64
   batch: 8
   duration: 10.0
   default_setup: true
@@ -414,6 +414,32 @@ tune:
   - 105
   - 82
   - 65
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
+  - 5
+  - 6
+  - 7
+  - 8
+  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  - 20
+  - 21
+  - 22
+  - 23
+  - 24
+  - 25
+  - 26
   controllers:
   - tsmc
   - esmc
@@ -426,12 +452,13 @@ calibrate:
   batch: 12
   sampler: cmaes
   duration: 10.0
-  warm_start: 12
+  warm_start: 0
   cmaes_sigma: 0.1
   fixed: {}
   near_distance: 0.5
   around: 32
   around_radius: 0.05
+  space: infer
 infer:
   seed: 2013
   population: 128
