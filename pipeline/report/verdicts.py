@@ -139,13 +139,23 @@ def read_claims(path: Path, study: str) -> tuple[Mapping[str, Any] | None, str]:
     return claims, ""
 
 
+def _entry(claims: Mapping[str, Any] | None, reason: str, key: str | None,
+           absent: str) -> tuple[Any, str]:
+    """(a claim's entry in a study's claims, "") or (None, why there is none): the study is
+    missing (`reason`), the row has no such claim (`absent`), or the study does not make it."""
+    if claims is None:
+        return None, reason
+    if key is None:
+        return None, absent
+    entry = claims.get(key)
+    return (entry, "") if entry is not None else (None, absent or "not in its claims")
+
+
 def _share(claims: Mapping[str, Any] | None, reason: str, key: str | None, study: str,
            absent: str = "") -> Share:
-    if claims is None:
-        return Share(reason=reason)
-    if key is None:
-        return Share(reason=absent)
-    entry = claims.get(key)
+    entry, why = _entry(claims, reason, key, absent)
+    if entry is None:
+        return Share(reason=why)
     if not isinstance(entry, Mapping) or entry.get("n") in (None, 0):
         return Share(reason=absent or "not in its claims")
     ci = entry.get("ci95") or [math.nan, math.nan]
@@ -156,13 +166,9 @@ def _share(claims: Mapping[str, Any] | None, reason: str, key: str | None, study
 def _posterior(claims: Mapping[str, Any] | None, reason: str, key: str | None,
                absent: str = "") -> Posterior:
     """One claim's cell of inference.json's claims (`studies.inferred.claim_probability`)."""
-    if claims is None:
-        return Posterior(reason=reason)
-    if key is None:
-        return Posterior(reason=absent)
-    entry = claims.get(key)
+    entry, why = _entry(claims, reason, key, absent)
     if entry is None:
-        return Posterior(reason=absent or "not in its claims")
+        return Posterior(reason=why)
     if not isinstance(entry, Mapping):
         return Posterior(reason="its entry in inference.json unreadable")
     if entry.get("probability") is None:

@@ -353,6 +353,7 @@ def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any]
             "initial_error_rad": [float(row[f"initial_error_j{j + 1}"]) for j in range(6)],
             "directions": {d: float(row[f"u_{d}"]) for d in DIRECTIONS},
             "setup": setup_text(row), "params_file": BEST_FILE,
+            "reproduced_within": REPRODUCE_RTOL,  # relative, every judged cell (`rerun_and_check`)
         },
         "sweep_best": ({"scenario": warm[0]["scenario"], "distance": warm[0]["sweep_distance"]}
                        if warm else None),
@@ -421,7 +422,6 @@ def write_calibration(out: Path, params: Params) -> dict[str, Any]:
                             study="calibration", unit="trial")
     claims = claims_near_paper(trials, runs, metadata, params, out / RUNS_FILE)
     document = summary_document(trials, metadata, row, claims, params)
-    document["best"]["reproduced_within"] = REPRODUCE_RTOL  # relative, every judged cell
     header = (f"# stsmc calibrate: the setup nearest the paper's Tables 1–2 (trial {int(row['trial'])}, "
               f"distance {row['distance']:.4f}).\n# A complete parameter file: "
               f"`stsmc run --params {out / BEST_FILE}` gives its 12 cells (calibration.json).\n")
