@@ -63,6 +63,13 @@ def source_hash() -> str:
     return digest.hexdigest()[:16]
 
 
+def study_stamp() -> dict[str, str]:
+    """{package_version, git_revision} of the code a study is about to run: read when it starts
+    and written with its table, so that a commit made while it runs (which `source_revision`
+    would see if first asked at the end) cannot stamp it with code it did not run."""
+    return {"package_version": package_version(), "git_revision": source_revision()}
+
+
 def provenance(params_hash: str) -> dict[str, str]:
     return {
         "package_version": package_version(),

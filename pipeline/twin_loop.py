@@ -64,45 +64,23 @@ def plant_derivative_into(t, x, tau, plant, forces, has_friction, has_disturbanc
 
 
 @njit(cache=True)
-def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, stages):
+def rk3_step(t0, h, x, tau, lag, lagged, plant, forces, has_friction, has_disturbance, work,
+             stages, lag_stages):
     """One step of Drake's `RungeKutta3Integrator::DoStep` in place on x, in its order:
     x_a = x₀ + (h/2)ẋ₀ at t₀ + h/2; x_b = (x₀ + (−h)ẋ₀) + (2h)ẋ_a at t₀ + h;
-    x₁ = ((x₀ + (h/6)ẋ₀) + (4·h/6)ẋ_a) + (h/6)ẋ_b."""
-    x0, xs, d0, da, db, generalized_force = stages
-    plant_derivative_into(t0, x, tau, plant, forces, has_friction, has_disturbance, work,
-                          generalized_force, d0)
-    half = h / 2
-    for i in range(x.shape[0]):
-        x0[i] = x[i]
-        xs[i] = x[i] + half * d0[i]
-    plant_derivative_into(t0 + half, xs, tau, plant, forces, has_friction, has_disturbance,
-                          work, generalized_force, da)
-    twice = 2 * h
-    for i in range(x.shape[0]):
-        xs[i] = x0[i] + (-h) * d0[i]
-        xs[i] = xs[i] + twice * da[i]
-    plant_derivative_into(t0 + h, xs, tau, plant, forces, has_friction, has_disturbance,
-                          work, generalized_force, db)
-    h6 = h / 6.0
-    four_h6 = 4 * h6
-    for i in range(x.shape[0]):
-        x[i] = x0[i] + h6 * d0[i]
-        x[i] = x[i] + four_h6 * da[i]
-        x[i] = x[i] + h6 * db[i]
+    x₁ = ((x₀ + (h/6)ẋ₀) + (4·h/6)ẋ_a) + (h/6)ẋ_b.
 
-
-@njit(cache=True)
-def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, has_disturbance,
-                      work, stages, lag_stages):
-    """`rk3_step` of the plant and a first-order lag on its torque together, as Drake's RK3 steps
-    the diagram's whole continuous state (the plant's and the `FirstOrderLowPassFilter`'s, in
-    the same stages and the same element-wise order): the plant is actuated by the lag's state
-    `lagged` at each stage, whose derivative is Drake's (u − z)/T with u = `tau`, held."""
+    With a first-order lag on the torque (`lag` > 0 [s]), its state `lagged` is stepped with the
+    plant's, as Drake's RK3 steps the diagram's whole continuous state (the plant's and the
+    `FirstOrderLowPassFilter`'s, in the same stages and the same element-wise order): the plant
+    is actuated by the lag's state at each stage, whose derivative is Drake's (u − z)/T with
+    u = `tau`, held. Without a lag the plant is actuated by `tau` at every stage."""
     x0, xs, d0, da, db, generalized_force = stages
     z0, zs, e0, ea, eb = lag_stages
-    m = lagged.shape[0]
-    plant_derivative_into(t0, x, lagged, plant, forces, has_friction, has_disturbance, work,
-                          generalized_force, d0)
+    with_lag = lag > 0.0
+    m = lagged.shape[0] if with_lag else 0  # the lag's loops below do nothing without one
+    plant_derivative_into(t0, x, lagged if with_lag else tau, plant, forces, has_friction,
+                          has_disturbance, work, generalized_force, d0)
     for i in range(m):
         e0[i] = (tau[i] - lagged[i]) / lag
     half = h / 2
@@ -112,8 +90,8 @@ def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, h
     for i in range(m):
         z0[i] = lagged[i]
         zs[i] = lagged[i] + half * e0[i]
-    plant_derivative_into(t0 + half, xs, zs, plant, forces, has_friction, has_disturbance,
-                          work, generalized_force, da)
+    plant_derivative_into(t0 + half, xs, zs if with_lag else tau, plant, forces, has_friction,
+                          has_disturbance, work, generalized_force, da)
     for i in range(m):
         ea[i] = (tau[i] - zs[i]) / lag
     twice = 2 * h
@@ -123,8 +101,8 @@ def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, h
     for i in range(m):
         zs[i] = z0[i] + (-h) * e0[i]
         zs[i] = zs[i] + twice * ea[i]
-    plant_derivative_into(t0 + h, xs, zs, plant, forces, has_friction, has_disturbance,
-                          work, generalized_force, db)
+    plant_derivative_into(t0 + h, xs, zs if with_lag else tau, plant, forces, has_friction,
+                          has_disturbance, work, generalized_force, db)
     for i in range(m):
         eb[i] = (tau[i] - zs[i]) / lag
     h6 = h / 6.0
@@ -146,18 +124,14 @@ def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
     """Integrate x from control instant t to the next one with τ held, in Drake's fixed steps
     (`IntegrateNoFurtherThanTime`: max_step unless the next event is within 1.01·max_step, then
     the step ends on it); returns the time reached (exactly the next instant). With a lag
-    (`lag` > 0 [s]) τ drives its state `lagged`, which drives the plant (`rk3_step_with_lag`)."""
+    (`lag` > 0 [s]) τ drives its state `lagged`, which drives the plant (`rk3_step`)."""
     while True:
         event = next_sample_time(t, control_period)
         target = event
         if t + max_step * STRETCH_FACTOR < event:
             target = t + max_step
-        if lag > 0.0:
-            rk3_step_with_lag(t, target - t, x, lagged, tau, lag, plant, forces, has_friction,
-                              has_disturbance, work, stages, lag_stages)
-        else:
-            rk3_step(t, target - t, x, tau, plant, forces, has_friction, has_disturbance, work,
-                     stages)
+        rk3_step(t, target - t, x, tau, lag, lagged, plant, forces, has_friction,
+                 has_disturbance, work, stages, lag_stages)
         t = target  # Drake sets the context's time to the target, not t + h
         if target == event:
             return t

@@ -261,3 +261,27 @@ def test_a_bad_study_file_is_raised_by_the_trial_not_cached() -> None:
     for _ in range(2):  # the second call must raise too: the error is not cached
         with pytest.raises(ParamsError, match="duration"):
             tune.evaluate_trial(data, "bad.yaml", "default", "tsmc", {}, "uncertain")
+
+
+def test_the_table_is_stamped_with_the_code_it_ran_not_a_commit_made_meanwhile(
+        monkeypatch, tmp_path) -> None:
+    """The source revision is read when the study starts: a source commit made while its trials
+    run (here: the revision changes once the first trial is done) must not stamp the table."""
+    from stsmc.pipeline import provenance
+    from stsmc.pipeline.config import load_params, with_values
+    from stsmc.pipeline.studies.tune import run_tune
+
+    current = {"revision": "the-code-it-ran"}
+    monkeypatch.setattr(provenance, "source_revision", lambda: current["revision"])
+
+    def progress(done: int, total: int) -> None:
+        current["revision"] = "committed-meanwhile"
+
+    params = with_values(load_params(PARAMS_FILE), {"tune.trials": 2, "tune.batch": 2,
+                                                    "tune.duration": 0.2,
+                                                    "tune.controllers": ["tsmc"]}, "test")
+    result = run_tune(params, out=tmp_path / "tune", setups=["default"], workers=1,
+                      progress=progress, drake_check=2)
+    assert current["revision"] == "committed-meanwhile"  # the trials did report progress
+    _, metadata = read_trials(result.path)
+    assert metadata["git_revision"] == "the-code-it-ran"

@@ -327,6 +327,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     tolerance is a StudyError (the parts stay)."""
     import optuna
 
+    from stsmc.pipeline.provenance import study_stamp
     from stsmc.pipeline.simulators import check_engine
     from stsmc.pipeline.studies import drake_check as check
 
@@ -334,6 +335,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     start = time.perf_counter()
+    stamp = study_stamp()  # the code this study runs, read now, not when its table is written
     tune = params.tune
     out = Path(out)
     controllers = [c for c in controller_names() if c in tune.controllers]
@@ -422,7 +424,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
     if result_check is not None and result_check.failure is not None:
         raise result_check.failure
     rows = _rows(searches, rule_designs, rules, certain_tasks, certain)
-    path = write_trials(out / TRIALS_FILE, rows, params, setups, engine=engine,
+    path = write_trials(out / TRIALS_FILE, rows, params, setups, stamp=stamp, engine=engine,
                         drake_check=None if result_check is None else result_check.provenance())
     store.remove()
     return TuneResult(path=path, rows=len(rows), kept=kept, computed=computed,
@@ -461,14 +463,13 @@ def _rows(searches: Sequence[_Search], rule_designs: Mapping[str, dict[str, Any]
 
 
 def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups: Sequence[str],
-                 *, engine: str = DEFAULT_ENGINE, drake_check: Mapping[str, Any] | None = None,
-                 ) -> Path:
-    """rows → trials.parquet (sorted, atomic), with the study's provenance as metadata (the
-    engine and its Drake check among it)."""
+                 *, stamp: Mapping[str, str], engine: str = DEFAULT_ENGINE,
+                 drake_check: Mapping[str, Any] | None = None) -> Path:
+    """rows → trials.parquet (sorted, atomic), with the study's provenance as metadata: `stamp`
+    (`provenance.study_stamp()` when the study started), the engine and its Drake check."""
     import pandas as pd
 
     from stsmc.pipeline.metrics import atomic_file
-    from stsmc.pipeline.provenance import package_version, source_revision
     from stsmc.pipeline.studies.sweep import write_parquet
 
     frame = pd.DataFrame(rows)
@@ -480,8 +481,9 @@ def write_trials(path: Path, rows: list[dict[str, Any]], params: Params, setups:
     first = ["setup", "controller", "trial", "condition", "status", "message", "rule_designed",
              "on_front"]
     frame = frame[first + [c for c in frame.columns if c not in first]].reset_index(drop=True)
-    metadata = {"tune_hash": tune_hash(params, setups), "package_version": package_version(),
-                "git_revision": source_revision(), "setups": list(setups),
+    metadata = {"tune_hash": tune_hash(params, setups),
+                "package_version": stamp["package_version"],
+                "git_revision": stamp["git_revision"], "setups": list(setups),
                 "trials": params.tune.trials, "batch": params.tune.batch,
                 "seed": params.tune.seed, "duration_s": params.tune.duration,
                 "objectives": list(OBJECTIVES), "engine": engine, "drake_check": drake_check}
