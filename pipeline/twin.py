@@ -19,7 +19,7 @@ What is the same, and where it comes from:
   the hold torque g₀(q(0)) before t_d; here the record's past τ rows are that ring — and a
   first-order lag of time constant T — Drake's `FirstOrderLowPassFilter`, whose state Drake's
   RK3 integrates with the plant's; here its six states are stepped in the same RK3 stages and
-  order (`twin_loop.rk3_step`), the plant actuated by them at every stage. The
+  order (`twin_loop.rk3_step_with_lag`), the plant actuated by them at every stage. The
   actuation each engine reads at t_k (`RunOutcome.actuation`) and the λ at the felt torque
   are the same;
 - the integrator: Drake's fixed-step RK3 (`RungeKutta3Integrator::DoStep`, Kutta's third-order

@@ -64,23 +64,49 @@ def plant_derivative_into(t, x, tau, plant, forces, has_friction, has_disturbanc
 
 
 @njit(cache=True)
-def rk3_step(t0, h, x, tau, lag, lagged, plant, forces, has_friction, has_disturbance, work,
-             stages, lag_stages):
+def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, stages):
     """One step of Drake's `RungeKutta3Integrator::DoStep` in place on x, in its order:
     x_a = x₀ + (h/2)ẋ₀ at t₀ + h/2; x_b = (x₀ + (−h)ẋ₀) + (2h)ẋ_a at t₀ + h;
-    x₁ = ((x₀ + (h/6)ẋ₀) + (4·h/6)ẋ_a) + (h/6)ẋ_b.
+    x₁ = ((x₀ + (h/6)ẋ₀) + (4·h/6)ẋ_a) + (h/6)ẋ_b."""
+    x0, xs, d0, da, db, generalized_force = stages
+    plant_derivative_into(t0, x, tau, plant, forces, has_friction, has_disturbance, work,
+                          generalized_force, d0)
+    half = h / 2
+    for i in range(x.shape[0]):
+        x0[i] = x[i]
+        xs[i] = x[i] + half * d0[i]
+    plant_derivative_into(t0 + half, xs, tau, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, da)
+    twice = 2 * h
+    for i in range(x.shape[0]):
+        xs[i] = x0[i] + (-h) * d0[i]
+        xs[i] = xs[i] + twice * da[i]
+    plant_derivative_into(t0 + h, xs, tau, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, db)
+    h6 = h / 6.0
+    four_h6 = 4 * h6
+    for i in range(x.shape[0]):
+        x[i] = x0[i] + h6 * d0[i]
+        x[i] = x[i] + four_h6 * da[i]
+        x[i] = x[i] + h6 * db[i]
 
-    With a first-order lag on the torque (`lag` > 0 [s]), its state `lagged` is stepped with the
-    plant's, as Drake's RK3 steps the diagram's whole continuous state (the plant's and the
-    `FirstOrderLowPassFilter`'s, in the same stages and the same element-wise order): the plant
-    is actuated by the lag's state at each stage, whose derivative is Drake's (u − z)/T with
-    u = `tau`, held. Without a lag the plant is actuated by `tau` at every stage."""
+
+@njit(cache=True)
+def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, has_disturbance,
+                      work, stages, lag_stages):
+    """`rk3_step` of the plant and a first-order lag on its torque together, as Drake's RK3 steps
+    the diagram's whole continuous state (the plant's and the `FirstOrderLowPassFilter`'s, in
+    the same stages and the same element-wise order): the plant is actuated by the lag's state
+    `lagged` at each stage, whose derivative is Drake's (u − z)/T with u = `tau`, held.
+
+    A second function rather than a branch in `rk3_step`: one step choosing its stages' torque
+    (`lagged if lag > 0 else tau`) made every twin run ≈ 6 % slower (10 default runs, 6 paired
+    measurements, 2026-12-22), and the twin's speed is what the studies' sizes rest on."""
     x0, xs, d0, da, db, generalized_force = stages
     z0, zs, e0, ea, eb = lag_stages
-    with_lag = lag > 0.0
-    m = lagged.shape[0] if with_lag else 0  # the lag's loops below do nothing without one
-    plant_derivative_into(t0, x, lagged if with_lag else tau, plant, forces, has_friction,
-                          has_disturbance, work, generalized_force, d0)
+    m = lagged.shape[0]
+    plant_derivative_into(t0, x, lagged, plant, forces, has_friction, has_disturbance, work,
+                          generalized_force, d0)
     for i in range(m):
         e0[i] = (tau[i] - lagged[i]) / lag
     half = h / 2
@@ -90,8 +116,8 @@ def rk3_step(t0, h, x, tau, lag, lagged, plant, forces, has_friction, has_distur
     for i in range(m):
         z0[i] = lagged[i]
         zs[i] = lagged[i] + half * e0[i]
-    plant_derivative_into(t0 + half, xs, zs if with_lag else tau, plant, forces, has_friction,
-                          has_disturbance, work, generalized_force, da)
+    plant_derivative_into(t0 + half, xs, zs, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, da)
     for i in range(m):
         ea[i] = (tau[i] - zs[i]) / lag
     twice = 2 * h
@@ -101,8 +127,8 @@ def rk3_step(t0, h, x, tau, lag, lagged, plant, forces, has_friction, has_distur
     for i in range(m):
         zs[i] = z0[i] + (-h) * e0[i]
         zs[i] = zs[i] + twice * ea[i]
-    plant_derivative_into(t0 + h, xs, zs if with_lag else tau, plant, forces, has_friction,
-                          has_disturbance, work, generalized_force, db)
+    plant_derivative_into(t0 + h, xs, zs, plant, forces, has_friction, has_disturbance,
+                          work, generalized_force, db)
     for i in range(m):
         eb[i] = (tau[i] - zs[i]) / lag
     h6 = h / 6.0
@@ -124,14 +150,18 @@ def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
     """Integrate x from control instant t to the next one with τ held, in Drake's fixed steps
     (`IntegrateNoFurtherThanTime`: max_step unless the next event is within 1.01·max_step, then
     the step ends on it); returns the time reached (exactly the next instant). With a lag
-    (`lag` > 0 [s]) τ drives its state `lagged`, which drives the plant (`rk3_step`)."""
+    (`lag` > 0 [s]) τ drives its state `lagged`, which drives the plant (`rk3_step_with_lag`)."""
     while True:
         event = next_sample_time(t, control_period)
         target = event
         if t + max_step * STRETCH_FACTOR < event:
             target = t + max_step
-        rk3_step(t, target - t, x, tau, lag, lagged, plant, forces, has_friction,
-                 has_disturbance, work, stages, lag_stages)
+        if lag > 0.0:
+            rk3_step_with_lag(t, target - t, x, lagged, tau, lag, plant, forces, has_friction,
+                              has_disturbance, work, stages, lag_stages)
+        else:
+            rk3_step(t, target - t, x, tau, plant, forces, has_friction, has_disturbance, work,
+                     stages)
         t = target  # Drake sets the context's time to the target, not t + h
         if target == event:
             return t

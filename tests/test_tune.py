@@ -75,6 +75,9 @@ def test_tiny_tune_writes_every_trial_its_fronts_and_claims(reference) -> None:
     for column in ("design_sliding_slope", "gain_alpha_j1", "rms_error_m",
                    "torque_total_variation_nm_per_s", "status"):
         assert column in frame.columns
+    # the whole-run metrics only: no per-joint metric (the gains stay per joint)
+    assert "rms_torque_nm" in frame.columns and "rms_torque_nm_j1" not in frame.columns
+    assert not [c for c in frame.columns if c.endswith("_j1") and not c.startswith("gain_")]
     # the design a trial ran with is the design its gains came from: α is the surface slope
     ok = frame[frame.status == "ok"]
     assert (ok.design_sliding_slope == ok.gain_alpha_j1).all()

@@ -235,6 +235,47 @@ def test_changes_beyond_stamps(tmp_path: Path) -> None:
                                                   "results/new.csv (??)"]
 
 
+def test_a_study_table_computed_again_is_compared_by_its_values(tmp_path: Path) -> None:
+    """A study's Parquet table computed again at another revision (`make results`) differs in
+    its bytes but not its values: only the stamps (the git_revision column, the metadata's
+    git_revision and source_hash) may change; a value, a NaN's place or a metadata entry may
+    not."""
+    import math
+
+    import pandas as pd
+
+    from stsmc.pipeline.studies.sweep import write_parquet
+
+    repo = tmp_path / "repo"
+    (repo / "results").mkdir(parents=True)
+    table = repo / "results" / "runs.parquet"
+
+    def write(revision: str, source: str, rms: float, seed: int = 2018) -> None:
+        frame = pd.DataFrame({"scenario": [0, 1], "git_revision": [revision] * 2,
+                              "rms_error_m": [0.0037217, rms]})
+        with table.open("wb") as stream:
+            write_parquet(frame, stream, {"git_revision": revision, "source_hash": source,
+                                          "sweep": {"seed": seed},
+                                          "drake_check": {"git_revision": revision}})
+
+    write("0123456789ab", "aaaaaaaaaaaaaaaa", math.nan)
+    git(repo, "init", "-q")
+    git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "add", ".")
+    git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "init")
+    write("ba9876543210", "bbbbbbbbbbbbbbbb", math.nan)  # new stamps, the same values
+    assert table.read_bytes() != git_show(repo, "results/runs.parquet")
+    assert verify.changes_beyond_stamps(repo) == []
+    write("ba9876543210", "bbbbbbbbbbbbbbbb", 0.0041)  # a NaN became a number
+    assert verify.changes_beyond_stamps(repo) == ["results/runs.parquet"]
+    write("ba9876543210", "bbbbbbbbbbbbbbbb", math.nan, seed=2019)  # the study's parameters
+    assert verify.changes_beyond_stamps(repo) == ["results/runs.parquet"]
+
+
+def git_show(repo: Path, path: str) -> bytes:
+    return subprocess.run(["git", "-C", str(repo), "show", f"HEAD:{path}"], check=True,
+                          capture_output=True).stdout
+
+
 def test_the_main_job_runs_what_dvc_simulates() -> None:
     # `stsmc reproduce` (params run.controllers × run.conditions) and dvc.yaml's simulate matrix
     # make the same committed single-run results only if they run the same runs

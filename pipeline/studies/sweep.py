@@ -165,11 +165,12 @@ def scenario_rows(params: Params, scenario: Any, provenance: dict[str, str],
     common.update(gain_columns(gains))
     with_lambda = logs_dir is not None if true_lambda is None else true_lambda
     rows = []
+    # the same for every run of the scenario (a run's log copies it): built once
+    metadata = {"params": scenario.params.simulation_dict(), "gains": gains,
+                **{k: provenance[k] for k in ("package_version", "git_revision")},
+                "params_hash": common["params_hash"], "scenario": index,
+                "factors": scenario.factors}
     for controller, condition in runs:
-        metadata = {"params": scenario.params.simulation_dict(), "gains": gains,
-                    **{k: provenance[k] for k in ("package_version", "git_revision")},
-                    "params_hash": common["params_hash"], "scenario": index,
-                    "factors": scenario.factors}
         run = dict(params=scenario.params, controller_name=controller, condition_name=condition,
                    gains=gains, metadata=metadata, true_uncertainty=with_lambda)
         outcome, ran_on = simulate(engine, **run)

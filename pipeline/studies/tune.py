@@ -34,6 +34,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -203,8 +204,8 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
                    design: dict[str, Any], condition: str, engine: str = DEFAULT_ENGINE,
                    against_twin: bool = False) -> dict[str, Any]:
     """The Dask task: one run of `controller` in `condition` on `setup` with `design`, on
-    `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every metric,
-    every gain (JSON-able; a failed run has no metrics); `against_twin` (a Drake check's run):
+    `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every whole-run
+    metric (`is_trial_metric`), every gain (JSON-able; a failed run has no metrics); `against_twin` (a Drake check's run):
     also the twin's agreement with it (`drake_check.twin_agreement`)."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
@@ -235,8 +236,18 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
         metrics = run_metrics(outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
                               reaching_band=report.reaching_band,
                               steady_state_from_s=report.steady_state_from_s)
-        row.update({k: v for k, v in metrics.items() if not k.startswith("lambda_")})
+        row.update({k: v for k, v in metrics.items() if is_trial_metric(k)})
     return row
+
+
+PER_JOINT_METRIC = re.compile(r".+_j[0-9]+")
+
+
+def is_trial_metric(name: str) -> bool:
+    """A metric a trial's row keeps: the whole-run ones. Not the true λ's (the twin's trials do
+    without it), nor the per-joint ones (…_j1 … _j6): no analysis of the tune reads them, and
+    they were more than half of trials.parquet's bytes (the sweep's rows keep them)."""
+    return not name.startswith("lambda_") and PER_JOINT_METRIC.fullmatch(name) is None
 
 
 def objective_values(result: Mapping[str, Any]) -> tuple[float, float]:
