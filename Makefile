@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test check bench lint clean constraints results verify-results analyses sweep tune calibrate infer screenshot
+.PHONY: reproduce test check bench lint clean constraints results reproduce-results verify-results analyses sweep tune calibrate infer screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -60,6 +60,18 @@ results: $(BIN)/.stsmc-installed
 	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
 	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json --write-baseline
 	$(BIN)/stsmc check --sweep-baseline $(SWEEP_BASELINE) --scenarios 3 --duration 1.5 --write-baseline
+
+# Every committed result rebuilt from params.yaml and the code alone — the single runs, the
+# sweep, the tune, the calibration and every analysis (dvc repro --force; the frozen inference
+# as committed: `make infer`) and the CI baselines — then compared with HEAD's value by value
+# (stsmc verify --against-head: a study's table by its values, only the revision stamps may
+# differ). ≈ 48 min on 2 cores here. It rewrites results/ and dvc.lock: `git checkout results
+# dvc.lock` afterwards, or commit the new stamps.
+reproduce-results: $(BIN)/.stsmc-installed
+	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro --force
+	$(BIN)/stsmc check --duration 2 --baseline results/baselines/short-2s/metrics.json --write-baseline
+	$(BIN)/stsmc check --sweep-baseline $(SWEEP_BASELINE) --scenarios 3 --duration 1.5 --write-baseline
+	$(BIN)/stsmc verify --against-head
 
 # After a change to the source that should move no number (a refactor), instead of `make
 # results`: a seeded sample of every committed study evaluated again and compared with its rows
