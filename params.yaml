@@ -232,9 +232,9 @@ infer:
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
   population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
   max_generations: 10     # -, generations at most (0: the prior); the budget binds first (≈ 5 generations)
-  budget_runs: 10800      # runs, at most this many for the search, 6 per setup: 1 800 setups of ≈ 7.8 s runs on average
-                          # (the duration prior's mean): ≈ 42 min on 2 cores with the compiled twin (measured ≈ 43 setups
-                          # a minute over generation 0 on this ≈ 5× slow machine), hours on Drake
+  budget_runs: 21600      # runs, at most this many for the search, 6 per setup: 3 600 setups of ≈ 7.8 s runs on average
+                          # (the duration prior's mean): 10 800 ended in generation 3 (ε 1.02); ≈ 40 min on 2 cores with
+                          # the compiled twin on a fast day of this machine, hours on Drake
   minimum_epsilon: 0.22   # -, stop at this distance (a typical cell within 25 %, the issue's target)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances
