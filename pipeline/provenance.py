@@ -71,8 +71,4 @@ def study_stamp() -> dict[str, str]:
 
 
 def provenance(params_hash: str) -> dict[str, str]:
-    return {
-        "package_version": package_version(),
-        "git_revision": source_revision(),
-        "params_hash": params_hash,
-    }
+    return {**study_stamp(), "params_hash": params_hash}

@@ -204,8 +204,9 @@ def test_figures_do_not_follow_the_last_bits_of_the_data(short_logs: Path, tmp_p
 # --------------------------------------------------------------------------------- committed files
 
 
-def git(repo: Path, *args: str) -> None:
-    subprocess.run(["git", "-C", str(repo), *args], check=True, capture_output=True)
+def git(repo: Path, *args: str) -> bytes:
+    return subprocess.run(["git", "-C", str(repo), *args], check=True,
+                          capture_output=True).stdout
 
 
 def test_changes_beyond_stamps(tmp_path: Path) -> None:
@@ -263,17 +264,12 @@ def test_a_study_table_computed_again_is_compared_by_its_values(tmp_path: Path) 
     git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "add", ".")
     git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "init")
     write("ba9876543210", "bbbbbbbbbbbbbbbb", math.nan)  # new stamps, the same values
-    assert table.read_bytes() != git_show(repo, "results/runs.parquet")
+    assert table.read_bytes() != git(repo, "show", "HEAD:results/runs.parquet")
     assert verify.changes_beyond_stamps(repo) == []
     write("ba9876543210", "bbbbbbbbbbbbbbbb", 0.0041)  # a NaN became a number
     assert verify.changes_beyond_stamps(repo) == ["results/runs.parquet"]
     write("ba9876543210", "bbbbbbbbbbbbbbbb", math.nan, seed=2019)  # the study's parameters
     assert verify.changes_beyond_stamps(repo) == ["results/runs.parquet"]
-
-
-def git_show(repo: Path, path: str) -> bytes:
-    return subprocess.run(["git", "-C", str(repo), "show", f"HEAD:{path}"], check=True,
-                          capture_output=True).stdout
 
 
 def test_the_main_job_runs_what_dvc_simulates() -> None:

@@ -58,10 +58,9 @@ def sweep_hash(params: Params) -> str:
 def sweep_provenance(params: Params) -> dict[str, str]:
     """What every row records of its origin (computed once, by the client: a remote worker
     may have no git checkout)."""
-    from stsmc.pipeline.provenance import package_version, source_revision
+    from stsmc.pipeline.provenance import study_stamp
 
-    return {"package_version": package_version(), "git_revision": source_revision(),
-            "sweep_hash": sweep_hash(params)}
+    return {**study_stamp(), "sweep_hash": sweep_hash(params)}
 
 
 def store_identity(params: Params, *, true_lambda: bool,

@@ -205,8 +205,9 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
                    against_twin: bool = False) -> dict[str, Any]:
     """The Dask task: one run of `controller` in `condition` on `setup` with `design`, on
     `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every whole-run
-    metric (`is_trial_metric`), every gain (JSON-able; a failed run has no metrics); `against_twin` (a Drake check's run):
-    also the twin's agreement with it (`drake_check.twin_agreement`)."""
+    metric (`is_trial_metric`), every gain (JSON-able; a failed run has no metrics);
+    `against_twin` (a Drake check's run): also the twin's agreement with it
+    (`drake_check.twin_agreement`)."""
     from stsmc.pipeline.design import resolve_gains
     from stsmc.pipeline.metrics import run_metrics
     from stsmc.pipeline.simulators import simulate
