@@ -457,7 +457,7 @@ infer:
   seed: 2013
   population: 128
   max_generations: 10
-  budget_runs: 10800
+  budget_runs: 21600
   minimum_epsilon: 0.22
   epsilon_drop: 0.05
   epsilon_quantile: 0.5
