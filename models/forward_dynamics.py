@@ -167,7 +167,7 @@ def cholesky_solve_into(matrix, rhs, solution):
         solution[i] = s / matrix[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def forward_dynamics_into(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
                           rotor_inertia, gravity, q, v, generalized_force, body_moment,
                           body_inertia, rotation, force, torque, zero, bias, mass_matrix,

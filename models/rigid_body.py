@@ -145,7 +145,7 @@ def _cross(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def unpack_tree(packed, n):
     """`KinematicTree.packed()` of an n-joint chain back into its eight arrays (views)."""
     a = 9 * n  # ends of joint_rotation, joint_position, … in `packed`

@@ -44,8 +44,9 @@ One path is not replicated: Drake's integrator raising (a "diverged: integration
 outcome), which fixed-step RK3 does not do; in the twin a blown-up state turns NaN and the next
 control step reports it as a non-finite state.
 
-Speed (benchmarks/bench_engine.py): ≈ 10 µs a 1 ms step on a loaded 2-core machine,
-0.095–0.17× Drake's floor there (the plant alone at constant torque).
+Speed (benchmarks/bench_engine.py): ≈ 4 µs a 1 ms step (2026-12-22, idle 2-core machine),
+0.089–0.107× Drake's floor there (the plant alone at constant torque). The kernels run without
+numba's reference counting (`twin_loop.closed_loop`): with it, a 1 ms step cost ≈ 5.5 µs.
 
 What the twin refuses (`TwinUnsupported`, a `ParamsError`, so a caller can fall back to Drake):
 a controller without the built-in compiled step (a plugin), an integrator other than fixed-step
@@ -62,7 +63,7 @@ import numpy as np
 
 from stsmc.models.forward_dynamics import ForwardDynamicsWork
 from stsmc.pipeline.config import Params, ParamsError
-from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS, TORQUE
+from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS, TORQUE, control_work
 from stsmc.pipeline.interfaces import RunBuffers
 from stsmc.pipeline.reference import Reference
 from stsmc.pipeline.simulate import (
@@ -202,7 +203,7 @@ def simulate_run_twin(
         run.reference, run.noise, run.resolution, run.max_joint_error, run.max_torque,
         float(Ts), float(sim.max_step), plant.packed_tree, plant_forces(forces), has_friction,
         has_disturbance, work, stages, actuator.delay, actuator.hold, actuator.lag, lagged,
-        lag_stages, actuation)
+        lag_stages, actuation, control_work(NUM_JOINTS))
 
     simulation_start = time.perf_counter()
     # in chunks of 0.5 s only to report progress, as simulate_run does: the kernel's loop

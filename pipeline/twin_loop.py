@@ -63,7 +63,7 @@ def plant_derivative_into(t, x, tau, plant, forces, has_friction, has_disturbanc
                           derivative[n:])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, stages):
     """One step of Drake's `RungeKutta3Integrator::DoStep` in place on x, in its order:
     x_a = x₀ + (h/2)ẋ₀ at t₀ + h/2; x_b = (x₀ + (−h)ẋ₀) + (2h)ẋ_a at t₀ + h;
@@ -91,7 +91,7 @@ def rk3_step(t0, h, x, tau, plant, forces, has_friction, has_disturbance, work, 
         x[i] = x[i] + h6 * db[i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, has_disturbance,
                       work, stages, lag_stages):
     """`rk3_step` of the plant and a first-order lag on its torque together, as Drake's RK3 steps
@@ -143,7 +143,7 @@ def rk3_step_with_lag(t0, h, x, lagged, tau, lag, plant, forces, has_friction, h
         lagged[i] = lagged[i] + h6 * eb[i]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
                              has_friction, has_disturbance, work, stages, lag, lagged,
                              lag_stages):
@@ -167,11 +167,11 @@ def integrate_to_next_sample(t, x, tau, control_period, max_step, plant, forces,
             return t
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, record, reference,
                 noise, resolution, max_joint_error, max_torque, control_period, max_step,
                 plant_tree, forces, has_friction, has_disturbance, work, stages, delay, hold,
-                lag, lagged, lag_stages, actuation):
+                lag, lagged, lag_stages, actuation, control_work):
     """Control steps first … last−1 from the state x at time t (the instant of step `first`):
     at each, the controller's compiled step, then the plant to the next instant under its τ.
     Returns (steps taken so far, time reached, ok); ok is False when step k diverged, which
@@ -183,18 +183,28 @@ def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, reco
     record's rows are the ring of the last held torques; `hold` before t_delay), through the
     lag's state `lagged` when `lag` > 0 [s]. `actuation` (steps, n), or (0, n) for no drive,
     gets at each t_k what the Drake run reads there before its updates: the lag's state, or the
-    torque held over [t_{k−1}, t_k)."""
+    torque held over [t_{k−1}, t_k).
+
+    This function and every kernel it calls are compiled without numba's reference counting
+    (`_nrt=False`, which a callee that does not set it inherits): they allocate nothing, every
+    array is the caller's and outlives the call, and counting the views and arguments they pass
+    on cost ≈ 500 atomic operations a 1 ms step, a quarter of the twin's time (perf and a gdb
+    count, 2026-12-22). Numba refuses to compile an allocation here, so none can slip in.
+    One path allocates, the torque limit's solve: `compiled.clipped_acceleration_into` sets
+    its own reference counting."""
     plant = unpack_tree(plant_tree, x.shape[0] // 2)
+    n = x.shape[0] // 2
     for k in range(first, last):
         if actuation.shape[0] > 0:
-            if lag > 0.0:
-                actuation[k] = lagged
-            elif k - 1 < delay:
-                actuation[k] = hold
-            else:
-                actuation[k] = record[k - 1 - delay, TORQUE]
+            for i in range(n):  # element by element: a row assignment may allocate a copy
+                if lag > 0.0:
+                    actuation[k, i] = lagged[i]
+                elif k - 1 < delay:
+                    actuation[k, i] = hold[i]
+                else:
+                    actuation[k, i] = record[k - 1 - delay, TORQUE, i]
         if not control_step(kind, k, x, times, t, record, reference, noise, resolution, gains,
-                            state, nominal_tree, max_joint_error, max_torque):
+                            state, nominal_tree, max_joint_error, max_torque, control_work):
             return k + 1, t, False
         held = record[k, TORQUE]
         if delay > 0:

@@ -131,16 +131,17 @@ class SlidingModeController:
         if packed_tree is None:
             return None
         self._check_ready()
-        from stsmc.pipeline.controllers.compiled import control_step
+        from stsmc.pipeline.controllers.compiled import control_step, control_work
 
         kind, gains, state = self.kind, self.gains, self.state
+        work = control_work(self.num_joints)
         times, record, reference = run.times, run.record, run.reference
         noise, resolution = run.noise, run.resolution
         max_joint_error, max_torque = run.max_joint_error, run.max_torque
 
         def step(k: int, t: float, x: np.ndarray) -> bool:
             return control_step(kind, k, x, times, t, record, reference, noise, resolution,
-                                gains, state, packed_tree, max_joint_error, max_torque)
+                                gains, state, packed_tree, max_joint_error, max_torque, work)
 
         return step
 

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from stsmc.models.kernel_cache import use_source_keyed_cache
-from stsmc.models.rigid_body import dynamics_terms, inverse_dynamics_into, unpack_tree
+from stsmc.models.rigid_body import dynamics_terms, inverse_dynamics_work, unpack_tree
 from stsmc.pipeline.controllers.laws import (
     ESMC,
     HOSTSMC,
@@ -38,33 +38,58 @@ RECORD_CHANNELS = 8
 
 @njit(cache=True)
 def measure(q, k, noise, resolution):
-    """q as the controller measures it at step k: plus noise[k] (no noise: `noise` has no
-    rows), rounded to the encoder's resolution (none: 0)."""
-    measured = q.copy()
-    if noise.shape[0] > 0:
-        measured = measured + noise[k]
-    if resolution[0] > 0.0:
-        measured = np.rint(measured / resolution) * resolution
+    """q as the controller measures it at step k (`measure_into`), as a new array."""
+    measured = np.empty(q.shape[0])
+    measure_into(q, k, noise, resolution, measured)
     return measured
 
 
-@njit(cache=True)
-def applied_torque(tree, q, velocity_estimate, commanded_acceleration, torque_limit, tau):
-    """τ = M₀(q) a_cmd + C₀(q, x̂₂)x̂₂ + g₀(q), clipped to ±torque_limit, into `tau`; returns
-    a₀: a_cmd itself unless the limit clipped τ, then M₀⁻¹(τ − C₀x̂₂ − g₀) (the observer needs
-    the applied τ)."""
+@njit(cache=True, _nrt=False)
+def measure_into(q, k, noise, resolution, measured):
+    """q as the controller measures it at step k, into `measured`: plus noise[k] (no noise:
+    `noise` has no rows), rounded to the encoder's resolution (none: 0)."""
+    for i in range(q.shape[0]):
+        measured[i] = q[i]
+        if noise.shape[0] > 0:
+            measured[i] = measured[i] + noise[k, i]
+        if resolution[0] > 0.0:
+            measured[i] = np.rint(measured[i] / resolution[i]) * resolution[i]
+
+
+@njit(cache=True, _nrt=True)
+def clipped_acceleration_into(tree, q, velocity_estimate, tau, nominal_acceleration):
+    """a₀ = M₀⁻¹(τ − C₀(q, x̂₂)x̂₂ − g₀) into `nominal_acceleration`, for a τ the torque limit
+    clipped: the one path of a control step that allocates, hence a function of its own, with
+    numba's reference counting set explicitly (a function that does not set it inherits its
+    caller's, and `applied_torque` runs without)."""
     model = unpack_tree(tree, q.shape[0])
-    inverse_dynamics_into(*model, q, velocity_estimate, commanded_acceleration, 1.0, tau)
+    mass_matrix, coriolis, gravity = dynamics_terms(*model, q, velocity_estimate)
+    nominal_acceleration[:] = np.linalg.solve(mass_matrix, tau - (coriolis + gravity))
+
+
+@njit(cache=True, _nrt=False)
+def applied_torque(tree, q, velocity_estimate, commanded_acceleration, torque_limit, tau,
+                   nominal_acceleration, rotation, force, torque):
+    """τ = M₀(q) a_cmd + C₀(q, x̂₂)x̂₂ + g₀(q), clipped to ±torque_limit, into `tau`; a₀ into
+    `nominal_acceleration`: a_cmd itself unless the limit clipped τ, then
+    M₀⁻¹(τ − C₀x̂₂ − g₀) (the observer needs the applied τ). rotation, force, torque: the
+    inverse-dynamics pass's work arrays (`control_work`)."""
+    (joint_rotation, joint_position, axis, mass, center_of_mass, inertia, rotor_inertia,
+     gravity) = unpack_tree(tree, q.shape[0])
+    inverse_dynamics_work(joint_rotation, joint_position, axis, mass, center_of_mass, inertia,
+                          rotor_inertia, gravity, q, velocity_estimate, commanded_acceleration,
+                          1.0, tau, rotation, force, torque)
     clipped = False
     for i in range(tau.shape[0]):
         if tau[i] > torque_limit[i]:
             tau[i], clipped = torque_limit[i], True
         elif tau[i] < -torque_limit[i]:
             tau[i], clipped = -torque_limit[i], True
-    if not clipped:
-        return commanded_acceleration
-    mass_matrix, coriolis, gravity = dynamics_terms(*model, q, velocity_estimate)
-    return np.linalg.solve(mass_matrix, tau - (coriolis + gravity))
+    if clipped:
+        clipped_acceleration_into(tree, q, velocity_estimate, tau, nominal_acceleration)
+    else:
+        for i in range(tau.shape[0]):
+            nominal_acceleration[i] = commanded_acceleration[i]
 
 
 @njit(cache=True)
@@ -77,27 +102,42 @@ def within_bounds(q, q_d, tau, max_joint_error, max_torque):
     return True
 
 
-@njit(cache=True)
+def control_work(n: int) -> tuple[np.ndarray, ...]:
+    """The work arrays of `control_step` for an n-joint arm, made once per run: the measured q,
+    a_cmd, a₀, and the inverse-dynamics pass's rotation, force and torque."""
+    return (np.empty(n), np.empty(n), np.empty(n), np.empty((n, 3, 3)), np.empty((n, 3)),
+            np.empty((n, 3)))
+
+
+@njit(cache=True, _nrt=False)
 def control_step(kind, k, x, times, t, record, reference, noise, resolution, gains, state, tree,
-                 max_joint_error, max_torque):
+                 max_joint_error, max_torque, work):
     """Step k at time t from the plant state x = (q, q̇): returns True, or False when the run
-    diverged (|q − q_d| or |τ| beyond its bound, or not finite). τ_k is record[k, TORQUE]."""
+    diverged (|q − q_d| or |τ| beyond its bound, or not finite). τ_k is record[k, TORQUE].
+    `work`: `control_work(n)`.
+
+    Compiled without numba's reference counting (`_nrt=False`), as the twin's integration
+    kernels are (`twin_loop.py`): it allocates nothing (its arrays are the caller's, the one
+    allocating path a function of its own), and the counting of the views and arguments it
+    passes on was ≈ 150 atomic operations a step."""
     n = record.shape[2]
+    q, acceleration, nominal_acceleration, rotation, force, torque = work
     row = record[k]
     q_true = x[:n]
     q_d, v_d, a_d = reference[0, k], reference[1, k], reference[2, k]
-    q = measure(q_true, k, noise, resolution)
+    measure_into(q_true, k, noise, resolution, q)
     if kind == ESMC or kind == HOSTSMC:  # observer states at t_k, before this step's update
-        row[RECORD_Z1] = state[Z1]
-        row[RECORD_Z2] = state[Z2]
-        row[RECORD_Z3] = state[Z3]
-    acceleration = np.empty(n)
+        for i in range(n):
+            row[RECORD_Z1, i] = state[Z1, i]
+            row[RECORD_Z2, i] = state[Z2, i]
+            row[RECORD_Z3, i] = state[Z3, i]
     control_law(kind, q, q_d, v_d, a_d, gains, state, row[SLIDING], row[VELOCITY_ESTIMATE],
                 acceleration)
-    nominal_acceleration = applied_torque(tree, q, row[VELOCITY_ESTIMATE], acceleration,
-                                          gains[TORQUE_LIMIT], row[TORQUE])
+    applied_torque(tree, q, row[VELOCITY_ESTIMATE], acceleration, gains[TORQUE_LIMIT],
+                   row[TORQUE], nominal_acceleration, rotation, force, torque)
     advance_state(kind, q, nominal_acceleration, row[SLIDING], gains, state)
     times[k] = t
-    row[POSITION] = q_true
-    row[VELOCITY] = x[n:]
+    for i in range(n):
+        row[POSITION, i] = q_true[i]
+        row[VELOCITY, i] = x[n + i]
     return within_bounds(q_true, q_d, row[TORQUE], max_joint_error, max_torque)

@@ -152,7 +152,7 @@ def observer_next(z1, z2, z3, q, nominal_acceleration, ts, ts_gain1, ts_gain2, t
 # --- every joint: what a controller step runs ------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def control_law(kind, q, q_d, v_d, a_d, gains, state, sliding, velocity_estimate, acceleration):
     """S, x̂₂ and a_cmd of controller `kind` at the measured q and the reference (q_d, q̇_d, q̈_d),
     from its gains and its states at t_k (not changed here), written into the last three
@@ -186,7 +186,7 @@ def control_law(kind, q, q_d, v_d, a_d, gains, state, sliding, velocity_estimate
         sliding[i], velocity_estimate[i], acceleration[i] = s, velocity, a
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance_observer(estimates, q, nominal_acceleration, ts, ts_gain1, ts_gain2, ts_gain3):
     """The observer's step for every joint, in place on `estimates` = rows (ẑ₁, ẑ₂, ẑ₃)."""
     for i in range(q.shape[0]):
@@ -195,12 +195,13 @@ def advance_observer(estimates, q, nominal_acceleration, ts, ts_gain1, ts_gain2,
             ts[i], ts_gain1[i], ts_gain2[i], ts_gain3[i])
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def advance_state(kind, q, nominal_acceleration, sliding, gains, state):
     """States at t_{k+1} from step k (in place): the last position (TSMC and the baselines), the
     observer from q_k and a₀ (ESMC, HOSTSMC), Λ (HOSTSMC)."""
     if not (kind == ESMC or kind == HOSTSMC):
-        state[PREVIOUS_POSITION] = q
+        for i in range(q.shape[0]):  # element by element: a slice assignment may allocate
+            state[PREVIOUS_POSITION, i] = q[i]
         return
     advance_observer(state[Z1:Z3 + 1], q, nominal_acceleration, gains[CONTROL_PERIOD],
                      gains[TS_OBSERVER_GAIN1], gains[TS_OBSERVER_GAIN2], gains[TS_OBSERVER_GAIN3])
