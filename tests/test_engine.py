@@ -135,6 +135,12 @@ def _worker_config() -> dict:
     return {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
 
 
+def _worker_environ() -> dict:
+    import os
+
+    return dict(os.environ)
+
+
 def test_local_cluster_runs_with_its_light_configuration() -> None:
     """Dask's profiler and monitors take the GIL and the cores from the simulations: a local
     cluster's workers and scheduler start with `LOCAL_CLUSTER_CONFIG`, and the study's own
@@ -150,6 +156,11 @@ def test_local_cluster_runs_with_its_light_configuration() -> None:
             assert seen == LOCAL_CLUSTER_CONFIG
         stealing = client.run_on_scheduler(lambda dask_scheduler: "stealing" in dask_scheduler.extensions)
         assert stealing is False
+        # glibc keeps its dynamic mmap threshold (no malloc tunable set): a run's big arrays
+        # reuse freed heap instead of a fresh mmap each (LOCAL_CLUSTER_CONFIG's comment)
+        for environ in client.run(_worker_environ).values():
+            assert "MALLOC_TRIM_THRESHOLD_" not in environ
+            assert environ["OMP_NUM_THREADS"] == environ["OPENBLAS_NUM_THREADS"] == "1"
     finally:
         disconnect(client, cluster)
     assert _worker_config() == before

@@ -268,6 +268,13 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",  # memory limits still enforced
     "distributed.scheduler.work-stealing": False,
+    # Dask's default, less MALLOC_TRIM_THRESHOLD_=65536: setting any malloc tunable turns off
+    # glibc's dynamic mmap threshold, so every array above 128 KiB (a run's record, its log,
+    # the metrics' temporaries: tens of MB a run) was a fresh mmap, page-faulted and zeroed,
+    # then unmapped. Measured: a 549-run tune at 2 workers 62.2 → 51.4 s, the system time
+    # 23.9 → 3.4 s, the table identical; threads stay one per BLAS, as Dask has them.
+    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                                            "OPENBLAS_NUM_THREADS": 1},
 }
 
 
