@@ -662,12 +662,14 @@ def simulate_run(
 
 def run_log(run: RunBuffers, n: int, *, certain: bool,
             uncertainty: Callable[[], TrueUncertainty] | None, has_observer: bool,
-            metadata: dict, actuation: np.ndarray | None = None) -> tuple[RunLog, float]:
+            metadata: dict, actuation: np.ndarray | None = None,
+            reference_position: np.ndarray | None = None) -> tuple[RunLog, float]:
     """The `RunLog` of a run's first n recorded steps (Drake's and the compiled twin's), and
     the time [s] its true λ took. λ ≡ 0 when `certain` (the true plant is the nominal model,
     fed the computed torque); otherwise `uncertainty()` gives the `TrueUncertainty` to evaluate
     on the samples, or λ is unknown (NaN) when it is None. `actuation`: the torque the plant
-    felt at the samples (`felt_torque`; None: the logged τ). The log's τ is the computed one."""
+    felt at the samples (`felt_torque`; None: the logged τ). The log's τ is the computed one.
+    `reference_position`: p_d of the n reference samples, if the caller has it already."""
     record = run.record[:n]
     t = run.times[:n].copy()
     q, qdot = record[:, POSITION].copy(), record[:, VELOCITY].copy()
@@ -692,7 +694,7 @@ def run_log(run: RunBuffers, n: int, *, certain: bool,
         velocity_estimate=record[:, VELOCITY_ESTIMATE].copy(),
         lambda_true=lambda_true,
         p=output_position(q),
-        p_d=output_position(ref_q),
+        p_d=output_position(ref_q) if reference_position is None else reference_position.copy(),
         z1=record[:, RECORD_Z1].copy() if has_observer else None,
         z2=record[:, RECORD_Z2].copy() if has_observer else None,
         z3=record[:, RECORD_Z3].copy() if has_observer else None,

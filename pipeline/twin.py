@@ -58,10 +58,12 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from stsmc.models.forward_dynamics import ForwardDynamicsWork
+from stsmc.models.puma560 import output_position
 from stsmc.pipeline.config import Params, ParamsError
 from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS, TORQUE, control_work
 from stsmc.pipeline.interfaces import RunBuffers
@@ -135,6 +137,28 @@ def plant_forces(forces: JointForces) -> np.ndarray:
     return rows
 
 
+REFERENCE_CACHE_SIZE = 8  # the last few setups' reference along the run, per process
+_reference_cache: dict[tuple[str, int, float], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def reference_along_run(config: Any, steps: int, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """(q_d, q̇_d, q̈_d stacked (3, steps, n), the output position p_d of q_d (steps, 3) [m]) at
+    the run's control instants k·Ts, as the Drake adapter computes them; computed once per
+    process for the same reference and instants (every trial of a tune setup runs on them:
+    ≈ 2 ms a run otherwise). `config`: the `reference` section. Read-only: a run takes a copy."""
+    key = (repr(config), steps, period)
+    if key not in _reference_cache:
+        samples = Reference(config)(np.arange(steps) * period)
+        stacked = np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a]))
+        position = output_position(stacked[0].copy())  # as run_log computes it from q_d
+        for array in (stacked, position):
+            array.setflags(write=False)
+        while len(_reference_cache) >= REFERENCE_CACHE_SIZE:
+            _reference_cache.pop(next(iter(_reference_cache)))
+        _reference_cache[key] = (stacked, position)
+    return _reference_cache[key]
+
+
 def simulate_run_twin(
     *,
     params: Params,
@@ -180,11 +204,11 @@ def simulate_run_twin(
     actuator = Actuator.of(sim, q0, nominal)
 
     measurement = Measurement(sim.measurement, steps=steps, seed=sim.seed)
-    samples = reference(np.arange(steps) * Ts)  # as the Drake adapter computes them
+    reference_samples, reference_position = reference_along_run(params.reference, steps, Ts)
     run = RunBuffers(
         times=np.zeros(steps),
         record=np.full((steps, RECORD_CHANNELS, NUM_JOINTS), np.nan),
-        reference=np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a])),
+        reference=reference_samples.copy(),  # writable: a read-only array is another kernel type
         noise=measurement.noise,
         resolution=measurement.resolution,
         max_joint_error=float(sim.divergence.max_joint_error),
@@ -227,7 +251,8 @@ def simulate_run_twin(
         metadata={**(metadata or {}), "controller": controller_name, "condition": condition_name,
                   "duration_s": duration, "status": status, "message": message},
         actuation=felt_torque(run.record[:count, TORQUE], actuation, actuator)
-        if actuator.present else None)
+        if actuator.present else None,
+        reference_position=reference_position if count == steps else None)
     return RunOutcome(log=log, wall_time=time.perf_counter() - start, status=status,
                       message=message, simulation_time=simulation_time, lambda_time=lambda_time,
                       actuation=actuation if actuator.present else None)

@@ -192,8 +192,8 @@ def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, reco
     count, 2026-12-22). Numba refuses to compile an allocation here, so none can slip in.
     One path allocates, the torque limit's solve: `compiled.clipped_acceleration_into` sets
     its own reference counting."""
-    plant = unpack_tree(plant_tree, x.shape[0] // 2)
     n = x.shape[0] // 2
+    plant = unpack_tree(plant_tree, n)
     for k in range(first, last):
         if actuation.shape[0] > 0:
             for i in range(n):  # element by element: a row assignment may allocate a copy

@@ -50,6 +50,26 @@ def test_committed_params_load_and_hash_is_stable() -> None:
     assert len(params.hash()) == 16
 
 
+def test_to_dict_is_built_once_and_a_fresh_copy_each_time() -> None:
+    """`Params.to_dict` keeps its canonical dict per instance (a tune trial asks for it four
+    times): what a caller changes in one copy is not in the next, and a replaced Params builds
+    its own."""
+    params = load_params(PARAMS)
+    first = params.to_dict()
+    first["simulation"]["duration"] = -1.0
+    first["controllers"]["sliding_slope"].append(99.0)
+    del first["sweep"]["factors"]
+    second = params.to_dict()
+    assert second["simulation"]["duration"] == params.simulation.duration
+    assert second["controllers"]["sliding_slope"] == list(params.controllers.sliding_slope)
+    assert "factors" in second["sweep"]
+    assert params_from_dict(second) == params  # what it was before the cache
+    shorter = params.replace(simulation=dataclasses.replace(params.simulation, duration=3.0))
+    assert shorter.to_dict()["simulation"]["duration"] == 3.0
+    assert params.to_dict()["simulation"]["duration"] == params.simulation.duration
+    assert shorter != params and shorter.hash() != params.hash()
+
+
 @pytest.mark.parametrize(
     ("dotted", "value", "words"),
     [

@@ -146,6 +146,26 @@ def test_a_diverging_run_stops_at_the_same_step_with_the_same_message(params, ga
     assert twin.message == drake.message
     assert len(twin.log.t) == len(drake.log.t) < 10
     np.testing.assert_array_equal(twin.log.tau, drake.log.tau)
+    np.testing.assert_array_equal(twin.log.p_d, drake.log.p_d)  # p_d of the steps it took
+
+
+def test_the_reference_is_computed_once_per_setup_and_logged_as_drake_logs_it(params,
+                                                                              gains) -> None:
+    """The twin keeps q_d and p_d along a setup's run per process (`reference_along_run`):
+    bit for bit what the Drake run logs, and a log's own arrays, which a caller may change."""
+    short = with_values(params, {"simulation.duration": 0.3}, "test")
+    common = dict(params=short, condition_name="uncertain", gains=gains)
+    drake = simulate_run(controller_name="tsmc", **common)
+    first = simulate_run_twin(controller_name="tsmc", **common)
+    again = simulate_run_twin(controller_name="hostsmc", **common)  # from the cache
+    for outcome in (first, again):
+        np.testing.assert_array_equal(outcome.log.q_d, drake.log.q_d)
+        np.testing.assert_array_equal(outcome.log.p_d, drake.log.p_d)
+    again.log.p_d[:] = 0.0
+    again.log.q_d[:] = 0.0
+    third = simulate_run_twin(controller_name="tsmc", **common)
+    np.testing.assert_array_equal(third.log.p_d, drake.log.p_d)
+    np.testing.assert_array_equal(third.log.q, first.log.q)
 
 
 def test_the_twin_refuses_what_only_drake_runs(params, gains) -> None:

@@ -39,14 +39,22 @@ class Params:
     def to_dict(self) -> dict[str, Any]:
         """The parameters as the YAML file writes them (loads back to an equal Params); an
         optional key at its neutral value is left out (`base.optional`), so the dict, and every
-        hash of it, is what it was before that key existed."""
-        data = dataclasses.asdict(self)
-        data.pop("source")
-        _drop_neutral(self, data)
-        factors = self.sweep.factors
-        data["sweep"]["factors"] = {name: factors.spec(name).to_json() for name in factors.names()}
-        data["controllers"].update(data["controllers"].pop(PLUGIN_SECTIONS))
-        return data
+        hash of it, is what it was before that key existed.
+
+        Built once per instance (Params is frozen) and returned as a fresh copy, which the
+        caller may change: a tune trial asks its parameters for it four times (≈ 1.5 ms a build,
+        ≈ 0.2 ms a copy)."""
+        canonical = self.__dict__.get("_canonical_dict")
+        if canonical is None:
+            canonical = dataclasses.asdict(self)
+            canonical.pop("source")
+            _drop_neutral(self, canonical)
+            factors = self.sweep.factors
+            canonical["sweep"]["factors"] = {name: factors.spec(name).to_json()
+                                             for name in factors.names()}
+            canonical["controllers"].update(canonical["controllers"].pop(PLUGIN_SECTIONS))
+            object.__setattr__(self, "_canonical_dict", canonical)  # not a field: eq, hash, replace ignore it
+        return _tree_copy(canonical)
 
     def simulation_dict(self) -> dict[str, Any]:
         """The sections every simulation reads (and DVC's simulate stages declare): one run's
@@ -63,6 +71,18 @@ class Params:
 
     def replace(self, **sections: Any) -> Params:
         return dataclasses.replace(self, **sections)
+
+
+def _tree_copy(data: Any) -> Any:
+    """A copy of a tree of dicts, lists and tuples (what `to_dict` holds; the leaves are
+    immutable scalars), ≈ 6× faster than `copy.deepcopy`."""
+    if isinstance(data, dict):
+        return {key: _tree_copy(value) for key, value in data.items()}
+    if isinstance(data, list):
+        return [_tree_copy(value) for value in data]
+    if isinstance(data, tuple):
+        return tuple(_tree_copy(value) for value in data)
+    return data
 
 
 def _drop_neutral(config: Any, data: dict[str, Any]) -> None:

@@ -125,13 +125,13 @@ def validate_calibrate(params: Params) -> None:
     sweep's, or the inference's prior), each with a value in its range; a warm start needs the
     sweep's space (its setups are points of the sweep's cube)."""
     settings, src = params.calibrate, params.source or "<params>"
-    validate_infer(params)
+    prior = validate_infer(params)
     if settings.space == "infer":
         if settings.warm_start:
             raise ParamsError(f"{src}: calibrate.warm_start is {settings.warm_start} with "
                               "calibrate.space infer: the sweep's setups are not points of the "
                               "inference's space (set calibrate.warm_start: 0)")
-        check_held_factors(settings.fixed, prior_factors(params), "calibrate.fixed", src,
+        check_held_factors(settings.fixed, prior, "calibrate.fixed", src,
                            space="the inference's prior (calibrate.space: infer)")
     else:
         check_held_factors(settings.fixed, params.sweep.factors, "calibrate.fixed", src,
@@ -196,11 +196,13 @@ def prior_factors(params: Params) -> FactorsConfig:
     return dataclasses.replace(factors, **builtin, plugin_factors=plugins)
 
 
-def validate_infer(params: Params) -> None:
+def validate_infer(params: Params) -> FactorsConfig:
     """infer.priors: distributions of known factors within their bounds, a scenario space whose
     families stay inside the joint limits (as the sweep's must); infer.fixed: factors that prior
     varies, at values in its ranges; infer.versus: registered controllers beside the paper's
-    three. Checked on a copy of `params` with the prior as its sweep factors (no reload)."""
+    three. Checked on a copy of `params` with the prior as its sweep factors (no reload).
+    Returns the prior (`prior_factors`), which `validate_calibrate` checks its held factors
+    against too (built once: ≈ 1 ms, a tune trial's parameters are checked every trial)."""
     from stsmc.pipeline.controllers.registry import controller_names
     from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
 
@@ -222,3 +224,4 @@ def validate_infer(params: Params) -> None:
         if name not in others:
             raise ParamsError(f"{src}: infer.versus: {name!r} is not a registered controller "
                               f"beside the paper's three (allowed: {', '.join(others)})")
+    return prior
