@@ -312,3 +312,27 @@ def test_best_yaml_check_fails_in_one_line_when_the_study_engine_does_not_reprod
                                          r"rms_error_m/esmc/uncertain = .*: not reproduced"):
         rerun_and_check(stored, setup, params.report, engine="compiled", study="calibration",
                         unit="trial")
+
+
+def test_the_tables_are_stamped_with_the_code_they_ran_not_a_commit_made_meanwhile(
+        monkeypatch, tmp_path) -> None:
+    """The source revision is read when the calibration starts (as the tune's): a source commit
+    made while its setups run (here: the revision changes once the first is done) must not
+    stamp its tables."""
+    from stsmc.pipeline import provenance
+    from stsmc.pipeline.config import load_params
+    from stsmc.pipeline.studies.calibrate import run_calibration
+
+    current = {"revision": "the-code-it-ran"}
+    monkeypatch.setattr(provenance, "source_revision", lambda: current["revision"])
+
+    def progress(done: int, total: int) -> None:
+        current["revision"] = "committed-meanwhile"
+
+    params = load_params(tiny_params(tmp_path, trials=4, warm_start=0, around=0))
+    run_calibration(params, out=tmp_path / "calibration", sweep_runs=SWEEP, workers=1,
+                    progress=progress, drake_check=2)
+    assert current["revision"] == "committed-meanwhile"  # the setups did report progress
+    for name in (TRIALS_FILE, RUNS_FILE):
+        _, metadata = read_calibration_table(tmp_path / "calibration" / name)
+        assert metadata["git_revision"] == "the-code-it-ran", name

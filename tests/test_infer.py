@@ -707,3 +707,26 @@ def test_an_existing_history_is_refused_and_a_damaged_one_named(tmp_path) -> Non
                                      "--resume"])
     assert other.exit_code == 1 and "not a history of `stsmc infer`" in other.stderr
     assert len(other.stderr.strip().splitlines()) == 1
+
+
+def test_the_table_is_stamped_with_the_code_it_ran_not_a_commit_made_meanwhile(
+        monkeypatch, tmp_path) -> None:
+    """The source revision is read when the inference starts (as the tune's): a source commit
+    made while its setups run (here: the revision changes once the first is done) must not
+    stamp runs.parquet."""
+    from stsmc.pipeline import provenance
+    from stsmc.pipeline.config import load_params
+    from stsmc.pipeline.studies.infer import RUNS_FILE, read_runs, run_inference
+
+    current = {"revision": "the-code-it-ran"}
+    monkeypatch.setattr(provenance, "source_revision", lambda: current["revision"])
+
+    def progress(done: int, total: int) -> None:
+        current["revision"] = "committed-meanwhile"
+
+    params = load_params(tiny_params(tmp_path, max_generations=1))
+    run_inference(params, out=tmp_path / "inference", workers=1, progress=progress,
+                  drake_check=2)
+    assert current["revision"] == "committed-meanwhile"  # the setups did report progress
+    _, metadata = read_runs(tmp_path / "inference" / RUNS_FILE)
+    assert metadata["git_revision"] == "the-code-it-ran"

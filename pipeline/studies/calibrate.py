@@ -413,7 +413,7 @@ def run_calibration(params: Params, *, out: Path, sweep_runs: Path | None, worke
                 [row for u in units for row in drake[u.task.key]]))
     if result_check is not None and result_check.failure is not None:
         raise result_check.failure
-    write_tables_of_trials(out, params, trials, warm, engine=engine,
+    write_tables_of_trials(out, params, trials, warm, stamp=provenance, engine=engine,
                            drake_check=None if result_check is None else result_check.provenance())
     store.remove()
     return CalibrationResult(out=out, trials=trials, best=best, kept=kept, computed=computed,
@@ -461,14 +461,17 @@ def trial_rows(params: Params, trials: Sequence[Evaluated]) -> list[dict[str, An
     return rows
 
 
-def table_metadata(params: Params, warm: Sequence[WarmStart], *, engine: str = DEFAULT_ENGINE,
+def table_metadata(params: Params, warm: Sequence[WarmStart], *, stamp: Mapping[str, Any],
+                   engine: str = DEFAULT_ENGINE,
                    drake_check: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    from stsmc.pipeline.provenance import package_version, source_revision
+    """The tables' provenance; `stamp`: the code the study ran (`provenance.study_stamp()` read
+    when it started, as the tune's: a commit made meanwhile must not stamp its tables)."""
     from stsmc.pipeline.studies.scenarios import factor_names
 
     return {"calibrate_hash": calibrate_hash(params, warm),
-            "params_identity": calibrate_hash(params, []), "package_version": package_version(),
-            "git_revision": source_revision(), "calibrate": params.to_dict()["calibrate"],
+            "params_identity": calibrate_hash(params, []),
+            "package_version": stamp["package_version"], "git_revision": stamp["git_revision"],
+            "calibrate": params.to_dict()["calibrate"],
             "sweep": params.to_dict()["sweep"], "factors": factor_names(params.sweep.factors),
             "dimensions": dimensions(params),
             "warm_start": [{"scenario": w.scenario, "sweep_distance": w.sweep_distance}
@@ -477,17 +480,18 @@ def table_metadata(params: Params, warm: Sequence[WarmStart], *, engine: str = D
 
 
 def write_tables_of_trials(out: Path, params: Params, trials: Sequence[Evaluated],
-                           warm: Sequence[WarmStart], *, engine: str = DEFAULT_ENGINE,
+                           warm: Sequence[WarmStart], *, stamp: Mapping[str, Any],
+                           engine: str = DEFAULT_ENGINE,
                            drake_check: Mapping[str, Any] | None = None) -> None:
-    """trials.parquet and runs.parquet (atomic), with the study's provenance (the engine and
-    its Drake check among it) as metadata."""
+    """trials.parquet and runs.parquet (atomic), with the study's provenance (`stamp`, the
+    engine and its Drake check among it) as metadata."""
     import pandas as pd
 
     from stsmc.pipeline.metrics import atomic_file
     from stsmc.pipeline.studies.scenarios import factor_names
     from stsmc.pipeline.studies.sweep import rows_frame, write_parquet
 
-    metadata = table_metadata(params, warm, engine=engine, drake_check=drake_check)
+    metadata = table_metadata(params, warm, stamp=stamp, engine=engine, drake_check=drake_check)
     out.mkdir(parents=True, exist_ok=True)
     with atomic_file(out / TRIALS_FILE, "wb") as stream:
         write_parquet(pd.DataFrame(trial_rows(params, trials)), stream, metadata,

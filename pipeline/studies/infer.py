@@ -279,7 +279,8 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
                                         else tolerances)
     if result_check is not None and result_check.failure is not None:
         raise result_check.failure
-    write_runs(out / RUNS_FILE, frames + versus, study, identity, t, engine=engine,
+    write_runs(out / RUNS_FILE, frames + versus, study, identity, t, stamp=provenance,
+               engine=engine,
                drake_check=None if result_check is None else result_check.provenance())
     store.remove()
     return InferenceResult(out=out, outcome=outcome, particles=len(keys),
@@ -414,14 +415,15 @@ def _versus_runs(session: Session, study: Params, keys: list[int], kept_table: M
 
 
 def runs_metadata(study: Params, identity: Mapping[str, Any], t: int, *,
-                  engine: str = DEFAULT_ENGINE,
+                  stamp: Mapping[str, Any], engine: str = DEFAULT_ENGINE,
                   drake_check: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    from stsmc.pipeline.provenance import package_version, source_revision
+    """runs.parquet's provenance; `stamp`: the code the study ran (`provenance.study_stamp()`
+    read when it started, as the tune's: a commit made meanwhile must not stamp its table)."""
     from stsmc.pipeline.studies.scenarios import factor_names
 
     data = study.to_dict()
     return {"identity": dict(identity), "params_identity": infer_hash(study),
-            "package_version": package_version(), "git_revision": source_revision(),
+            "package_version": stamp["package_version"], "git_revision": stamp["git_revision"],
             "infer": data["infer"], "sweep": data["sweep"],
             "factors": factor_names(study.sweep.factors), "dimensions": dimensions(study),
             "versus_factors": versus_factors(study), "generation": t, "engine": engine,
@@ -429,7 +431,7 @@ def runs_metadata(study: Params, identity: Mapping[str, Any], t: int, *,
 
 
 def write_runs(path: Path, frames: list[Any], study: Params, identity: Mapping[str, Any],
-               t: int, *, engine: str = DEFAULT_ENGINE,
+               t: int, *, stamp: Mapping[str, Any], engine: str = DEFAULT_ENGINE,
                drake_check: Mapping[str, Any] | None = None) -> None:
     """runs.parquet (atomic): every run of the final population, in the sweep's row order, with
     the engine and its Drake check in the metadata."""
@@ -442,7 +444,7 @@ def write_runs(path: Path, frames: list[Any], study: Params, identity: Mapping[s
     rows = pd.concat(frames, ignore_index=True).to_dict("records")
     frame = rows_frame(rows, factor_names(study.sweep.factors))
     with atomic_file(path, "wb") as stream:
-        write_parquet(frame, stream, runs_metadata(study, identity, t, engine=engine,
+        write_parquet(frame, stream, runs_metadata(study, identity, t, stamp=stamp, engine=engine,
                                                    drake_check=drake_check),
                       key=PARQUET_METADATA_KEY)
 
