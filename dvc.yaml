@@ -150,16 +150,8 @@ stages:
       - results/calibration/trials.parquet
       - results/calibration/runs.parquet
     params:
-      - simulation
-      - reference
-      - conditions
-      - controllers
-      - report
-      - sweep.seed
-      - sweep.factors
-      - sweep.torque_limit_sets
-      - calibrate
-      - infer.priors
+      # the whole file: best.yaml is a complete parameter file, a copy of every section
+      - params.yaml:
     metrics:
       - results/calibration/calibration.json:
           cache: false
@@ -209,16 +201,8 @@ stages:
       - results/inference/history.db
       - results/inference/runs.parquet
     params:
-      - simulation
-      - reference
-      - conditions
-      - controllers
-      - report
-      - sweep.seed
-      - sweep.factors
-      - sweep.torque_limit_sets
-      - calibrate.seed
-      - infer
+      # the whole file: best.yaml is a complete parameter file, a copy of every section
+      - params.yaml:
     metrics:
       - results/inference/inference.json:
           cache: false

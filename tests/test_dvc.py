@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 from stsmc.pipeline.studies.verify import MACHINE_OUTPUTS, changes_beyond_stamps
 
@@ -100,8 +101,14 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
                      cwd=clone, timeout=900)
     assert experiment.returncode == 0, experiment.stdout + experiment.stderr
     assert "Running stage 'simulate@" not in experiment.stdout
-    for stage in ("sweep", "claims", "calibrate", "report"):
+    for stage in ("sweep", "claims", "calibrate", "calibrate_report", "infer_report", "report"):
         assert f"Running stage '{stage}'" in experiment.stdout, stage
+    # best.yaml is a complete parameter file: both copies carry the experiment's values (their
+    # stages declare the whole params.yaml, not only the keys their analyses read)
+    for study in ("calibration", "inference"):
+        best = yaml.safe_load((clone / "results" / study / "best.yaml").read_text())
+        assert best["sweep"]["scenarios"] == 2, study
+        assert best["calibrate"]["trials"] == 2, study
     claims = json.loads((clone / "results" / "sweep" / "claims.json").read_text())
     assert claims["provenance"]["scenarios"] == 2
     calibration = json.loads((clone / "results" / "calibration" / "calibration.json").read_text())
