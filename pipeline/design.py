@@ -96,7 +96,8 @@ def _lambda_along_reference(params: Params) -> np.ndarray:
     data = params.to_dict()
     key = json.dumps([data["reference"], data["conditions"][cfg.design_condition], cfg.horizon,
                       cfg.sample_period], sort_keys=True)
-    if key not in _lambda_cache:
+    lam = _lambda_cache.get(key)
+    if lam is None:
         forces = JointForces(condition)
         lam = uncertainty_along_reference(
             compiled_model(),
@@ -108,10 +109,10 @@ def _lambda_along_reference(params: Params) -> np.ndarray:
             batched=True,
         )
         lam.setflags(write=False)  # shared by every caller of the same setup
-        while len(_lambda_cache) >= LAMBDA_CACHE_SIZE:
-            _lambda_cache.pop(next(iter(_lambda_cache)))
+        while len(_lambda_cache) >= LAMBDA_CACHE_SIZE:  # oldest first; a racing thread's pop is no error
+            _lambda_cache.pop(next(iter(_lambda_cache), None), None)
         _lambda_cache[key] = lam
-    return _lambda_cache[key]
+    return lam
 
 
 def resolve_gains(params: Params) -> dict[str, Any]:

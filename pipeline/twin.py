@@ -147,16 +147,18 @@ def reference_along_run(config: Any, steps: int, period: float) -> tuple[np.ndar
     process for the same reference and instants (every trial of a tune setup runs on them:
     ≈ 2 ms a run otherwise). `config`: the `reference` section. Read-only: a run takes a copy."""
     key = (repr(config), steps, period)
-    if key not in _reference_cache:
+    cached = _reference_cache.get(key)
+    if cached is None:
         samples = Reference(config)(np.arange(steps) * period)
         stacked = np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a]))
         position = output_position(stacked[0].copy())  # as run_log computes it from q_d
         for array in (stacked, position):
             array.setflags(write=False)
-        while len(_reference_cache) >= REFERENCE_CACHE_SIZE:
-            _reference_cache.pop(next(iter(_reference_cache)))
-        _reference_cache[key] = (stacked, position)
-    return _reference_cache[key]
+        cached = (stacked, position)
+        while len(_reference_cache) >= REFERENCE_CACHE_SIZE:  # oldest first; a racing thread's pop is no error
+            _reference_cache.pop(next(iter(_reference_cache), None), None)
+        _reference_cache[key] = cached
+    return cached
 
 
 def simulate_run_twin(

@@ -56,6 +56,8 @@ def test_to_dict_is_built_once_and_a_fresh_copy_each_time() -> None:
     its own."""
     params = load_params(PARAMS)
     first = params.to_dict()
+    canonical = params.__dict__["_canonical_dict"]  # built by the first call, kept
+    assert first == canonical and first is not canonical
     first["simulation"]["duration"] = -1.0
     first["controllers"]["sliding_slope"].append(99.0)
     del first["sweep"]["factors"]
@@ -63,7 +65,15 @@ def test_to_dict_is_built_once_and_a_fresh_copy_each_time() -> None:
     assert second["simulation"]["duration"] == params.simulation.duration
     assert second["controllers"]["sliding_slope"] == list(params.controllers.sliding_slope)
     assert "factors" in second["sweep"]
+    assert params.__dict__["_canonical_dict"] is canonical  # not built again
     assert params_from_dict(second) == params  # what it was before the cache
+    # a dict section is the loaded Params' own: changing the dict it was loaded from leaves it
+    raw_data = params.to_dict()
+    loaded = params_from_dict(raw_data)
+    before = loaded.to_dict()
+    raw_data["infer"]["priors"]["control_period"]["values"].append(99.0)
+    assert loaded.infer.priors == params.infer.priors
+    assert loaded.to_dict() == before
     shorter = params.replace(simulation=dataclasses.replace(params.simulation, duration=3.0))
     assert shorter.to_dict()["simulation"]["duration"] == 3.0
     assert params.to_dict()["simulation"]["duration"] == params.simulation.duration

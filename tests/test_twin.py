@@ -149,15 +149,28 @@ def test_a_diverging_run_stops_at_the_same_step_with_the_same_message(params, ga
     np.testing.assert_array_equal(twin.log.p_d, drake.log.p_d)  # p_d of the steps it took
 
 
-def test_the_reference_is_computed_once_per_setup_and_logged_as_drake_logs_it(params,
-                                                                              gains) -> None:
+def test_the_reference_is_computed_once_per_setup_and_logged_as_drake_logs_it(
+        params, gains, monkeypatch) -> None:
     """The twin keeps q_d and p_d along a setup's run per process (`reference_along_run`):
     bit for bit what the Drake run logs, and a log's own arrays, which a caller may change."""
+    from stsmc.pipeline import twin
+
+    along = []  # the reference evaluated along a run (not at t = 0 for q(0))
+
+    class CountingReference(twin.Reference):
+        def __call__(self, t):
+            if np.ndim(t) > 0:
+                along.append(len(t))
+            return super().__call__(t)
+
+    monkeypatch.setattr(twin, "Reference", CountingReference)
+    twin._reference_cache.clear()
     short = with_values(params, {"simulation.duration": 0.3}, "test")
     common = dict(params=short, condition_name="uncertain", gains=gains)
     drake = simulate_run(controller_name="tsmc", **common)
     first = simulate_run_twin(controller_name="tsmc", **common)
     again = simulate_run_twin(controller_name="hostsmc", **common)  # from the cache
+    assert along == [300] and len(twin._reference_cache) == 1  # computed once, 0.3 s at 1 ms
     for outcome in (first, again):
         np.testing.assert_array_equal(outcome.log.q_d, drake.log.q_d)
         np.testing.assert_array_equal(outcome.log.p_d, drake.log.p_d)

@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import types
@@ -48,7 +49,7 @@ def _convert(value: Any, tp: Any, key: str, meta: dict[str, Any], src: str) -> A
     if origin is dict:  # a mapping of names to plain values, checked by the section's user
         if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
             raise ParamsError(f"{src}: {key} must be a mapping of names to values, got {value!r}")
-        return dict(value)
+        return copy.deepcopy(value)  # nothing the caller keeps may change the loaded Params
     if origin is list:
         (item,) = args
         if not isinstance(value, list):

@@ -127,16 +127,18 @@ def study_and_setup_params(params_data: dict[str, Any], source: str,
     from stsmc.pipeline.config import params_from_dict
 
     key = json.dumps([params_data, source, setup], sort_keys=True, default=str)
-    if key not in _setup_cache:
+    cached = _setup_cache.get(key)
+    if cached is None:
         params = params_from_dict(params_data, source=source)
         try:
             built: Params | ParamsError = setup_params(params, setup)
         except ParamsError as exc:  # the trial's error row, as often as it is asked
             built = exc
-        while len(_setup_cache) >= SETUP_CACHE_SIZE:
-            _setup_cache.pop(next(iter(_setup_cache)))
-        _setup_cache[key] = (params, built)
-    return _setup_cache[key]
+        cached = (params, built)
+        while len(_setup_cache) >= SETUP_CACHE_SIZE:  # oldest first; a racing thread's pop is no error
+            _setup_cache.pop(next(iter(_setup_cache), None), None)
+        _setup_cache[key] = cached
+    return cached
 
 
 # --------------------------------------------------------------------------------- the search space
