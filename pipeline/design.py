@@ -23,6 +23,7 @@ from stsmc.pipeline.gains import (
     tsmc_switching_gain,
     uncertainty_along_reference,
 )
+from stsmc.pipeline.recent import Recent
 from stsmc.pipeline.reference import Reference
 
 
@@ -80,7 +81,7 @@ def _bound_times(cfg: Any) -> np.ndarray:
     return np.arange(0.0, cfg.horizon + 0.5 * cfg.sample_period, cfg.sample_period)
 
 
-_lambda_cache: dict[str, np.ndarray] = {}
+_lambda_cache: Recent[np.ndarray] = Recent(LAMBDA_CACHE_SIZE)
 
 
 def _lambda_along_reference(params: Params) -> np.ndarray:
@@ -96,8 +97,8 @@ def _lambda_along_reference(params: Params) -> np.ndarray:
     data = params.to_dict()
     key = json.dumps([data["reference"], data["conditions"][cfg.design_condition], cfg.horizon,
                       cfg.sample_period], sort_keys=True)
-    lam = _lambda_cache.get(key)
-    if lam is None:
+
+    def compute() -> np.ndarray:
         forces = JointForces(condition)
         lam = uncertainty_along_reference(
             compiled_model(),
@@ -109,10 +110,9 @@ def _lambda_along_reference(params: Params) -> np.ndarray:
             batched=True,
         )
         lam.setflags(write=False)  # shared by every caller of the same setup
-        while len(_lambda_cache) >= LAMBDA_CACHE_SIZE:  # oldest first; a racing thread's pop is no error
-            _lambda_cache.pop(next(iter(_lambda_cache), None), None)
-        _lambda_cache[key] = lam
-    return lam
+        return lam
+
+    return _lambda_cache.get(key, compute)
 
 
 def resolve_gains(params: Params) -> dict[str, Any]:

@@ -67,6 +67,7 @@ from stsmc.models.puma560 import output_position
 from stsmc.pipeline.config import Params, ParamsError
 from stsmc.pipeline.controllers.compiled import RECORD_CHANNELS, TORQUE, control_work
 from stsmc.pipeline.interfaces import RunBuffers
+from stsmc.pipeline.recent import Recent
 from stsmc.pipeline.reference import Reference
 from stsmc.pipeline.simulate import (
     NUM_JOINTS,
@@ -138,7 +139,7 @@ def plant_forces(forces: JointForces) -> np.ndarray:
 
 
 REFERENCE_CACHE_SIZE = 8  # the last few setups' reference along the run, per process
-_reference_cache: dict[tuple[str, int, float], tuple[np.ndarray, np.ndarray]] = {}
+_reference_cache: Recent[tuple[np.ndarray, np.ndarray]] = Recent(REFERENCE_CACHE_SIZE)
 
 
 def reference_along_run(config: Any, steps: int, period: float) -> tuple[np.ndarray, np.ndarray]:
@@ -146,19 +147,16 @@ def reference_along_run(config: Any, steps: int, period: float) -> tuple[np.ndar
     the run's control instants k·Ts, as the Drake adapter computes them; computed once per
     process for the same reference and instants (every trial of a tune setup runs on them:
     ≈ 2 ms a run otherwise). `config`: the `reference` section. Read-only: a run takes a copy."""
-    key = (repr(config), steps, period)
-    cached = _reference_cache.get(key)
-    if cached is None:
+
+    def compute() -> tuple[np.ndarray, np.ndarray]:
         samples = Reference(config)(np.arange(steps) * period)
         stacked = np.ascontiguousarray(np.stack([samples.q, samples.v, samples.a]))
         position = output_position(stacked[0].copy())  # as run_log computes it from q_d
         for array in (stacked, position):
             array.setflags(write=False)
-        cached = (stacked, position)
-        while len(_reference_cache) >= REFERENCE_CACHE_SIZE:  # oldest first; a racing thread's pop is no error
-            _reference_cache.pop(next(iter(_reference_cache), None), None)
-        _reference_cache[key] = cached
-    return cached
+        return stacked, position
+
+    return _reference_cache.get((repr(config), steps, period), compute)
 
 
 def simulate_run_twin(

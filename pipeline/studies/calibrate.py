@@ -468,11 +468,12 @@ def table_metadata(params: Params, warm: Sequence[WarmStart], *, stamp: Mapping[
     when it started, as the tune's: a commit made meanwhile must not stamp its tables)."""
     from stsmc.pipeline.studies.scenarios import factor_names
 
+    data = params.to_dict()
     return {"calibrate_hash": calibrate_hash(params, warm),
             "params_identity": calibrate_hash(params, []),
             "package_version": stamp["package_version"], "git_revision": stamp["git_revision"],
-            "calibrate": params.to_dict()["calibrate"],
-            "sweep": params.to_dict()["sweep"], "factors": factor_names(params.sweep.factors),
+            "calibrate": data["calibrate"], "sweep": data["sweep"],
+            "factors": factor_names(params.sweep.factors),
             "dimensions": dimensions(params),
             "warm_start": [{"scenario": w.scenario, "sweep_distance": w.sweep_distance}
                            for w in warm],

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Protocol
 
+import dask
 from distributed.diagnostics.plugin import WorkerPlugin
 
 TASK_RETRIES = 2  # a task whose worker died is re-run by the scheduler anyway; this adds retries
@@ -268,13 +269,15 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.worker.memory.monitor-interval": "1s",  # memory limits still enforced
     "distributed.scheduler.work-stealing": False,
-    # Dask's default, less MALLOC_TRIM_THRESHOLD_=65536: setting any malloc tunable turns off
-    # glibc's dynamic mmap threshold, so every array above 128 KiB (a run's record, its log,
-    # the metrics' temporaries: tens of MB a run) was a fresh mmap, page-faulted and zeroed,
-    # then unmapped. Measured: a 549-run tune at 2 workers 62.2 → 51.4 s, the system time
-    # 23.9 → 3.4 s, the table identical; threads stay one per BLAS, as Dask has them.
-    "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
-                                            "OPENBLAS_NUM_THREADS": 1},
+    # Dask's default less its malloc tunables (MALLOC_TRIM_THRESHOLD_=65536): setting any of
+    # them turns off glibc's dynamic mmap threshold, so every array above 128 KiB (a run's
+    # record, its log, the metrics' temporaries: tens of MB a run) was a fresh mmap,
+    # page-faulted and zeroed, then unmapped. Measured: a 549-run tune at 2 workers 62.2 →
+    # 51.4 s, the system time 23.9 → 3.4 s, the table identical; the rest of Dask's settings
+    # (one thread per BLAS) stay.
+    "distributed.nanny.pre-spawn-environ": {
+        name: value for name, value in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+        if not name.startswith("MALLOC_")},
 }
 
 

@@ -43,6 +43,7 @@ from typing import Any
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.controllers.registry import controller_names
+from stsmc.pipeline.recent import Recent
 from stsmc.pipeline.simulators import DEFAULT_ENGINE
 from stsmc.pipeline.studies.engine import (
     JsonFormat,
@@ -115,7 +116,7 @@ def with_design(params: Params, values: Mapping[str, Any],
 
 
 SETUP_CACHE_SIZE = 8  # the last few setups' parameters, per process (a batch spans a few setups)
-_setup_cache: dict[str, tuple[Params, Params | ParamsError]] = {}
+_setup_cache: Recent[tuple[Params, Params | ParamsError]] = Recent(SETUP_CACHE_SIZE)
 
 
 def study_and_setup_params(params_data: dict[str, Any], source: str,
@@ -127,18 +128,16 @@ def study_and_setup_params(params_data: dict[str, Any], source: str,
     from stsmc.pipeline.config import params_from_dict
 
     key = json.dumps([params_data, source, setup], sort_keys=True, default=str)
-    cached = _setup_cache.get(key)
-    if cached is None:
+
+    def build() -> tuple[Params, Params | ParamsError]:
         params = params_from_dict(params_data, source=source)
         try:
             built: Params | ParamsError = setup_params(params, setup)
         except ParamsError as exc:  # the trial's error row, as often as it is asked
             built = exc
-        cached = (params, built)
-        while len(_setup_cache) >= SETUP_CACHE_SIZE:  # oldest first; a racing thread's pop is no error
-            _setup_cache.pop(next(iter(_setup_cache), None), None)
-        _setup_cache[key] = cached
-    return cached
+        return params, built
+
+    return _setup_cache.get(key, build)
 
 
 # --------------------------------------------------------------------------------- the search space
