@@ -231,12 +231,11 @@ infer:
   # next ε is a weighted quantile of the last generation's distances.
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
   population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
-  max_generations: 7      # -, generations at most (0: the prior): the committed inference's 0–4, then 5 and 6
-                          # resumed with early rejection (2 352 and ≈ 8 000 setups, ≈ 25 and 50 min at 2 workers on
-                          # this shared machine); a generation 7 would not have fitted the time there was
-  budget_runs: 180000     # runs, at most this many for the search counted as 6 per setup evaluated (early rejection
-                          # runs fewer: the runs saved are in inference.json); 30 000 setups, far above what the
-                          # ε target needs (the committed 21 600-run budget ended at generation 4, ε 0.682)
+  max_generations: 8      # -, generations at most (0: the prior): the committed inference's 0–4, then 5, 6 and 7
+                          # resumed with early rejection (generation 6's weighted median distance, 0.414, is 7's ε)
+  budget_runs: 360000     # runs, at most this many for the search counted as 6 per setup evaluated (early rejection
+                          # runs fewer: the runs saved are in inference.json); 60 000 setups: generations 0–6 took
+                          # 15 051, and generation 7 at a quarter of 6's acceptance rate needs ≈ 37 000
   minimum_epsilon: 0.35   # -, stop once a generation's ε is at or below this (a typical cell within ≈ 42 %)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances
