@@ -135,7 +135,7 @@ class _Checks:
     def run(self) -> None:
         spec, gains = self.spec()
         # Drake (through the nominal model read off its plant) only from here on
-        from stsmc.pipeline.sim.drake import compiled_model
+        from stsmc.pipeline.sim.run import compiled_model
 
         self.model = compiled_model()
         self.gains = gains

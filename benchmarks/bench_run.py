@@ -48,7 +48,8 @@ def floor_parts(params, repeat: int) -> dict[str, float]:
 
     from stsmc.models.puma560 import add_puma
     from stsmc.pipeline.control.reference import Reference
-    from stsmc.pipeline.sim.drake import JointForces, _simulator, compiled_model, plant_variation
+    from stsmc.pipeline.sim.drake import add_friction, disturbance_source, make_simulator
+    from stsmc.pipeline.sim.run import JointForces, compiled_model, plant_variation
 
     sim = params.simulation
     condition = params.conditions.get("uncertain")
@@ -88,7 +89,7 @@ def floor_parts(params, repeat: int) -> dict[str, float]:
         plant = MultibodyPlant(0.0)
         add_puma(plant, variation=plant_variation(condition))
         if kind.startswith("DoorHinge"):
-            forces.add_friction(plant)
+            add_friction(plant, forces)
         plant.Finalize()
         plant = builder.AddSystem(plant)
         source = builder.AddSystem(ConstantVectorSource(hold))
@@ -99,13 +100,13 @@ def floor_parts(params, repeat: int) -> dict[str, float]:
         elif kind.startswith("Python output"):
             system = CompiledForces()
         elif kind.endswith("+ Sine (as runs)"):
-            system = forces.disturbance_source()
+            system = disturbance_source(forces)
         if system is not None:
             system = builder.AddSystem(system)
             if system.num_input_ports() > 0:
                 builder.Connect(plant.get_state_output_port(), system.get_input_port(0))
             builder.Connect(system.get_output_port(0), plant.get_applied_generalized_force_input_port())
-        simulator = _simulator(builder.Build(), sim)
+        simulator = make_simulator(builder.Build(), sim)
         plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), q0)
         start = time.perf_counter()
         simulator.Initialize()

@@ -55,7 +55,7 @@ class ReferenceSample(NamedTuple):
 class ControlStep:
     """What a controller returns at one control instant t_k (all arrays shape (n,))."""
 
-    tau: np.ndarray  # torque for [t_k, t_k + Ts) [N·m] (a drive may delay and lag it: drake.Actuator)
+    tau: np.ndarray  # torque for [t_k, t_k + Ts) [N·m] (a drive may delay and lag it: run.Actuator)
     # S = α e + (x̂₂ − q̇_d) [rad/s]; a controller without a sliding variable may give None
     # (logged as NaN: no reaching time) or its own error variable
     sliding: np.ndarray | None
@@ -118,7 +118,7 @@ class RunLog:
     qdot: np.ndarray  # true joint velocity [rad/s]
     qdot_d: np.ndarray  # reference velocity [rad/s]
     tau: np.ndarray  # the torque the controller computed and held [N·m] (what the plant felt unless
-    # simulation.computation_delay / actuator_lag delay and lag it: drake.Actuator)
+    # simulation.computation_delay / actuator_lag delay and lag it: run.Actuator)
     sliding: np.ndarray  # S [rad/s]
     velocity_estimate: np.ndarray  # x̂₂ [rad/s]
     lambda_true: np.ndarray  # true lumped uncertainty λ [rad/s²] (zeros when certain)

@@ -157,13 +157,8 @@ def test_at_neutral_no_drive_is_built(params) -> None:
     committed run), and nothing is recorded or computed beyond what was."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from stsmc.pipeline.sim.drake import (
-        Actuator,
-        JointForces,
-        build_closed_loop,
-        compiled_model,
-        plant_variation,
-    )
+    from stsmc.pipeline.sim.drake import build_closed_loop
+    from stsmc.pipeline.sim.run import Actuator, JointForces, compiled_model, plant_variation
 
     condition = params.conditions.uncertain
     actuator = Actuator.of(params.simulation, np.zeros(6), compiled_model())
@@ -193,7 +188,7 @@ def test_a_delay_applies_the_computed_torque_d_samples_later(params, delay) -> N
     over [t_{k−1}, t_k)): the hold torque g₀(q(0)) for k ≤ d, then τ_{k−1−d} exactly — a delay
     copies values, so equality is to the bit."""
     from stsmc.pipeline.control.reference import Reference
-    from stsmc.pipeline.sim.drake import compiled_model
+    from stsmc.pipeline.sim.run import compiled_model
 
     changed = with_values(params, {"simulation.duration": 0.2,
                                    "simulation.computation_delay": delay}, "test")
@@ -219,13 +214,8 @@ def test_a_lag_follows_a_torque_step_as_rk3_integrates_it(params, lag) -> None:
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from stsmc.pipeline.sim.drake import (
-        Actuator,
-        JointForces,
-        _simulator,
-        build_closed_loop,
-        plant_variation,
-    )
+    from stsmc.pipeline.sim.drake import build_closed_loop, make_simulator
+    from stsmc.pipeline.sim.run import Actuator, JointForces, plant_variation
 
     sim = params.simulation
     hold = np.array([20.0, -40.0, 10.0, 1.0, -0.5, 0.2])
@@ -236,7 +226,7 @@ def test_a_lag_follows_a_torque_step_as_rk3_integrates_it(params, lag) -> None:
         builder, variation=plant_variation(condition), forces=JointForces(condition),
         torque_source=ConstantVectorSource(hold + step),
         actuator=Actuator(sim.control_period, 0, lag, hold))
-    simulator = _simulator(builder.Build(), sim)
+    simulator = make_simulator(builder.Build(), sim)
     context = simulator.get_mutable_context()
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), [0.0, 0.78, -1.57, 0.0, 0.78, 0.0])
     drive.initialize(context)

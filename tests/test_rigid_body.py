@@ -210,7 +210,7 @@ def test_measurement_is_noise_then_encoder_rounding():
     the definition written here in numpy: q + noise_k, then rounded to the nearest multiple of
     the encoder's resolution — bit for bit, with each alone and both, and the seeded noise."""
     from stsmc.pipeline.config import MeasurementConfig
-    from stsmc.pipeline.sim.drake import Measurement
+    from stsmc.pipeline.sim.run import Measurement
 
     q = np.random.default_rng(4).uniform(-2.0, 2.0, (50, 6))
     resolution = 2.0 * np.pi / (1000 * np.abs(np.array(GEAR_RATIO)))

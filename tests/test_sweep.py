@@ -27,7 +27,7 @@ import yaml
 from stsmc.pipeline.config import ParamsError, load_params, params_from_dict
 from stsmc.pipeline.control.reference import Reference, urdf_joint_limits
 from stsmc.pipeline.interfaces import CONDITION_NAMES, PAPER_CONTROLLER_NAMES
-from stsmc.pipeline.sim.drake import Measurement
+from stsmc.pipeline.sim.run import Measurement
 from stsmc.pipeline.studies.scenarios import (
     VAN_SCRIPT_OFFSET,
     factor_names,

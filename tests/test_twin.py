@@ -31,7 +31,8 @@ from stsmc.pipeline.analysis.regression import load_tolerances, tolerance_for
 from stsmc.pipeline.config import with_values
 from stsmc.pipeline.control.design import resolve_gains
 from stsmc.pipeline.interfaces import BUILTIN_CONTROLLER_NAMES, CONDITION_NAMES
-from stsmc.pipeline.sim.drake import compiled_model, plant_variation, simulate_run
+from stsmc.pipeline.sim.drake import simulate_run
+from stsmc.pipeline.sim.run import compiled_model, plant_variation
 from stsmc.pipeline.sim.twin import TwinUnsupported, simulate_run_twin
 from stsmc.pipeline.sim.twin_kernels import next_sample_time
 

@@ -90,7 +90,7 @@ def _lambda_along_reference(params: Params) -> np.ndarray:
     gains of every trial on its setup from the same λ (only the margins differ), ≈ 1 s each."""
     import json
 
-    from stsmc.pipeline.sim.drake import JointForces, compiled_model, plant_variation
+    from stsmc.pipeline.sim.run import JointForces, compiled_model, plant_variation
 
     cfg = params.controllers.bounds
     condition = params.conditions.get(cfg.design_condition)

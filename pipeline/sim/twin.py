@@ -14,7 +14,6 @@ full: docs/design/twin.md.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -28,18 +27,16 @@ from stsmc.pipeline.control.compiled import POSITION, RECORD_CHANNELS, TORQUE, c
 from stsmc.pipeline.control.reference import Reference
 from stsmc.pipeline.interfaces import RunBuffers
 from stsmc.pipeline.runtime.recent import Recent
-from stsmc.pipeline.sim.drake import (
+from stsmc.pipeline.sim.run import (
     NUM_JOINTS,
-    Actuator,
     JointForces,
-    Measurement,
     RunOutcome,
     TrueUncertainty,
     compiled_model,
     describe_failure,
     felt_torque,
-    plant_variation,
     run_log,
+    run_setup,
 )
 from stsmc.pipeline.sim.twin_kernels import (
     COULOMB,
@@ -168,24 +165,16 @@ def simulate_run_twin(
         raise TwinUnsupported(
             f"controller {controller_name!r} is a plugin: the compiled twin runs only the "
             "built-in compiled steps; run it on Drake (simulate_run)")
-    sim = params.simulation
-    duration, Ts = sim.duration, sim.control_period
-    steps = math.floor(duration / Ts + 1e-9)
-    condition = params.conditions.get(condition_name)
-    reference = Reference(params.reference)
-    nominal = compiled_model()
-    forces = JointForces(condition)
-    variation = plant_variation(condition)
-    q0 = reference.initial_position()
+    setup = run_setup(params, condition_name)
+    sim, duration, Ts, steps = setup.sim, setup.duration, setup.control_period, setup.steps
+    condition, q0, nominal, forces = setup.condition, setup.q0, setup.nominal, setup.forces
     controller = make_controller(controller_name, nominal, gains,
                                  torque_limit=params.controllers.torque_limit)
     controller.reset(q0)
     kind, controller_gains, controller_state, nominal_tree = compiled_controller_parts(
         controller, controller_name)
-    plant = nominal if condition.is_nominal else compiled_model(variation)
-    actuator = Actuator.of(sim, q0, nominal)
-
-    measurement = Measurement(sim.measurement, steps=steps, seed=sim.seed)
+    plant = nominal if condition.is_nominal else compiled_model(setup.variation)
+    actuator, measurement = setup.actuator, setup.measurement
     reference_samples, reference_position = reference_along_run(params.reference, steps, Ts)
     run = RunBuffers(
         times=np.zeros(steps),

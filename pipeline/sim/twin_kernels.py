@@ -216,7 +216,7 @@ def closed_loop(first, last, t, x, kind, gains, state, nominal_tree, times, reco
     `plant_tree` is packed (`KinematicTree.packed`); the kernels below take it unpacked, once
     here rather than at every derivative (≈ 0.5 µs each).
 
-    The drive (`drake.Actuator`): over [t_k, t_{k+1}) the plant is fed τ_{k−delay} (the
+    The drive (`run.Actuator`): over [t_k, t_{k+1}) the plant is fed τ_{k−delay} (the
     record's rows are the ring of the last held torques; `hold` before t_delay), through the
     lag's state `lagged` when `lag` > 0 [s]. `actuation` (steps, n), or (0, n) for no drive,
     gets at each t_k what the Drake run reads there before its updates: the lag's state, or the

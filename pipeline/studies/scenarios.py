@@ -211,7 +211,7 @@ def friction_stiffness(params: Params) -> float:
     along the reference (q̇ = 0, where tanh is steepest); 0 without friction."""
     from stsmc.models.puma560 import DrakeDynamics
     from stsmc.pipeline.control.reference import Reference
-    from stsmc.pipeline.sim.drake import plant_variation
+    from stsmc.pipeline.sim.run import plant_variation
 
     condition = params.conditions.uncertain
     damping = (np.asarray(condition.viscous_friction)
