@@ -21,7 +21,7 @@ import fnmatch
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -161,50 +161,20 @@ def compare_metrics(
             continue
         fresh_values, baseline_values = fresh_runs[key], baseline_runs[key]
         for metric in sorted(set(fresh_values) | set(baseline_values)):
+            baseline_value = _as_float(baseline_values.get(metric))
+            fresh_value = _as_float(fresh_values.get(metric))
+            found = Deviation(controller, condition, metric, baseline_value, fresh_value, None, "")
             if metric not in fresh_values or metric not in baseline_values:
                 side = "fresh" if metric not in fresh_values else "baseline"
-                deviations.append(
-                    Deviation(
-                        controller,
-                        condition,
-                        metric,
-                        _as_float(baseline_values.get(metric)),
-                        _as_float(fresh_values.get(metric)),
-                        None,
-                        f"missing in {side}",
-                    )
-                )
-                continue
-            fresh_value = _as_float(fresh_values[metric])
-            baseline_value = _as_float(baseline_values[metric])
-            if fresh_value is None or baseline_value is None:
+                deviations.append(replace(found, reason=f"missing in {side}"))
+            elif fresh_value is None or baseline_value is None:
                 if fresh_value is not baseline_value:  # exactly one side is null
-                    deviations.append(
-                        Deviation(
-                            controller,
-                            condition,
-                            metric,
-                            baseline_value,
-                            fresh_value,
-                            None,
-                            "null mismatch",
-                        )
-                    )
-                continue
-            tolerance = tolerance_for(tolerances, controller, condition, metric)
-            allowed = tolerance["atol"] + tolerance["rtol"] * abs(baseline_value)
-            if abs(fresh_value - baseline_value) > allowed:
-                deviations.append(
-                    Deviation(
-                        controller,
-                        condition,
-                        metric,
-                        baseline_value,
-                        fresh_value,
-                        allowed,
-                        "outside tolerance",
-                    )
-                )
+                    deviations.append(replace(found, reason="null mismatch"))
+            else:
+                tolerance = tolerance_for(tolerances, controller, condition, metric)
+                allowed = tolerance["atol"] + tolerance["rtol"] * abs(baseline_value)
+                if abs(fresh_value - baseline_value) > allowed:
+                    deviations.append(replace(found, allowed=allowed, reason="outside tolerance"))
     return deviations
 
 
