@@ -18,19 +18,33 @@ from stsmc.pipeline.control.observer import LEVANT_GAINS, SuperTwistingObserver
 from stsmc.pipeline.interfaces import DynamicsModel
 
 
-def observer_gain_rows(controller: SlidingModeController, observer: SuperTwistingObserver) -> None:
-    """Copy the observer's Ts·k·L gains into the controller's gain rows (ESMC, HOSTSMC)."""
-    controller.gains[laws.TS_OBSERVER_GAIN1] = observer.ts_gain1
-    controller.gains[laws.TS_OBSERVER_GAIN2] = observer.ts_gain2
-    controller.gains[laws.TS_OBSERVER_GAIN3] = observer.ts_gain3
+class ObserverBasedSMC(SlidingModeController):
+    """A sliding-mode controller whose ẑ₁…ẑ₃ come from the 3rd-order super-twisting observer
+    (ESMC, HOSTSMC): the observer shares the controller's state rows Z1…Z3, its Ts·k·L gains
+    go into the controller's gain rows, and it is reset with the controller."""
+
+    has_observer = True
+
+    def attach_observer(self, model: DynamicsModel, *, lipschitz: float | Sequence[float],
+                        k: Sequence[float]) -> None:
+        self.observer = SuperTwistingObserver(
+            model, lipschitz=lipschitz, control_period=self.control_period, k=k,
+            state=self.state[laws.Z1:laws.Z3 + 1],
+        )
+        self.gains[laws.TS_OBSERVER_GAIN1] = self.observer.ts_gain1
+        self.gains[laws.TS_OBSERVER_GAIN2] = self.observer.ts_gain2
+        self.gains[laws.TS_OBSERVER_GAIN3] = self.observer.ts_gain3
+
+    def reset(self, q0) -> None:
+        super().reset(q0)
+        self.observer.reset(q0)
 
 
-class ESMC(SlidingModeController):
+class ESMC(ObserverBasedSMC):
     """The law is `laws.esmc_acceleration`, the observer `laws.observer_next`."""
 
     name = "esmc"
     kind = laws.ESMC
-    has_observer = True
 
     def __init__(
         self,
@@ -46,12 +60,4 @@ class ESMC(SlidingModeController):
         super().__init__(model, alpha=alpha, control_period=control_period, torque_limit=torque_limit)
         self.switching_gain = joint_vector(switching_gain, self.num_joints, "switching_gain K_B")
         self.gains[laws.SWITCHING_GAIN] = self.switching_gain
-        self.observer = SuperTwistingObserver(
-            model, lipschitz=observer_lipschitz, control_period=control_period, k=observer_k,
-            state=self.state[laws.Z1:laws.Z3 + 1],
-        )
-        observer_gain_rows(self, self.observer)
-
-    def reset(self, q0) -> None:
-        super().reset(q0)
-        self.observer.reset(q0)
+        self.attach_observer(model, lipschitz=observer_lipschitz, k=observer_k)

@@ -18,19 +18,18 @@ from collections.abc import Sequence
 import numpy as np
 
 from stsmc.pipeline.control import laws
-from stsmc.pipeline.control.base import SlidingModeController, joint_vector
-from stsmc.pipeline.control.esmc import observer_gain_rows
-from stsmc.pipeline.control.observer import LEVANT_GAINS, SuperTwistingObserver
+from stsmc.pipeline.control.base import joint_vector
+from stsmc.pipeline.control.esmc import ObserverBasedSMC
+from stsmc.pipeline.control.observer import LEVANT_GAINS
 from stsmc.pipeline.interfaces import DynamicsModel
 
 
-class HOSTSMC(SlidingModeController):
+class HOSTSMC(ObserverBasedSMC):
     """The law is `laws.hostsmc_acceleration` with Λ by `laws.twisting_integral_next`, the
     observer `laws.observer_next`."""
 
     name = "hostsmc"
     kind = laws.HOSTSMC
-    has_observer = True
 
     def __init__(
         self,
@@ -49,17 +48,9 @@ class HOSTSMC(SlidingModeController):
         self.integral_gain = joint_vector(integral_gain, self.num_joints, "integral_gain K")
         self.gains[laws.ROOT_GAIN] = self.root_gain
         self.gains[laws.TS_INTEGRAL_GAIN] = self.control_period * self.integral_gain  # Ts·K
-        self.observer = SuperTwistingObserver(
-            model, lipschitz=observer_lipschitz, control_period=control_period, k=observer_k,
-            state=self.state[laws.Z1:laws.Z3 + 1],
-        )
-        observer_gain_rows(self, self.observer)
+        self.attach_observer(model, lipschitz=observer_lipschitz, k=observer_k)
 
     @property
     def twisting_integral(self) -> np.ndarray:
         """Λ [rad/s²] (a copy), Λ(0) = 0."""
         return self.state[laws.TWISTING_INTEGRAL].copy()
-
-    def reset(self, q0) -> None:
-        super().reset(q0)
-        self.observer.reset(q0)
