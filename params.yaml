@@ -231,11 +231,11 @@ infer:
   # next ε is a weighted quantile of the last generation's distances.
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
   population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
-  max_generations: 8      # -, generations at most (0: the prior): the committed inference's 0–4, then 5, 6 and 7
-                          # resumed with early rejection (generation 6's weighted median distance, 0.414, is 7's ε)
+  max_generations: 9      # -, generations at most (0: the prior): the committed inference's 0–4, then 5–8 resumed
+                          # with early rejection (each next ε the weighted median of the last generation's distances)
   budget_runs: 360000     # runs, at most this many for the search counted as 6 per setup evaluated (early rejection
-                          # runs fewer: the runs saved are in inference.json); 60 000 setups: generations 0–6 took
-                          # 15 051, and generation 7 at a quarter of 6's acceptance rate needs ≈ 37 000
+                          # runs fewer: the runs saved are in inference.json); 60 000 setups, far above the 21 794
+                          # that generations 0–7 took
   minimum_epsilon: 0.35   # -, stop once a generation's ε is at or below this (a typical cell within ≈ 42 %)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances

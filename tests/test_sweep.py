@@ -15,7 +15,6 @@ import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -230,13 +229,15 @@ def test_scheduler_that_does_not_answer_is_one_line_exit_1(tmp_path) -> None:
     with socket.socket() as s:  # a free port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    start = time.monotonic()
+    # bounded: the subprocess's timeout fails a CLI that waits for ever, and the message names
+    # the wait it gave up after (the option's, not the default 10 s); no wall-clock assertion,
+    # which a loaded machine would fail (speed is measured in benchmarks/)
     done = run_sweep_cli(tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}",
-                         "--connect-timeout", "2", timeout=60)
+                         "--connect-timeout", "2", timeout=120)
     assert done.returncode == 1, done.stderr
     assert done.stderr.strip().startswith(f"error: scheduler tcp://127.0.0.1:{port}")
+    assert "did not answer within 2 s" in done.stderr, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
-    assert time.monotonic() - start < 30  # bounded: 2 s of waiting plus start-up
     assert not (tmp_path / "out" / RUNS_FILE).exists()
 
 
