@@ -140,6 +140,7 @@ def test_claims_refuses_a_table_of_other_parameters_and_bad_parameters(
     assert not out.exists()
 
 
+@pytest.mark.slow  # a sweep on Dask, then the report
 def test_report_refuses_a_broken_sweep_and_keeps_the_results(
     run_stsmc, repo_params, short_logs, short_report, tmp_path, tree_bytes
 ):

@@ -280,6 +280,7 @@ def _tiny(write_params, **edits):
     return write_params({"sweep.scenarios": 3, "sweep.duration": 0.5, **edits})
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path) -> None:
     """Three 0.5 s scenarios: two re-run on Drake (the least), every value within tolerance,
     the claims' k/n the same on both engines, the trajectories compared."""
@@ -304,6 +305,7 @@ def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path) -> 
     assert set(table.engine) == {"compiled"}
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_drake_check_beyond_tolerance_is_one_line_exit_1_and_keeps_the_parts(
         write_params, tmp_path) -> None:
     """Zero tolerances: the twin's last bits (another order of round-off than Drake's) are then
@@ -339,6 +341,7 @@ def test_bad_engine_options_are_one_line_and_exit_2(write_params, tmp_path, comm
     assert done.stderr.strip() == f"error: {mentions}"
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_study_on_drake_has_no_check(write_params, tmp_path) -> None:
     from stsmc.pipeline.studies.sweep.run import read_sweep_metadata
 
@@ -408,6 +411,7 @@ def _assert_names_a_metric(error, study: str) -> None:
     print(message)  # the wrong-twin check's one line (pytest -s shows it)
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_sweep_on_a_twin_with_friction_5_percent_off_fails_its_check(write_params, tmp_path,
                                                                         monkeypatch) -> None:
     """Two 0.5 s scenarios, both checked: the uncertain runs' friction is off, they leave
@@ -423,6 +427,7 @@ def test_a_sweep_on_a_twin_with_friction_5_percent_off_fails_its_check(write_par
     _assert_names_a_metric(failed.value, "sweep")
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_tune_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_path,
                                                                        monkeypatch) -> None:
     """Two 0.3 s TPE trials of TSMC on the default setup (uncertain, and the certain front),
@@ -442,6 +447,7 @@ def test_a_tune_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_path,
     _assert_names_a_metric(failed.value, "tune")
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_calibration_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_path,
                                                                               monkeypatch) -> None:
     """Two 1 s setups (six runs each), both checked on Drake."""
@@ -457,6 +463,7 @@ def test_a_calibration_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp
     _assert_names_a_metric(failed.value, "calibration")
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_an_inference_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_path,
                                                                              monkeypatch) -> None:
     """One generation of 4 particles of 1 s runs, two particles checked on Drake."""
@@ -475,6 +482,7 @@ def test_an_inference_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_
 # --------------------------------------------------------------------------------- stsmc drake-check
 
 
+@pytest.mark.slow  # a study on Dask with its Drake check
 def test_drake_check_makes_a_committed_check_again_its_values_untouched(write_params, tmp_path,
                                                                         monkeypatch) -> None:
     """A 2-scenario 0.5 s sweep on the twin, its record replaced by an old-style one; `stsmc

@@ -58,6 +58,7 @@ def both(tmp_path_factory) -> tuple[Path, Path]:
     return folder / "early", folder / "full"
 
 
+@pytest.mark.slow  # two inferences on Dask
 def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     """The same stored generations (particles, weights, distances, ε, pyabc's counts), the same
     evaluations recorded, the same bytes of every posterior file; each proposal's distance the

@@ -280,6 +280,7 @@ def test_condition_replays_are_written_side_by_side(short_logs, tmp_path):
             assert f"/drake/paths/{controller}-{condition}/actual" in paths
 
 
+@pytest.mark.slow  # stsmc reproduce: a full reproduction
 def test_reproduce_writes_both_condition_replays(run_stsmc, write_params, tmp_path):
     params = write_params({"simulation.duration": 0.2})
     out = tmp_path / "results"

@@ -142,6 +142,7 @@ def test_van_script_family_keeps_the_script_shape(params) -> None:
     np.testing.assert_allclose(shape, script - np.asarray(VAN_SCRIPT_OFFSET), atol=1e-12)
 
 
+@pytest.mark.slow  # full-length runs on Drake
 def test_step_rule_makes_stiff_friction_accurate(params) -> None:
     """v_s = 0.001 rad/s: at 1 ms fixed-step RK3 is outside its stability region on the friction
     mode (h·λ ≈ 7.8) and tanh's saturation turns that into a spurious velocity oscillation; the

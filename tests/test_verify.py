@@ -66,6 +66,7 @@ def test_the_unit_as_committed_compares_bit_identical(sweep_unit: verify.Unit) -
     assert compared > 1000 and identical == compared and differences == []
 
 
+@pytest.mark.slow  # a committed sweep scenario simulated again
 def test_a_changed_law_is_caught(sweep_unit: verify.Unit, monkeypatch) -> None:
     # HOSTSMC's law with its root gain 1 % larger (everything else as committed): the scenario
     # evaluated in this process must differ beyond tolerance in HOSTSMC's rows, and only there
@@ -185,6 +186,7 @@ def test_rounded_metrics_hide_the_last_bits_between_cpus() -> None:
     assert 5e-6 * 200 <= 1e-3
 
 
+@pytest.mark.slow  # every figure rendered twice
 @pytest.mark.parametrize("scale", [1e-12, 3e-12, 1e-11])
 def test_figures_do_not_follow_the_last_bits_of_the_data(short_logs: Path, tmp_path: Path,
                                                          scale: float) -> None:
