@@ -66,7 +66,8 @@ def run_engine(workers: int) -> None:
     import pyabc
     from distributed import Client, LocalCluster
 
-    from stsmc.pipeline.studies.infer.abc_smc import AbcSettings, database_url, run_abc
+    from stsmc.pipeline.studies.infer.abc_smc import AbcSettings, run_abc
+    from stsmc.pipeline.studies.infer.history import database_url
 
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, host="127.0.0.1",
                            scheduler_port=0, dashboard_address="127.0.0.1:0")

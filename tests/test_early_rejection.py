@@ -64,7 +64,7 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     same unless marked a bound, and then below the exact one (1e-12 relative: round-off of the
     same terms) and above its generation's ε (so rejected); some runs skipped and some stopped
     within (else the test tests nothing)."""
-    from stsmc.pipeline.studies.infer.abc_smc import evaluation_records, generation_records
+    from stsmc.pipeline.studies.infer.history import evaluation_records, generation_records
 
     early, full = both
     assert stored_populations(early / "history.db") == stored_populations(full / "history.db")
@@ -81,7 +81,7 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     assert posterior_part(early) == posterior_part(full)
     import pyabc
 
-    from stsmc.pipeline.studies.infer.abc_smc import database_url
+    from stsmc.pipeline.studies.infer.history import database_url
 
     epsilon = {int(r.t): float(r.epsilon) for r in pyabc.History(
         database_url(early / "history.db"), create=False).get_all_populations().itertuples()}
@@ -109,7 +109,7 @@ def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(both) -> Non
     depend on, never identified."""
     import json
 
-    from stsmc.pipeline.studies.infer.abc_smc import evaluation_records
+    from stsmc.pipeline.studies.infer.history import evaluation_records
 
     early, _ = both
     summary = json.loads((early / "inference.json").read_text())
@@ -154,7 +154,7 @@ def test_the_family_threshold_of_34_uninformative_dimensions() -> None:
 
 def test_resume_across_code_takes_a_change_of_code_alone(tmp_path) -> None:
     from stsmc.pipeline.studies.engine import StudyError
-    from stsmc.pipeline.studies.infer.abc_smc import (
+    from stsmc.pipeline.studies.infer.history import (
         code_history,
         open_history,
         read_identity,

@@ -52,7 +52,7 @@ def stored_populations(path: Path) -> list[tuple]:
     """Every stored generation's particles as (t, ε, samples, key, x, w, d), from the database."""
     import pyabc
 
-    from stsmc.pipeline.studies.infer.abc_smc import database_url
+    from stsmc.pipeline.studies.infer.history import database_url
 
     history = pyabc.History(database_url(path), create=False)
     found = []
@@ -151,7 +151,7 @@ def test_the_kernel_draws_what_its_density_says() -> None:
     draws give a variance to ≈ 1 %)."""
     import pandas as pd
 
-    from stsmc.pipeline.studies.infer.abc_smc import ScreenedShrinkageTransition
+    from stsmc.pipeline.studies.infer.kernel import ScreenedShrinkageTransition
 
     rng = np.random.default_rng(5)
     n = 300
@@ -262,7 +262,8 @@ def test_stopping_rules(tmp_path) -> None:
     10 % stops it (before that generation runs); the budget: a generation expected not to fit is
     not started; one that does not fit anyway is abandoned, recorded, not stored; the minimum ε."""
     from stsmc.pipeline.studies.infer import abc_smc
-    from stsmc.pipeline.studies.infer.abc_smc import generation_records, run_abc
+    from stsmc.pipeline.studies.infer.abc_smc import run_abc
+    from stsmc.pipeline.studies.infer.history import generation_records
 
     def floor(batch, epsilon=None):
         return {key: 0.2 + abs(theta["x"] - 0.5) ** 4 for key, theta in batch}
@@ -298,7 +299,8 @@ def test_stopping_rules(tmp_path) -> None:
 
 def test_history_refusals(tmp_path) -> None:
     from stsmc.pipeline.studies.engine import StudyError
-    from stsmc.pipeline.studies.infer.abc_smc import HistoryExists, run_abc
+    from stsmc.pipeline.studies.infer.abc_smc import run_abc
+    from stsmc.pipeline.studies.infer.history import HistoryExists
 
     path = tmp_path / "h.db"
     run_abc(["x"], core_settings(population=10, max_generations=1), distance_model(0.5), path,

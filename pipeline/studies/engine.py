@@ -116,7 +116,7 @@ class PartStore:
         self.format, self.task, self.study, self.describe = format, task, study, describe
         self.digest = identity_hash(self.identity)  # distinguishes studies on one scheduler
         self.across_code: str | None = None  # an identity key whose value may differ in a
-        # kept part (the code's: an inference resumed across code, `abc_smc.open_history`)
+        # kept part (the code's: an inference resumed across code, `history.open_history`)
 
     def is_ours(self, theirs: Mapping[str, Any]) -> bool:
         """Whether a part of identity `theirs` is this study's (`across_code` aside)."""

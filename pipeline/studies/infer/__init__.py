@@ -1,2 +1,3 @@
-"""`stsmc infer` (`run`): ABC-SMC with pyabc (`abc_smc`); `analysis`: the posterior,
-identification, claims; `weighted`: weighted statistics."""
+"""`stsmc infer` (`run`): ABC-SMC with pyabc (`abc_smc`; its kernel, prior and ε: `kernel`; its
+database's own tables: `history`); `analysis`: the posterior, identification, claims;
+`weighted`: weighted statistics."""

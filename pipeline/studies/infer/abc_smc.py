@@ -6,14 +6,13 @@ prior's probit coordinates with a screened shrinkage kernel, and replaces pyabc'
 samplers, which accept the first proposals to finish and reseed numpy per worker, by one that
 seeds each generation by (seed, t), evaluates a batch in any order and accepts it in proposal
 order: the posterior is the same bytes for any number of workers, in one go or resumed. Early
-rejection, resume and stopping are decided from the database alone. The design in full:
-docs/design/abc-smc.md.
+rejection, resume and stopping are decided from the database alone. The kernel, prior and ε:
+`kernel`; the database's own tables: `history`. The design in full: docs/design/abc-smc.md.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import math
 import sqlite3
@@ -26,21 +25,28 @@ from typing import Any
 
 import numpy as np
 import pyabc
-from pyabc.epsilon import QuantileEpsilon
-from pyabc.transition import Transition
-from pyabc.transition.multivariatenormal import silverman_rule_of_thumb
-from pyabc.transition.util import smart_cov
 from pyabc.weighted_statistics import weighted_quantile
-from scipy.linalg import solve_triangular
 from scipy.special import ndtr
 
 from stsmc.pipeline.studies.engine import StudyError
-from stsmc.pipeline.studies.infer.weighted import KS_CRITICAL, ks_distance
+from stsmc.pipeline.studies.infer.history import (
+    damaged,
+    database_url,
+    generation_records,
+    open_history,
+    record_evaluations,
+    record_generation,
+    record_session,
+    write_identity,
+)
+from stsmc.pipeline.studies.infer.kernel import (
+    ResumableQuantileEpsilon,
+    ScreenedShrinkageTransition,
+    StandardNormalPrior,
+)
 
 INITIAL_EPSILON = sys.float_info.max  # generation 0's ε: every finite distance is accepted
 KEY_STRIDE = 10_000_000  # key of proposal j of generation t: t·KEY_STRIDE + j (j < KEY_STRIDE)
-MAX_BANDWIDTH = 0.95  # Silverman's factor is < 1 but for a handful of particles in 1-D; the
-# shrinkage √(1 − h²) needs h < 1
 ABC_ID = 1  # the one analysis in a history database
 STOP_REASONS = {
     "generations": "the maximum number of generations",
@@ -237,294 +243,10 @@ class EngineSampler(pyabc.sampler.Sampler):
         return sample
 
 
-class ScreenedShrinkageTransition(Transition):
-    """The perturbation kernel, in two blocks. A dimension whose weighted marginal the KS test
-    cannot tell from its prior (D ≤ KS_CRITICAL/√n_eff, `ks_distance` of Φ(z)) is proposed from
-    the prior, N(0, 1), independently of the particle; the others, jointly, from Liu & West's
-    (2001) shrinkage kernel density: a mixture of Gaussians N(a·z_j + (1 − a)·z̄, h²·Σ) weighted
-    like the particles (z̄, Σ: the population's weighted mean and covariance over those
-    dimensions, h Silverman's factor at n_eff, a = √(1 − h²)), which has exactly the
-    population's mean and covariance. The importance weight prior/proposal is then the ratio
-    over the second block only: each prior-like dimension contributes exactly 1.
-
-    Why (measured, module docstring): a kernel density over all ≈ 28 dimensions of this study
-    — pyabc's MultivariateNormalTransition, or the shrinkage kernel alone — approximates the
-    prior of the ≈ 25 dimensions the tables leave at their prior by a mixture of a few hundred
-    Gaussians, whose density ratio to the prior varies by orders of magnitude in 28 dimensions,
-    and the weights degenerate (n_eff a few particles of 100). Proposing those dimensions from
-    the prior is a valid importance-sampling proposal whatever the screening decides (its
-    support is the prior's); screening only decides its efficiency, e.g. two dimensions that
-    matter only jointly and look like the prior one by one are proposed independently."""
-
-    def __init__(self, bandwidth_selector=silverman_rule_of_thumb):
-        self.bandwidth_selector = bandwidth_selector
-
-    def fit(self, X, w) -> None:
-        points = X.to_numpy(dtype=float)
-        weights = np.asarray(w, dtype=float)
-        n_eff = 1.0 / np.sum(weights**2)
-        threshold = KS_CRITICAL / math.sqrt(n_eff)
-        self._moved = np.array([ks_distance(ndtr(points[:, k]), weights) > threshold
-                                for k in range(points.shape[1])], dtype=bool)
-        self._log_weights = np.log(weights)
-        self._names = list(X.columns)
-        moved = points[:, self._moved]
-        dimension = moved.shape[1]
-        if not dimension:
-            return
-        bandwidth = min(self.bandwidth_selector(n_eff, dimension), MAX_BANDWIDTH)
-        shrink = math.sqrt(1.0 - bandwidth**2)
-        mean = weights @ moved
-        covariance = np.atleast_2d(smart_cov(moved, weights)) * bandwidth**2
-        # a population collapsed onto a lower-dimensional set (or of one particle) has a
-        # singular covariance: a jitter of 1e-12 of its trace keeps its Cholesky factor
-        jitter = 1e-12 * max(float(np.trace(covariance)), 1e-300) / dimension
-        self._locations = shrink * moved + (1.0 - shrink) * mean
-        self._cholesky = np.linalg.cholesky(covariance + jitter * np.eye(dimension))
-        # L⁻¹ once: pdf is called at every proposal (pyabc's weight), so a product, not a solve
-        self._inverse = solve_triangular(self._cholesky, np.eye(dimension), lower=True)
-        self._log_norm = (-0.5 * dimension * math.log(2.0 * math.pi)
-                          - float(np.sum(np.log(np.diag(self._cholesky)))))
-
-    @property
-    def moved(self) -> list[str]:
-        """The dimensions proposed by the kernel (the rest: from the prior)."""
-        return [name for name, m in zip(self.X.columns, self._moved, strict=True) if m]
-
-    def rvs_single(self):
-        point = np.empty(len(self._moved))
-        if self._moved.any():
-            index = np.random.choice(len(self._locations), p=self.w)
-            point[self._moved] = self._locations[index] + self._cholesky @ np.random.standard_normal(
-                int(self._moved.sum()))
-        point[~self._moved] = np.random.standard_normal(int((~self._moved).sum()))
-        return pyabc.Parameter(dict(zip(self.X.columns, map(float, point), strict=True)))
-
-    def pdf(self, x):
-        import pandas as pd
-
-        if isinstance(x, pd.DataFrame):
-            return np.array([self.pdf(row) for _, row in x[self._names].iterrows()])
-        point = np.array([float(x[name]) for name in self._names])
-        prior_part = point[~self._moved]
-        log_density = float(-0.5 * np.sum(prior_part**2) - 0.5 * prior_part.size * math.log(2 * math.pi))
-        if self._moved.any():
-            scaled = self._inverse @ (point[self._moved] - self._locations).T
-            mixture = self._log_norm - 0.5 * np.sum(scaled**2, axis=0) + self._log_weights
-            top = float(np.max(mixture))  # log Σ exp, shifted by the largest term
-            log_density += top + math.log(float(np.sum(np.exp(mixture - top))))
-        return float(np.exp(log_density))
-
-
-class StandardNormalPrior(pyabc.Distribution):
-    """pyabc's prior over the probit coordinates, N(0, 1) in each: a Distribution of named
-    RVs, whose density and draws are computed at once instead of one scipy call per dimension
-    (pyabc evaluates the prior density three times a proposal: 28 scipy pdfs were half of this
-    study's own time per proposal, measured with cProfile)."""
-
-    def __init__(self, names: Sequence[str]):
-        super().__init__(**{name: pyabc.RV("norm", 0.0, 1.0) for name in names})
-        self._names = list(names)
-
-    def copy(self) -> StandardNormalPrior:
-        return StandardNormalPrior(self._names)
-
-    def rvs(self, *args, **kwargs):
-        values = np.random.standard_normal(len(self._names))  # numpy's global RNG, as pyabc's
-        return pyabc.Parameter(dict(zip(self._names, map(float, values), strict=True)))
-
-    def pdf(self, x) -> float:
-        z = np.array([float(x[name]) for name in self._names])
-        return float(np.exp(-0.5 * (z @ z) - 0.5 * len(z) * math.log(2.0 * math.pi)))
-
-
-class ResumableQuantileEpsilon(QuantileEpsilon):
-    """pyabc's weighted-quantile ε whose `initialize` at a resumed generation t > 0 computes ε_t
-    from the stored generation t−1, as `update` does in one go (module docstring)."""
-
-    def __init__(self, initial_epsilon: float, alpha: float):
-        super().__init__(initial_epsilon=initial_epsilon, alpha=alpha, weighted=True)
-
-    def initialize(self, t, get_weighted_distances, get_all_records, max_nr_populations,
-                   acceptor_config):
-        if t > 0:
-            self._update(t, get_weighted_distances())
-
-
 TRANSITION = ScreenedShrinkageTransition  # (the alternatives measured: module docstring)
 
 
-# --------------------------------------------------------------------------------- the database
-
-
-def database_url(path: Path) -> str:
-    return f"sqlite:///{Path(path).resolve()}"
-
-
-class HistoryExists(StudyError):
-    """A history is where a new analysis would start (not resumed): refused, never overwritten."""
-
-
-def damaged(path: Path, exc: BaseException) -> StudyError:
-    detail = " ".join(str(exc).split()) or type(exc).__name__
-    return StudyError(f"{path}: damaged, cannot be read ({detail}): delete it and the parts/ "
-                      "beside it to start over (the setups already evaluated there are "
-                      "computed again), or restore it from a copy and run with --resume")
-
-
-def read_identity(path: Path) -> dict[str, Any] | None:
-    """The identity a history database was made with (None if it has none: not an analysis of
-    this module); a file that is not a readable SQLite database is a StudyError (`damaged`)."""
-    try:
-        db = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True)
-        try:
-            tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE "
-                                                   "type = 'table'")}
-            if "stsmc_identity" not in tables:
-                return None
-            row = db.execute("SELECT value FROM stsmc_identity WHERE name = 'identity'").fetchone()
-        finally:
-            db.close()
-    except sqlite3.Error as exc:
-        raise damaged(path, exc) from None
-    if row is None:
-        return None
-    try:
-        return json.loads(row[0])
-    except ValueError as exc:
-        raise damaged(path, exc) from None
-
-
-def _records(path: Path) -> sqlite3.Connection:
-    db = sqlite3.connect(Path(path).resolve())
-    db.execute("CREATE TABLE IF NOT EXISTS stsmc_identity (name TEXT PRIMARY KEY, value TEXT "
-               "NOT NULL)")
-    db.execute("CREATE TABLE IF NOT EXISTS stsmc_generations (attempt INTEGER PRIMARY KEY, "
-               "t INTEGER NOT NULL, proposed INTEGER NOT NULL, evaluated INTEGER NOT NULL, "
-               "complete INTEGER NOT NULL)")
-    db.execute("CREATE TABLE IF NOT EXISTS stsmc_evaluations (key INTEGER PRIMARY KEY, "
-               "t INTEGER NOT NULL, distance REAL NOT NULL, bound INTEGER NOT NULL, "
-               "costs TEXT NOT NULL)")
-    return db
-
-
-def record_evaluations(path: Path, t: int, evaluations: Mapping[int, Evaluation]) -> None:
-    """Every evaluated proposal of generation t: its key, distance (a lower bound if `bound`)
-    and costs (JSON), one row a key (an evaluation given back on resuming replaces its row)."""
-    db = _records(path)
-    try:
-        with db:
-            db.executemany("INSERT OR REPLACE INTO stsmc_evaluations VALUES (?, ?, ?, ?, ?)",
-                           [(int(key), int(t), float(e.distance), int(bool(e.bound)),
-                             json.dumps(dict(e.costs or {}), sort_keys=True))
-                            for key, e in sorted(evaluations.items())])
-    finally:
-        db.close()
-
-
-def evaluation_records(path: Path) -> list[dict[str, Any]]:
-    """Every recorded evaluation (key, t, distance, bound, costs), by key; none for a history
-    made before they were recorded."""
-    db = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True)
-    try:
-        tables = {row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE "
-                                               "type = 'table'")}
-        rows = [] if "stsmc_evaluations" not in tables else db.execute(
-            "SELECT key, t, distance, bound, costs FROM stsmc_evaluations ORDER BY key").fetchall()
-    finally:
-        db.close()
-    return [{"key": k, "t": t, "distance": d, "bound": bool(b), "costs": json.loads(c)}
-            for k, t, d, b, c in rows]
-
-
-def write_identity(path: Path, identity: Mapping[str, Any]) -> None:
-    db = _records(path)
-    try:
-        with db:
-            db.execute("INSERT OR REPLACE INTO stsmc_identity VALUES ('identity', ?)",
-                       (json.dumps(identity, sort_keys=True),))
-    finally:
-        db.close()
-
-
-def restamp(path: Path, theirs: Mapping[str, Any], identity: Mapping[str, Any]) -> None:
-    """The history's identity replaced by `identity` (the same but the code), the code it was
-    made with appended to its `code_history` row."""
-    db = _records(path)
-    try:
-        with db:
-            row = db.execute("SELECT value FROM stsmc_identity WHERE name = 'code_history'"
-                             ).fetchone()
-            earlier = json.loads(row[0]) if row else []
-            earlier.append(theirs[CODE_KEY])
-            db.execute("INSERT OR REPLACE INTO stsmc_identity VALUES ('code_history', ?)",
-                       (json.dumps(earlier),))
-            db.execute("INSERT OR REPLACE INTO stsmc_identity VALUES ('identity', ?)",
-                       (json.dumps(dict(identity), sort_keys=True),))
-    finally:
-        db.close()
-
-
-def record_session(path: Path, started: datetime) -> None:
-    """A session's start (a run or a resumed one), appended to the history's `sessions` row:
-    the wall time of the first generation a resumed session runs starts there, not at the
-    previous generation's end."""
-    db = _records(path)
-    try:
-        with db:
-            row = db.execute("SELECT value FROM stsmc_identity WHERE name = 'sessions'").fetchone()
-            found = json.loads(row[0]) if row else []
-            found.append(started.isoformat())
-            db.execute("INSERT OR REPLACE INTO stsmc_identity VALUES ('sessions', ?)",
-                       (json.dumps(found),))
-    finally:
-        db.close()
-
-
-def sessions(path: Path) -> list[datetime]:
-    """The recorded sessions' starts (none for a history made before they were recorded)."""
-    db = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True)
-    try:
-        row = db.execute("SELECT value FROM stsmc_identity WHERE name = 'sessions'").fetchone()
-    except sqlite3.Error:
-        row = None
-    finally:
-        db.close()
-    return [datetime.fromisoformat(x) for x in json.loads(row[0])] if row else []
-
-
-def code_history(path: Path) -> list[str]:
-    """The code (source hashes) a history was made with before it was resumed across code."""
-    db = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True)
-    try:
-        row = db.execute("SELECT value FROM stsmc_identity WHERE name = 'code_history'"
-                         ).fetchone()
-    except sqlite3.Error:
-        row = None
-    finally:
-        db.close()
-    return json.loads(row[0]) if row else []
-
-
-def record_generation(path: Path, t: int, proposed: int, evaluated: int, complete: bool) -> None:
-    db = _records(path)
-    try:
-        with db:
-            db.execute("INSERT INTO stsmc_generations (t, proposed, evaluated, complete) "
-                       "VALUES (?, ?, ?, ?)", (t, proposed, evaluated, int(complete)))
-    finally:
-        db.close()
-
-
-def generation_records(path: Path) -> list[dict[str, int]]:
-    """Every generation's attempt (t, proposed, evaluated, complete), in order."""
-    db = _records(path)
-    try:
-        rows = db.execute("SELECT t, proposed, evaluated, complete FROM stsmc_generations "
-                          "ORDER BY attempt").fetchall()
-    finally:
-        db.close()
-    return [{"t": t, "proposed": p, "evaluated": e, "complete": bool(c)} for t, p, e, c in rows]
+# --------------------------------------------------------------------------------- the stored generations
 
 
 @dataclass(frozen=True)
@@ -591,39 +313,6 @@ class AbcOutcome:
     generations: list[Generation]  # every stored one
     stop: str  # a key of STOP_REASONS
     records: list[dict[str, int]]  # every generation's attempt (generation_records)
-
-
-CODE_KEY = "source_hash"  # the identity's code: --resume across code may change it alone
-
-
-def open_history(path: Path, identity: Mapping[str, Any], *, resume: bool,
-                 across_code: bool = False, check_only: bool = False) -> bool:
-    """Whether `path` holds an analysis to go on with (checked to be this one's); without
-    `resume` an existing file is refused (HistoryExists). `across_code`: a history whose
-    identity differs in the code alone (CODE_KEY) is taken, restamped with this identity and
-    the code it was made with kept (`code_history`) — sound only for a change of code that
-    leaves every stored generation as this code computes it (e.g. exact early rejection);
-    `check_only`: check, write nothing."""
-    path = Path(path)
-    if not path.exists():
-        return False
-    if not resume:
-        raise HistoryExists(f"{path}: an inference is there already: run with --resume to go on "
-                            "with it, or delete it (or choose another --out) to start over")
-    theirs = read_identity(path)
-    if theirs is None:
-        raise StudyError(f"{path}: not a history of `stsmc infer` (no stsmc_identity table): "
-                         "delete it or choose another --out")
-    differs = sorted(k for k in {*theirs, *identity} if theirs.get(k) != identity.get(k))
-    if differs == [CODE_KEY] and across_code:
-        if not check_only:
-            restamp(path, theirs, identity)
-        return True
-    if theirs != dict(identity):
-        raise StudyError(f"{path}: --resume: the history of another inference ({', '.join(differs)} "
-                         "differ): delete it and the parts/ beside it, or choose another --out, "
-                         "to start over")
-    return True
 
 
 def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate, path: Path,

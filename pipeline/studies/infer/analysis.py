@@ -79,7 +79,7 @@ def open_history(path: Path):
     readable history of `stsmc infer`."""
     import pyabc
 
-    from stsmc.pipeline.studies.infer.abc_smc import database_url, read_identity
+    from stsmc.pipeline.studies.infer.history import database_url, read_identity
 
     path = Path(path)
     if not path.is_file():
@@ -89,7 +89,7 @@ def open_history(path: Path):
     try:
         return pyabc.History(database_url(path), create=False)
     except Exception as exc:  # sqlalchemy's / pyabc's errors for a broken file vary
-        from stsmc.pipeline.studies.infer.abc_smc import damaged
+        from stsmc.pipeline.studies.infer.history import damaged
 
         raise damaged(path, exc) from None
 
@@ -334,7 +334,7 @@ COST_KEYS = ("runs", "runs_stopped", "runs_skipped", "simulated_s", "saved_s")
 
 
 def generation_costs(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, dict[str, float]]:
-    """Per generation with recorded evaluations (`abc_smc.evaluation_records`): the runs
+    """Per generation with recorded evaluations (`history.evaluation_records`): the runs
     finished, stopped within and skipped by early rejection, the simulated seconds run and
     saved, and the setups whose distance is a lower bound."""
     found: dict[int, dict[str, float]] = {}
@@ -348,7 +348,7 @@ def generation_costs(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, dict
 
 def generation_walls(history, started: Sequence[Any] = ()) -> dict[int, float | None]:
     """Each stored generation's wall time [s]: from the end of the previous generation (for
-    generation 0: the analysis' start), or from the start of a session (`abc_smc.sessions`:
+    generation 0: the analysis' start), or from the start of a session (`history.sessions`:
     a resumed run) after it, to its own end; pyabc's timestamps."""
     frame = history.get_all_populations().sort_values("t")
     ends = {int(r.t): r.population_end_time for r in frame.itertuples()}
@@ -835,11 +835,11 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None,
     from stsmc.pipeline.report.tables import write_tables
     from stsmc.pipeline.studies.calibrate.analysis import rerun_and_check
     from stsmc.pipeline.studies.calibrate.run import best_params
-    from stsmc.pipeline.studies.infer.abc_smc import (
+    from stsmc.pipeline.studies.infer.abc_smc import stop_reason
+    from stsmc.pipeline.studies.infer.history import (
         evaluation_records,
         generation_records,
         sessions,
-        stop_reason,
     )
     from stsmc.pipeline.studies.infer.run import abc_settings
     from stsmc.pipeline.studies.sweep.run import write_parquet

@@ -226,7 +226,7 @@ def final_population(history_path: Path) -> tuple[int, list[int]]:
     """(t, the particles' proposal keys, ascending) of the last stored generation."""
     import pyabc
 
-    from stsmc.pipeline.studies.infer.abc_smc import database_url
+    from stsmc.pipeline.studies.infer.history import database_url
 
     history = pyabc.History(database_url(history_path), create=False)
     t = int(history.max_t)
@@ -250,11 +250,12 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
 
     `early_rejection` (`early`): stop a proposal's runs once it cannot be within ε_t — exact,
     the same history's particles, weights and ε with it or without. `across_code`: --resume a
-    history made by other code (`abc_smc.open_history`)."""
+    history made by other code (`history.open_history`)."""
     from stsmc.pipeline.sim.engines import check_engine
     from stsmc.pipeline.studies import drake_check as check
     from stsmc.pipeline.studies.calibrate.run import check_coordinates, evaluated
     from stsmc.pipeline.studies.infer import abc_smc, early
+    from stsmc.pipeline.studies.infer.history import CODE_KEY, open_history
     from stsmc.pipeline.studies.scenarios import factor_names
     from stsmc.pipeline.studies.sweep.run import RowsParquet, sweep_provenance
 
@@ -264,8 +265,8 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
     out = Path(out)
     history_path = out / HISTORY_FILE
     identity = store_identity(study, engine)
-    abc_smc.open_history(history_path, identity, resume=resume,  # refuse before connecting
-                         across_code=across_code, check_only=True)
+    open_history(history_path, identity, resume=resume,  # refuse before connecting
+                 across_code=across_code, check_only=True)
     settings = abc_settings(study)
     names = dimensions(study)
     factors = factor_names(study.sweep.factors)
@@ -273,7 +274,7 @@ def run_inference(params: Params, *, out: Path, workers: int = 1, scheduler: str
     store = PartStore(out / PARTS_DIR, identity, format=RowsParquet(tuple(factors)), task="setup",
                       study="inference")
     if across_code:
-        store.across_code = abc_smc.CODE_KEY  # the parts of the code the history was made with
+        store.across_code = CODE_KEY  # the parts of the code the history was made with
     data, source = study.to_dict(), study.source or "<params>"
     asked: set[int] = set()
     kept_parts = len(store.parts()) if resume else 0
@@ -397,7 +398,8 @@ def _particle_coordinates(history_path: Path) -> dict[int, dict[str, float]]:
     holds their probit coordinates)."""
     import pyabc
 
-    from stsmc.pipeline.studies.infer.abc_smc import database_url, unit_coordinates
+    from stsmc.pipeline.studies.infer.abc_smc import unit_coordinates
+    from stsmc.pipeline.studies.infer.history import database_url
 
     history = pyabc.History(database_url(history_path), create=False)
     population = history.get_population(int(history.max_t))
