@@ -144,7 +144,7 @@ def test_the_family_threshold_of_34_uninformative_dimensions() -> None:
     128 and the percentile's Monte Carlo error over 2 000 draws, ≈ 1–2 % each)."""
     import numpy as np
 
-    from stsmc.pipeline.studies.infer.analysis import null_threshold
+    from stsmc.pipeline.studies.infer.posterior import null_threshold
 
     expected = math.sqrt(math.log(2 * 34 / 0.05) / (2 * 128))
     assert math.isclose(null_threshold(np.ones(128), [None] * 34), expected, rel_tol=0.05)
@@ -199,7 +199,7 @@ def test_parts_across_code_are_kept_only_when_the_code_alone_differs(tmp_path) -
 def test_a_calibration_of_another_space_is_not_placed(tmp_path) -> None:
     """--calibration with a calibration of another space (`calibrate.space: sweep`: no
     coordinate of the inference's own factors) says so instead of failing the analysis."""
-    from stsmc.pipeline.studies.infer.analysis import calibration_comparison
+    from stsmc.pipeline.studies.infer.calibration import calibration_comparison
 
     trials = pd.read_parquet(REPO / "results/calibration/trials.parquet").drop(
         columns=["u_duration"])

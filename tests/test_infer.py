@@ -320,7 +320,7 @@ def test_history_refusals(tmp_path) -> None:
 
 
 def test_weighted_statistics_against_hand_computations() -> None:
-    from stsmc.pipeline.studies.infer.analysis import claim_probability
+    from stsmc.pipeline.studies.infer.claims import claim_probability
     from stsmc.pipeline.studies.infer.weighted import (
         effective_size,
         ks_distance,

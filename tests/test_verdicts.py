@@ -227,7 +227,7 @@ def test_the_committed_table_cites_the_committed_claims() -> None:
 
 
 def entry(probability: float | None, low: float, high: float, n_eff: float) -> dict:
-    """One claim of inference.json as `studies.inferred.claims_probabilities` writes it."""
+    """One claim of inference.json as `infer.claims.claims_probabilities` writes it."""
     return {"text": "…", "steady_state": False, "probability": probability,
             "standard_error": None if probability is None else 0.04,
             "ci95": None if probability is None else [low, high], "n_eff": n_eff,
@@ -323,7 +323,7 @@ def test_a_malformed_claim_entry_is_an_empty_cell(tmp_path: Path) -> None:
 def test_the_posterior_column_reads_what_the_inference_writes(tmp_path: Path) -> None:
     # the claim names the rows ask for are those claims_probabilities decides (the sweep's
     # catalogue), and claim_probability's entry is read as it is written
-    from stsmc.pipeline.studies.infer.analysis import claim_probability
+    from stsmc.pipeline.studies.infer.claims import claim_probability
     from stsmc.pipeline.studies.sweep.claims import claim_catalogue
 
     weights = {1: 0.5, 2: 0.3, 3: 0.15, 4: 0.05}

@@ -7,7 +7,7 @@ controller beside the paper's three. Columns, each cell saying what it tests: th
 the default (a point), the sweep's share over the scenario space (the paper's gain rules with
 sampled margins), the tuned claim over its whole range of budgets (`studies.tuned`, sampled
 setups only), the share near the paper (the calibration's near set) and the posterior
-probability given the paper's tables (`studies.inferred.claim_probability`, Wilson 95 % at
+probability given the paper's tables (`infer.claims.claim_probability`, Wilson 95 % at
 n_eff). A claim whose outcome is a function of the 12 cells the distance to the paper reads
 (`definitions.fixed_by_tables`) is "fixed by the tables" in those two columns, with the paper's
 own outcome, and they do not enter its verdict. The verdict: `VERDICT_RULE`.
@@ -387,7 +387,7 @@ def _share(claims: Mapping[str, Any] | None, reason: str, key: str | None, study
 
 def _posterior(claims: Mapping[str, Any] | None, reason: str, key: str | None,
                absent: str = "") -> Posterior:
-    """One claim's cell of inference.json's claims (`studies.inferred.claim_probability`)."""
+    """One claim's cell of inference.json's claims (`infer.claims.claim_probability`)."""
     entry, why = _entry(claims, reason, key, absent)
     if entry is None:
         return Posterior(reason=why)

@@ -111,7 +111,7 @@ def write_report(
     study's `studies.tuned.TunedAnalysis`, for "Tuned with the same budget" (linking to
     `out_dir/tune`); `calibration`: a calibration's calibration.json (`studies.calibrated.
     read_summary`), for "Nearest the paper" (linking to `out_dir/calibration`); `inference`: an
-    inference's inference.json (`studies.inferred.read_summary`), for "What the paper's tables
+    inference's inference.json (`infer.analysis.read_summary`), for "What the paper's tables
     imply" (linking to `out_dir/inference`); `progress(message)`
     is called before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
     out_dir = Path(out_dir)
@@ -165,7 +165,7 @@ def write_report(
                 calibration, CALIBRATION_LINK).splitlines()
         inference_section = None
         if inference is not None:
-            from stsmc.pipeline.studies.infer.analysis import inference_section_markdown
+            from stsmc.pipeline.studies.infer.markdown import inference_section_markdown
 
             inference_section = inference_section_markdown(inference, INFERENCE_LINK).splitlines()
         from stsmc.pipeline.report.common import drake_check_line

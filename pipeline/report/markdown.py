@@ -173,7 +173,7 @@ def report_markdown(
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
     `calibration_section` (`studies.calibrated.calibration_section_markdown`), then
-    `inference_section` (`studies.inferred.inference_section_markdown`), then
+    `inference_section` (`infer.markdown.inference_section_markdown`), then
     `tuned_section` (lines of `studies.tuned.tuned_section_markdown`), then `baselines_section`
     ("Against the textbook baselines", `report.baselines.baselines_section_markdown`);
     `evidence` (`report.verdicts.evidence_rows`) first, as the table of every claim across all

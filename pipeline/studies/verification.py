@@ -342,7 +342,7 @@ def inference_units(params: Params, folder: Path, count: int, seed: int) -> tupl
     compared with the history's (`inference_summary_rows`)."""
     from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
     from stsmc.pipeline.studies.calibrate.run import COORDINATE_PREFIX
-    from stsmc.pipeline.studies.infer.analysis import open_history
+    from stsmc.pipeline.studies.infer.posterior import open_history
     from stsmc.pipeline.studies.infer.run import (
         HISTORY_FILE,
         RUNS_FILE,
@@ -504,7 +504,7 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
 
 def inference_analysis_report(params: Params, committed: Path, tolerances: Mapping[str, Any],
                               folder: Path) -> StudyReport:
-    """`inferred.write_inference` made again into `folder` from copies of the committed
+    """`infer.analysis.write_inference` made again into `folder` from copies of the committed
     history.db and runs.parquet; inference.json and best.yaml compared leaf by leaf,
     posterior.parquet row by row (paired on the particle's key)."""
     import json

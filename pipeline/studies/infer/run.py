@@ -32,9 +32,9 @@ VERSUS_OFFSET + the particle's key. These runs (4 per particle) are outside the 
 
 Files: DIR/history.db — pyabc's SQLite history (every generation's particles, weights,
 distances, ε) with this study's identity and each generation's evaluations in tables of its own
-(`abc_smc`) — and DIR/runs.parquet: every run of the final population's setups (the paper's
+(`history`) — and DIR/runs.parquet: every run of the final population's setups (the paper's
 three and `versus`), the sweep's columns, `scenario` = the particle's proposal key. The
-analysis (`inferred.py`) reads these two alone. Without `--resume` an existing history is
+analysis (`analysis.py`) reads these two alone. Without `--resume` an existing history is
 refused; with it, the same parameters (budget, generations and stopping thresholds may change:
 they are not part of the identity) go on from it.
 """

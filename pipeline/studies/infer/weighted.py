@@ -1,5 +1,6 @@
 """Statistics of a weighted sample (an ABC-SMC population: particles with importance weights),
-shared by the ABC core (its kernel: `kernel`) and what an inference says (`inferred`)."""
+shared by the ABC core (its kernel: `kernel`) and what an inference says (`posterior`, `claims`,
+`analysis`)."""
 
 from __future__ import annotations
 
