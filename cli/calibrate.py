@@ -82,7 +82,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Search the scenario space for the setup nearest the paper's Tables 1–2; write its
         parameter file (best.yaml), its cells beside the paper's and the claims near it."""
-        from stsmc.pipeline.studies.calibrate.analysis import rerun_text, write_calibration
+        from stsmc.pipeline.studies.calibrate.analysis import write_calibration
+        from stsmc.pipeline.studies.calibrate.rerun import rerun_text
         from stsmc.pipeline.studies.calibrate.run import run_calibration
 
         check_count_options((trials, "--trials", "setups"))

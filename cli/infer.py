@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
 
         The posterior's setups over the scenario space, each factor's marginal beside its prior,
         the best setup (best.yaml) and each claim's posterior probability."""
-        from stsmc.pipeline.studies.calibrate.analysis import rerun_text
+        from stsmc.pipeline.studies.calibrate.rerun import rerun_text
         from stsmc.pipeline.studies.infer.analysis import write_inference
         from stsmc.pipeline.studies.infer.run import HISTORY_FILE, run_inference, with_overrides
 

@@ -271,7 +271,7 @@ def separating_setup():
     decision taken the other way; the cells then differ by ≈ 4e-5 relative, beyond
     REPRODUCE_RTOL), and its six runs' cells on the twin."""
     from stsmc.pipeline.config import load_params, with_duration
-    from stsmc.pipeline.studies.calibrate.analysis import rerun
+    from stsmc.pipeline.studies.calibrate.rerun import rerun
     from stsmc.pipeline.studies.scenarios import scenario
 
     params = load_params(Path(__file__).resolve().parents[1] / "params.yaml")
@@ -284,7 +284,7 @@ def test_best_yaml_check_of_a_twin_study_reports_runs_that_leave_the_trajectory(
     """A twin study's best setup whose Drake runs separate is reproduced on the twin exactly
     and, on Drake, judged by the Drake check's rule: the separated runs' cells are reported,
     not judged (the old rule — every Drake cell within 1e-6 of the twin's — failed here)."""
-    from stsmc.pipeline.studies.calibrate.analysis import (
+    from stsmc.pipeline.studies.calibrate.rerun import (
         REPRODUCE_RTOL,
         rerun_and_check,
         rerun_text,
@@ -315,7 +315,7 @@ def test_best_yaml_check_fails_in_one_line_when_the_study_engine_does_not_reprod
         separating_setup) -> None:
     """A stored cell 1e-5 away from what its own engine gives again is a StudyError naming the
     cell: REPRODUCE_RTOL (1e-6) is ten times tighter than the change."""
-    from stsmc.pipeline.studies.calibrate.analysis import rerun_and_check
+    from stsmc.pipeline.studies.calibrate.rerun import rerun_and_check
     from stsmc.pipeline.studies.engine import StudyError
 
     params, setup, twin_cells = separating_setup

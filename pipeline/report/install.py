@@ -159,7 +159,7 @@ def write_report(
             tuned_section = tuned_section_markdown(tuned, TUNE_LINK).splitlines()
         calibration_section = None
         if calibration is not None:
-            from stsmc.pipeline.studies.calibrate.analysis import calibration_section_markdown
+            from stsmc.pipeline.studies.calibrate.markdown import calibration_section_markdown
 
             calibration_section = calibration_section_markdown(
                 calibration, CALIBRATION_LINK).splitlines()

@@ -172,7 +172,7 @@ def report_markdown(
     """report.md's text; `figures` as write_figures returns them ({condition: [(caption, file
     name)]}), runs in `unavailable` flagged at the top; `sweep_section` (lines of
     `studies.markdown.sweep_section_markdown`) right after the single-run verdicts, then
-    `calibration_section` (`studies.calibrated.calibration_section_markdown`), then
+    `calibration_section` (`calibrate.markdown.calibration_section_markdown`), then
     `inference_section` (`infer.markdown.inference_section_markdown`), then
     `tuned_section` (lines of `studies.tuned.tuned_section_markdown`), then `baselines_section`
     ("Against the textbook baselines", `report.baselines.baselines_section_markdown`);

@@ -1,8 +1,8 @@
 """What a calibration found (`calibrate.py`'s tables → DIR/best.yaml, calibration.json,
-claims.json, tables/, figures/), and its report section "Nearest the paper".
+claims.json, tables/, figures/), and its report section "Nearest the paper" (`markdown`).
 
 The best setup is the nearest of the T trials of the search (warm start included; the samples
-around it are for the claims). It is run again here, in this process, from best.yaml's
+around it are for the claims). It is run again here, in this process (`rerun`), from best.yaml's
 parameters: its 12 cells must equal the trial's (to 1e-12 relative: the same runs, summed in
 the same order; a difference means best.yaml does not reproduce the trial, and nothing is
 written). The claims near the paper are the sweep's (`studies.claims`, in its claims.json
@@ -21,6 +21,7 @@ import numpy as np
 
 from stsmc.pipeline.analysis import paper
 from stsmc.pipeline.config import Params
+from stsmc.pipeline.studies.calibrate.rerun import REPRODUCE_RTOL, rerun_and_check
 from stsmc.pipeline.studies.calibrate.run import (
     BEST_FILE,
     CLAIMS_FILE,
@@ -37,16 +38,6 @@ from stsmc.pipeline.studies.calibrate.run import (
 )
 from stsmc.pipeline.studies.engine import StudyError
 
-# best.yaml's runs against the trial's: the same runs in the same order, bit-identical on the
-# machine that ran the trial, but on another CPU the logs' last bits differ (an ESMC cell moved by
-# 1.5e-10 relative, method §12); 1e-3's tightest tolerance is results/tolerances.yaml's on errors,
-# and a file that gives another setup moves a cell by far more
-REPRODUCE_RTOL = 1e-6
-SPACES = {  # calibrate.space in words
-    "sweep": "the sweep's space",
-    "infer": "the inference's space (the sweep's factors widened by infer.priors: method §13's "
-             "mechanisms)",
-}
 SETS = {
     "near_paper": "every evaluated setup within the stated distance of Tables 1–2",
     "around_best": "the setups sampled in a box round the best one",
@@ -65,97 +56,6 @@ def best_row(trials) -> Mapping[str, Any]:
     """The nearest of the search's trials (ties: the first)."""
     search = trials[trials["origin"] != "around"].sort_values(["distance", "trial"], kind="stable")
     return search.iloc[0].to_dict()
-
-
-def rerun(best: Params, report, engine: str = "drake") -> dict[str, Any]:
-    """The best setup's six runs again (in this process) on `engine` (`simulators.ENGINES`;
-    "drake": what `stsmc run --params best.yaml` gives): {controller: {condition: RunLog}}
-    and its 12 cells."""
-    from stsmc.pipeline.analysis.metrics import run_metrics
-    from stsmc.pipeline.control.design import resolve_gains
-    from stsmc.pipeline.sim.engines import simulate
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
-
-    gains = resolve_gains(best)
-    logs: dict[str, dict[str, Any]] = {}
-    metrics: dict[tuple[str, str], dict] = {}  # each run's metrics, once per run
-    cells = {}
-    for metric, controller, condition in PAPER_CELLS:
-        if (controller, condition) not in metrics:
-            outcome, _ = simulate(engine, params=best, controller_name=controller,
-                                  condition_name=condition, gains=gains,
-                                  metadata={"gains": gains}, true_uncertainty=False)
-            logs.setdefault(controller, {})[condition] = outcome.log
-            metrics[controller, condition] = run_metrics(
-                outcome.log, chattering_cutoff_hz=report.chattering_cutoff_hz,
-                reaching_band=report.reaching_band, steady_state_from_s=report.steady_state_from_s)
-        cells[(metric, controller, condition)] = float(metrics[controller, condition][metric])
-    return {"logs": logs, "cells": cells}
-
-
-def _relative(value: float, stored: float) -> float:
-    return 0.0 if value == stored else abs(value - stored) / abs(stored)
-
-
-def rerun_and_check(stored: Mapping[tuple[str, str, str], float], best: Params, report, *,
-                    engine: str, study: str, unit: str) -> dict[str, Any]:
-    """best.yaml's check: its six runs again, on Drake (what `stsmc run --params best.yaml`
-    gives) and, for a study on the twin, on the twin too. Returns Drake's {"logs", "cells"} and
-    "check" (what the document records); a StudyError (one line) where a cell is not reproduced.
-
-    - The study's engine must give the stored cells to REPRODUCE_RTOL: the same runs.
-    - On the twin, Drake judges by the Drake check's rule (method §12): a run whose q stays within
-      `drake_check.TRAJECTORY_ATOL` of the twin's must give its cells to REPRODUCE_RTOL; a run
-      that leaves the twin's trajectory (a switching decision taken the other way) agrees only
-      statistically, so its cells are reported beside the stored ones, not judged."""
-    from stsmc.pipeline.studies.drake_check import separation_time
-
-    drake = rerun(best, report)
-    same = drake if engine == "drake" else rerun(best, report, engine=engine)
-    where = "" if engine == "drake" else f" on the study's engine ({engine})"
-    for cell, value in same["cells"].items():
-        if not math.isclose(value, stored[cell], rel_tol=REPRODUCE_RTOL, abs_tol=0.0):
-            raise StudyError(f"{study}: the best setup run again from {BEST_FILE}{where} gives "
-                             f"{'/'.join(cell)} = {value!r}, the {unit} {stored[cell]!r}: not reproduced")
-    separated = {}
-    if same is not drake:
-        for controller, conditions in drake["logs"].items():
-            for condition, log in conditions.items():
-                when = separation_time(log, same["logs"][controller][condition])
-                if math.isfinite(when):
-                    separated[f"{controller}/{condition}"] = when
-    judged = {cell: value for cell, value in drake["cells"].items()
-              if f"{cell[1]}/{cell[2]}" not in separated}
-    for cell, value in judged.items():
-        if not math.isclose(value, stored[cell], rel_tol=REPRODUCE_RTOL, abs_tol=0.0):
-            raise StudyError(f"{study}: the best setup run again on Drake from {BEST_FILE} gives "
-                             f"{'/'.join(cell)} = {value!r}, the {unit} {stored[cell]!r} on the "
-                             f"{engine} engine, with their trajectories together: not reproduced")
-    check = {
-        "engine": engine,
-        "within": REPRODUCE_RTOL,  # relative, every judged cell
-        "largest_relative_difference": max(_relative(v, stored[c]) for c, v in same["cells"].items()),
-        # Drake's cells where they differ from the stored ones (stsmc run gives these)
-        "drake_largest_relative_difference": max(_relative(v, stored[c])
-                                                 for c, v in drake["cells"].items()),
-        "separated_runs": {run: float(t) for run, t in sorted(separated.items())},  # s
-        "drake_cells_of_separated_runs": {
-            "/".join(cell): value for cell, value in drake["cells"].items()
-            if f"{cell[1]}/{cell[2]}" in separated},
-    }
-    return {**drake, "check": check}
-
-
-def rerun_text(check: Mapping[str, Any]) -> str:
-    """best.yaml's check in words (`rerun_and_check`'s "check"), for the command's output."""
-    if check["engine"] == "drake":
-        return f"best.yaml reruns its cells to {check['largest_relative_difference']:.1e} relative"
-    text = (f"best.yaml reruns its cells to {check['largest_relative_difference']:.1e} relative on "
-            f"the {check['engine']} engine, to {check['drake_largest_relative_difference']:.1e} on Drake")
-    if check["separated_runs"]:
-        runs = ", ".join(f"{run} at {t:.3g} s" for run, t in check["separated_runs"].items())
-        text += f" (left the twin's trajectory, so not judged: {runs})"
-    return text
 
 
 def setup_text(row: Mapping[str, Any]) -> str:
@@ -456,110 +356,3 @@ def read_summary(path: Path) -> dict[str, Any]:
     if "best" not in document or "provenance" not in document:
         raise StudyError(f"{path}: not a stsmc calibration summary (no best setup)")
     return document
-
-
-def _share_text(entry: Mapping[str, Any] | None) -> str:
-    if not entry or not entry["n"]:
-        return "0/0 (no usable setup)"
-    low, high = entry["ci95"]
-    return f"{entry['k']}/{entry['n']} = {100 * entry['share']:.0f} % [{100 * low:.0f}, {100 * high:.0f}] %"
-
-
-def calibration_section_markdown(document: Mapping[str, Any], link: str) -> str:
-    """The report's "Nearest the paper" section from calibration.json (and claims.json)."""
-    from stsmc.pipeline.report.common import CONTROLLER_LABELS
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CLAIMS
-
-    best, provenance = document["best"], document["provenance"]
-    sweep = document.get("sweep_best")
-    compared = (f"; the best of the sweep's setups was at {sweep['distance']:.2f} (scenario "
-                f"{sweep['scenario']})" if sweep else "")
-    lines = [
-        "## Nearest the paper",
-        "",
-        f"Can any setup give the paper's numbers? A seeded search ({provenance['sampler'].upper()}, "
-        f"{document['trials_used']} setups, {provenance['warm_start']} of them the sweep's nearest; "
-        f"{provenance['duration_s']:g} s runs) over {SPACES[provenance.get('space', 'sweep')]}, "
-        f"{len(provenance['dimensions'])} dimensions: the scenario space's factors, the design factors "
-        f"and the initial error's direction minimised the distance to Tables 1–2 (RMS over the 12 "
-        f"cells of ln(ours/paper), method §10). The nearest setup is at **{best['distance']:.3f}** "
-        f"(a typical cell within ×{math.exp(best['distance']):.2f}, the worst ×"
-        f"{best['worst_cell_factor']:.2f}){compared}. "
-        f"[calibration.json]({link}/calibration.json), [best.yaml]({link}/best.yaml) "
-        f"(`stsmc run --params results/{link}/best.yaml` reruns it), "
-        f"[distance by trial]({link}/figures/distance_by_trial.png).",
-        "",
-        f"The setup: {best['setup']}.",
-        "",
-        "| controller | condition | RMS e_p: paper [m] | calibrated [m] | ratio | average e_p: paper [m] "
-        "| calibrated [m] | ratio |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for controller in ("tsmc", "esmc", "hostsmc"):
-        for condition in ("certain", "uncertain"):
-            rms = best["cells"][f"rms_error_m/{controller}/{condition}"]
-            avg = best["cells"][f"average_error_m/{controller}/{condition}"]
-            lines.append(
-                f"| {CONTROLLER_LABELS[controller]} ({paper.PAPER_CONTROLLER_NAMES[controller]}) "
-                f"| {condition} | {rms['paper']:.5f} | {rms['ours']:.5f} | {rms['ratio']:.2f} "
-                f"| {avg['paper']:.5f} | {avg['ours']:.5f} | {avg['ratio']:.2f} |")
-    resisting = ", ".join(f"{cell_words(c)} (ours/paper {best['cells'][c]['ratio']:.2f})"
-                          for c in best["resisting_cells"])
-    shape = best["error_shape"]
-    ratios = shape["rms_over_average"].values()
-    paper_shape = [r["paper"] for r in ratios]
-    our_shape = [r["ours"] for r in ratios]
-    near, around = document["near_paper"], document["around"]
-    claims = document["claims"]
-    lines += [
-        "",
-        f"The cells that resist most: {resisting}. e_p(t) of the calibrated setup: "
-        f"[certain]({link}/figures/position_error_certain.png), "
-        f"[uncertain]({link}/figures/position_error_uncertain.png) (like the paper's Figures 8 "
-        "and 11).",
-        "",
-        f"What resists is the error's shape, not its size: the paper's RMS/average of e_p is "
-        f"{min(paper_shape):.2f}–{max(paper_shape):.2f} per run — an error nearly constant over "
-        f"the run — while the calibrated setup's is {min(our_shape):.2f}–{max(our_shape):.2f}, "
-        "an error made in the reaching phase and decaying after it. No scale of the error moves "
-        "that ratio, and it alone keeps this setup at a distance of at least "
-        f"{shape['distance_floor']:.2f} (each run's two cells can at best split the gap; "
-        "calibration.json's `error_shape`).",
-        "",
-        f"The paper's claims near the paper — over the {near['setups']} evaluated setups within "
-        f"{near['distance']:g} of Tables 1–2, and over {around['setups']} setups sampled round the "
-        f"best (a box of half-width {around['radius']:g} in the factors' unit cube; their median "
-        f"distance {_fmt(around['median_distance'])}) — k/n with exact 95 % intervals "
-        f"([claims.json]({link}/claims.json)):",
-        "",
-        "| claim | within the distance | round the best |",
-        "|---|---|---|",
-    ]
-    from stsmc.pipeline.analysis.definitions import claim_named, fixed_by_tables
-
-    fixed = [name for name in PAPER_CLAIMS if fixed_by_tables(claim_named(name))]
-    for name, (_, text) in PAPER_CLAIMS.items():
-        cells = [_share_text((claims.get(s) or {}).get(name)) for s in SETS]
-        mark = " (fixed by the tables)" if name in fixed else ""
-        lines.append(f"| {text}{mark} | {cells[0]} | {cells[1]} |")
-    lines += ["", "Setups within the distance come mostly from the search's last batches, so they "
-              "are not independent samples: the intervals say how many, not how typical."]
-    if fixed:
-        lines += ["", "A claim *fixed by the tables* is a function of the 12 cells the distance "
-                  "reads, which the paper's own numbers satisfy: near the paper its share "
-                  "measures how near the setups are, not the claim (method §13), and report.md's "
-                  "first table leaves it out of the verdict."]
-    return "\n".join(lines)
-
-
-def cell_words(cell: str) -> str:
-    """"rms_error_m/hostsmc/uncertain" → "RMS e_p HOSTSMC uncertain"."""
-    from stsmc.pipeline.report.common import CONTROLLER_LABELS
-
-    metric, controller, condition = cell.split("/")
-    kind = {"rms_error_m": "RMS", "average_error_m": "average"}[metric]
-    return f"{kind} e_p {CONTROLLER_LABELS[controller]} {condition}"
-
-
-def _fmt(value: float | None) -> str:
-    return "—" if value is None else f"{value:.2f}"

@@ -12,7 +12,7 @@ posterior (`calibration`); what shows them: `tables`, `figures` and the report s
 The best setup is the posterior's particle nearest the paper (smallest distance, ties: the
 first proposed). best.yaml is its complete parameter file (`calibrate.best_params`, as the
 calibration writes its own); its six runs are run again here, in this process, on Drake
-(`calibrated.rerun`), and every cell must equal the particle's to `calibrated.REPRODUCE_RTOL`
+(`calibrate.rerun.rerun`), and every cell must equal the particle's to `rerun.REPRODUCE_RTOL`
 (the calibration's check; bit-identical on the machine that ran the inference), else nothing
 is written. The largest relative difference found is recorded.
 """
@@ -76,7 +76,8 @@ def summary_document(*, params: Params, metadata: Mapping[str, Any],
                      records, table, posterior, margins, best, claims: Mapping[str, Any],
                      stop: str | None, tightening: Mapping[str, Any] | None = None,
                      calibration: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    from stsmc.pipeline.studies.calibrate.analysis import REPRODUCE_RTOL, error_shape, setup_text
+    from stsmc.pipeline.studies.calibrate.analysis import error_shape, setup_text
+    from stsmc.pipeline.studies.calibrate.rerun import REPRODUCE_RTOL
     from stsmc.pipeline.studies.calibrate.run import cell_column
     from stsmc.pipeline.studies.infer.abc_smc import STOP_REASONS
     from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
@@ -177,7 +178,7 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None,
                     calibration: Path | None = None) -> dict[str, Any]:
     """inference.json, posterior.parquet, best.yaml, tables/ and figures/ from DIR's history.db
     and runs.parquet, staged and swapped in as a whole; returns inference.json's content and
-    best.yaml's check (`calibrated.rerun_and_check`: "rerun", not written: its last bits
+    best.yaml's check (`calibrate.rerun.rerun_and_check`: "rerun", not written: its last bits
     depend on the CPU).
     `stop`: why the search stopped (the run knows; --analyse-only recomputes it from the
     database). `calibration`: a calibration's trials.parquet of the same space, whose best
@@ -187,7 +188,7 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None,
     from stsmc.pipeline.analysis.metrics import atomic_file, atomic_write_text, write_metrics_json
     from stsmc.pipeline.report.install import install_entries, staging
     from stsmc.pipeline.report.tables import write_tables
-    from stsmc.pipeline.studies.calibrate.analysis import rerun_and_check
+    from stsmc.pipeline.studies.calibrate.rerun import rerun_and_check
     from stsmc.pipeline.studies.calibrate.run import best_params
     from stsmc.pipeline.studies.infer.abc_smc import stop_reason
     from stsmc.pipeline.studies.infer.history import (

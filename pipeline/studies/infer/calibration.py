@@ -49,7 +49,7 @@ def calibration_comparison(study: Params, posterior, margins: Mapping[str, Any],
 
     trials = pd.read_parquet(trials_path)
     trials = trials[np.isfinite(trials["distance"])]
-    # the search's best, as calibration.json's (`calibrated`: the samples round it aside)
+    # the search's best, as calibration.json's (`calibrate.analysis.best_row`: the samples round it aside)
     ranked = trials.sort_values(["distance", "trial"], kind="stable")
     search = ranked[ranked["origin"] != "around"]
     columns = [f"{COORDINATE_PREFIX}{n}" for n in dimensions]

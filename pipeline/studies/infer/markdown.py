@@ -139,7 +139,7 @@ def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
                       f"{calibration['not_comparable']}."]
     elif calibration:
         lines += ["", *calibration_markdown(calibration, best, factors, post)]
-    from stsmc.pipeline.studies.calibrate.analysis import cell_words
+    from stsmc.pipeline.studies.calibrate.markdown import cell_words
 
     resisting = ", ".join(f"{cell_words(c)} (ours/paper {best['cells'][c]['ratio']:.2f})"
                           for c in best["resisting_cells"])
