@@ -65,7 +65,7 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     same unless marked a bound, and then below the exact one (1e-12 relative: round-off of the
     same terms) and above its generation's ε (so rejected); some runs skipped and some stopped
     within (else the test tests nothing)."""
-    from stsmc.pipeline.studies.infer.abc_smc import evaluation_records, generation_records
+    from stsmc.pipeline.studies.infer.history import evaluation_records, generation_records
 
     early, full = both
     assert stored_populations(early / "history.db") == stored_populations(full / "history.db")
@@ -82,7 +82,7 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     assert posterior_part(early) == posterior_part(full)
     import pyabc
 
-    from stsmc.pipeline.studies.infer.abc_smc import database_url
+    from stsmc.pipeline.studies.infer.history import database_url
 
     epsilon = {int(r.t): float(r.epsilon) for r in pyabc.History(
         database_url(early / "history.db"), create=False).get_all_populations().itertuples()}
@@ -110,7 +110,7 @@ def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(both) -> Non
     depend on, never identified."""
     import json
 
-    from stsmc.pipeline.studies.infer.abc_smc import evaluation_records
+    from stsmc.pipeline.studies.infer.history import evaluation_records
 
     early, _ = both
     summary = json.loads((early / "inference.json").read_text())
@@ -145,7 +145,7 @@ def test_the_family_threshold_of_34_uninformative_dimensions() -> None:
     128 and the percentile's Monte Carlo error over 2 000 draws, ≈ 1–2 % each)."""
     import numpy as np
 
-    from stsmc.pipeline.studies.infer.analysis import null_threshold
+    from stsmc.pipeline.studies.infer.posterior import null_threshold
 
     expected = math.sqrt(math.log(2 * 34 / 0.05) / (2 * 128))
     assert math.isclose(null_threshold(np.ones(128), [None] * 34), expected, rel_tol=0.05)
@@ -155,7 +155,7 @@ def test_the_family_threshold_of_34_uninformative_dimensions() -> None:
 
 def test_resume_across_code_takes_a_change_of_code_alone(tmp_path) -> None:
     from stsmc.pipeline.studies.engine import StudyError
-    from stsmc.pipeline.studies.infer.abc_smc import (
+    from stsmc.pipeline.studies.infer.history import (
         code_history,
         open_history,
         read_identity,
@@ -200,7 +200,7 @@ def test_parts_across_code_are_kept_only_when_the_code_alone_differs(tmp_path) -
 def test_a_calibration_of_another_space_is_not_placed(tmp_path) -> None:
     """--calibration with a calibration of another space (`calibrate.space: sweep`: no
     coordinate of the inference's own factors) says so instead of failing the analysis."""
-    from stsmc.pipeline.studies.infer.analysis import calibration_comparison
+    from stsmc.pipeline.studies.infer.calibration import calibration_comparison
 
     trials = pd.read_parquet(REPO / "results/calibration/trials.parquet").drop(
         columns=["u_duration"])
