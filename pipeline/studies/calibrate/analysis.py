@@ -3,7 +3,7 @@ claims.json, tables/, figures/), and its report section "Nearest the paper" (`ma
 
 The best setup is the nearest of the T trials of the search (warm start included; the samples
 around it are for the claims). It is run again here, in this process (`rerun`), from best.yaml's
-parameters: its 12 cells must equal the trial's (to 1e-12 relative: the same runs, summed in
+parameters: its 12 cells must equal the trial's (to `rerun.REPRODUCE_RTOL` relative: the same runs, summed in
 the same order; a difference means best.yaml does not reproduce the trial, and nothing is
 written). The claims near the paper are the sweep's (`studies.claims`, in its claims.json
 format) over two sets of setups: every evaluated one within `calibrate.near_distance`, and the

@@ -55,7 +55,6 @@ SUMMARY_FILE = "inference.json"
 POSTERIOR_FILE = "posterior.parquet"
 BEST_FILE = "best.yaml"
 OWNED_ENTRIES = (SUMMARY_FILE, POSTERIOR_FILE, BEST_FILE, "tables", "figures")
-REPORT_CLAIMS = ("paper/error_ranking", "paper/hostsmc_insensitivity", "paper/chattering_ranking")
 
 
 def best_row(posterior) -> dict[str, Any]:
