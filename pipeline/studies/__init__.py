@@ -2,7 +2,7 @@
 `run` (the study on the engine) and its analysis — on what they share: `engine` (Dask, one part
 file per task, `--resume`), `scenarios` (scenario i of the paper's unknowns as a `Params`),
 `drake_check` (every study's sample re-run on Drake, judged against the chaos floor),
-`recheck` (a committed study's check made again) and `verification` (`stsmc verify`: the
-committed studies evaluated again). Nothing is imported at the package's import: `config`
-reads `scenarios` without loading Dask.
+`recheck` (a committed study's check made again), `verification` (`stsmc verify`: the
+committed studies evaluated again) and `values` (a table's value as plain Python). Nothing is
+imported at the package's import: `config` reads `scenarios` without loading Dask.
 """

@@ -180,7 +180,7 @@ def separation_time(reference: Any, candidate: Any) -> float:
 
 def separated_rows(rows: Sequence[Mapping[str, Any]], keys: Sequence[str]) -> set[str]:
     """The `compare_rows` labels of the Drake rows whose run left the twin's trajectory."""
-    from stsmc.pipeline.studies.verification import plain_value
+    from stsmc.pipeline.studies.values import plain_value
 
     found = set()
     for row in rows:
@@ -392,7 +392,8 @@ def compare_units(study: str, units: Sequence[CheckUnit], drake: Mapping[int, An
     judged: within `tolerances` on the twin's trajectory, against the chaos floor off it (and
     for a switching-sensitive metric), and per metric over the sample by the tests."""
 
-    from stsmc.pipeline.studies.verification import Unit, compare_rows, plain_value
+    from stsmc.pipeline.studies.values import plain_value
+    from stsmc.pipeline.studies.verification import Unit, compare_rows
 
     compared = identical = 0
     judged: list[Judged] = []

@@ -47,6 +47,7 @@ import yaml
 
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
+from stsmc.pipeline.studies.values import plain_value
 
 STUDIES = ("sweep", "tune", "calibration", "inference")
 # where and how, not what, was computed (the engine: a row's simulator, `simulators.ENGINES`)
@@ -141,12 +142,6 @@ class StudyReport:
 
 def _missing(value: Any) -> bool:
     return value is None or (isinstance(value, float) and math.isnan(value))
-
-
-def plain_value(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def compare_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]], tolerances: Mapping[str, Any],
