@@ -1,5 +1,5 @@
 """`stsmc verify`: a seeded sample of every committed study, evaluated again with the current
-code and compared with the committed rows (`pipeline/studies/verification.py`)."""
+code and compared with the committed rows (`pipeline/studies/verification/`)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,8 @@ def _difference_text(report) -> str:
 
 
 def _against_head(results: Path) -> None:
-    from stsmc.pipeline.studies.verification import VerificationError, changes_beyond_stamps
+    from stsmc.pipeline.studies.verification.against_head import changes_beyond_stamps
+    from stsmc.pipeline.studies.verification.compare import VerificationError
 
     root = results.resolve()
     repo = next((p for p in (root, *root.parents) if (p / ".git").exists()), None)
@@ -103,7 +104,7 @@ def register(app: typer.Typer) -> None:
         beyond them."""
         from stsmc.pipeline.analysis.regression import load_tolerances
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
-        from stsmc.pipeline.studies.verification import verify_studies
+        from stsmc.pipeline.studies.verification.run import verify_studies
 
         if against_head:
             _against_head(results)
@@ -195,7 +196,7 @@ def register_drake_check(app: typer.Typer) -> None:
         line naming the metric and the unit, if the check fails (nothing is written)."""
         from stsmc.pipeline.studies.engine import StudyError, progress_bar
         from stsmc.pipeline.studies.recheck import recheck
-        from stsmc.pipeline.studies.verification import STUDIES
+        from stsmc.pipeline.studies.verification.units import STUDIES
 
         check_workers_option(workers)
         unknown = [s for s in studies if s not in STUDIES]

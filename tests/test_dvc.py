@@ -17,7 +17,10 @@ import pytest
 import yaml
 
 from stsmc.pipeline.io.fingerprint import stale_fingerprints
-from stsmc.pipeline.studies.verification import MACHINE_OUTPUTS, changes_beyond_stamps
+from stsmc.pipeline.studies.verification.against_head import (
+    MACHINE_OUTPUTS,
+    changes_beyond_stamps,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent  # the venv's bin: dvc and stsmc

@@ -567,7 +567,7 @@ def verify_args(params: Path, results: Path, *extra: str) -> list[str]:
 def sampled_particles(results: Path, count: int) -> list[int]:
     import pandas as pd
 
-    from stsmc.pipeline.studies.verification import sample_indices
+    from stsmc.pipeline.studies.verification.units import sample_indices
 
     keys = sorted(int(k) for k in pd.read_parquet(results / "inference" / "runs.parquet")
                   ["scenario"].unique())

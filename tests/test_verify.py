@@ -21,7 +21,9 @@ from stsmc.pipeline.analysis.metrics import (
 )
 from stsmc.pipeline.analysis.regression import load_tolerances
 from stsmc.pipeline.config import load_params
-from stsmc.pipeline.studies import verification as verify
+from stsmc.pipeline.studies.verification.against_head import changes_beyond_stamps
+from stsmc.pipeline.studies.verification.compare import Unit, compare_documents, compare_rows
+from stsmc.pipeline.studies.verification.units import sample_indices, sweep_units
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "results"
@@ -54,19 +56,19 @@ def test_the_committed_studies_hold_with_this_code() -> None:
 
 
 @pytest.fixture(scope="module")
-def sweep_unit() -> verify.Unit:
+def sweep_unit() -> Unit:
     params = load_params(REPO / "params.yaml")
-    units, _ = verify.sweep_units(params, RESULTS / "sweep" / "runs.parquet", 1, seed=0)
+    units, _ = sweep_units(params, RESULTS / "sweep" / "runs.parquet", 1, seed=0)
     return units[0]
 
 
-def test_the_unit_as_committed_compares_bit_identical(sweep_unit: verify.Unit) -> None:
+def test_the_unit_as_committed_compares_bit_identical(sweep_unit: Unit) -> None:
     rows = sweep_unit.committed.to_dict("records")
-    compared, identical, differences = verify.compare_rows(sweep_unit, rows, TOLERANCES)
+    compared, identical, differences = compare_rows(sweep_unit, rows, TOLERANCES)
     assert compared > 1000 and identical == compared and differences == []
 
 
-def test_a_changed_law_is_caught(sweep_unit: verify.Unit, monkeypatch) -> None:
+def test_a_changed_law_is_caught(sweep_unit: Unit, monkeypatch) -> None:
     # HOSTSMC's law with its root gain 1 % larger (everything else as committed): the scenario
     # evaluated in this process must differ beyond tolerance in HOSTSMC's rows, and only there
     import stsmc.pipeline.control.design as design
@@ -80,7 +82,7 @@ def test_a_changed_law_is_caught(sweep_unit: verify.Unit, monkeypatch) -> None:
 
     monkeypatch.setattr(design, "resolve_gains", changed)
     fresh = sweep_unit.task.function(*sweep_unit.task.args)
-    _, _, differences = verify.compare_rows(sweep_unit, fresh, TOLERANCES)
+    _, _, differences = compare_rows(sweep_unit, fresh, TOLERANCES)
     beyond = [d for d in differences if d.beyond]
     assert beyond, "a 1 % larger HOSTSMC gain went unnoticed"
     # the gain is a column of every row of the scenario; the runs' metrics move in HOSTSMC's
@@ -91,18 +93,18 @@ def test_a_changed_law_is_caught(sweep_unit: verify.Unit, monkeypatch) -> None:
     assert "sweep scenario" in str(beyond[0])
 
 
-def test_a_missing_value_and_a_changed_string_are_differences(sweep_unit: verify.Unit) -> None:
+def test_a_missing_value_and_a_changed_string_are_differences(sweep_unit: Unit) -> None:
     rows = sweep_unit.committed.to_dict("records")
     rows[0] = {**rows[0], "status": "diverged", "git_revision": "0123456789ab"}
     del rows[1]["rms_error_m"]
-    _, _, differences = verify.compare_rows(sweep_unit, rows, TOLERANCES)
+    _, _, differences = compare_rows(sweep_unit, rows, TOLERANCES)
     # the revision is a stamp, never compared; the status and the missing metric are
     assert sorted(d.column for d in differences) == ["rms_error_m", "status"]
     assert all(d.beyond for d in differences)
 
 
 def test_a_switching_sensitive_metric_is_judged_only_on_the_same_trajectory(
-        sweep_unit: verify.Unit) -> None:
+        sweep_unit: Unit) -> None:
     # another CPU: the whole-run RMS differs in its last bits and the final error (one sample of
     # the chattering) by 60 % — reported as switching-sensitive, not a failure; the same final
     # error on a bit-identical trajectory is the code's doing — a failure
@@ -110,34 +112,34 @@ def test_a_switching_sensitive_metric_is_judged_only_on_the_same_trajectory(
     first = rows[0]
     other_cpu = [{**first, "rms_error_m": first["rms_error_m"] * (1 + 1e-13),
                   "final_error_m": first["final_error_m"] * 1.6}, *rows[1:]]
-    _, _, differences = verify.compare_rows(sweep_unit, other_cpu, TOLERANCES)
+    _, _, differences = compare_rows(sweep_unit, other_cpu, TOLERANCES)
     final = next(d for d in differences if d.column == "final_error_m")
     assert final.sensitive and not final.beyond
     assert not any(d.beyond for d in differences)
     same_trajectory = [{**first, "final_error_m": first["final_error_m"] * 1.6}, *rows[1:]]
-    _, _, differences = verify.compare_rows(sweep_unit, same_trajectory, TOLERANCES)
+    _, _, differences = compare_rows(sweep_unit, same_trajectory, TOLERANCES)
     assert [d.column for d in differences if d.beyond] == ["final_error_m"]
     # a whole-run metric beyond tolerance fails whatever the trajectory
     moved = [{**first, "rms_error_m": first["rms_error_m"] * 1.01}, *rows[1:]]
-    _, _, differences = verify.compare_rows(sweep_unit, moved, TOLERANCES)
+    _, _, differences = compare_rows(sweep_unit, moved, TOLERANCES)
     assert [d.column for d in differences if d.beyond] == ["rms_error_m"]
 
 
 def test_the_sample_is_seeded_and_distinct() -> None:
-    first = verify.sample_indices(0, "sweep", 5, 128)
-    assert first == verify.sample_indices(0, "sweep", 5, 128)
+    first = sample_indices(0, "sweep", 5, 128)
+    assert first == sample_indices(0, "sweep", 5, 128)
     assert len(set(first)) == 5 and all(0 <= i < 128 for i in first)
-    assert first != verify.sample_indices(1, "sweep", 5, 128)
-    assert verify.sample_indices(0, "sweep", 10, 3) == [0, 1, 2]
+    assert first != sample_indices(1, "sweep", 5, 128)
+    assert sample_indices(0, "sweep", 10, 3) == [0, 1, 2]
 
 
 def test_documents_compare_leaf_by_leaf_within_tolerance() -> None:
     committed = {"a": {"rms_error_m": 1.0, "k": 3}, "provenance": {"git_revision": "0123456789ab"}}
     close = {"a": {"rms_error_m": 1.0 + 1e-6, "k": 3}, "provenance": {"git_revision": "ba9876543210"}}
-    compared, identical, differences = verify.compare_documents("x", committed, close, TOLERANCES)
+    compared, identical, differences = compare_documents("x", committed, close, TOLERANCES)
     assert (compared, identical) == (2, 1) and not any(d.beyond for d in differences)
     moved = {"a": {"rms_error_m": 1.01, "k": 3}}
-    _, _, differences = verify.compare_documents("x", committed, moved, TOLERANCES)
+    _, _, differences = compare_documents("x", committed, moved, TOLERANCES)
     assert [d.row for d in differences if d.beyond] == ["a/rms_error_m"]
 
 
@@ -226,18 +228,18 @@ def test_changes_beyond_stamps(tmp_path: Path) -> None:
     git(repo, "init", "-q")
     git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "add", ".")
     git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "init")
-    assert verify.changes_beyond_stamps(repo) == []
+    assert changes_beyond_stamps(repo) == []
     # a new revision stamp and a log hashed on another CPU: nothing beyond the stamps
     metrics.write_text('{"git_revision": "ba9876543210+dirty", "rms_error_m": 0.0037217}\n')
     lock["stages"]["simulate@0"]["outs"][0].update(md5="cc", size=2)
     (repo / "dvc.lock").write_text(yaml.safe_dump(lock))
-    assert verify.changes_beyond_stamps(repo) == []
+    assert changes_beyond_stamps(repo) == []
     # a number, a report's hash and a new file: each is a change
     metrics.write_text('{"git_revision": "ba9876543210", "rms_error_m": 0.0037218}\n')
     lock["stages"]["report"]["outs"][0]["md5"] = "dd"
     (repo / "dvc.lock").write_text(yaml.safe_dump(lock))
     (repo / "results" / "new.csv").write_text("x\n")
-    assert verify.changes_beyond_stamps(repo) == ["dvc.lock", "results/metrics.json",
+    assert changes_beyond_stamps(repo) == ["dvc.lock", "results/metrics.json",
                                                   "results/new.csv (??)"]
 
 
@@ -270,11 +272,11 @@ def test_a_study_table_computed_again_is_compared_by_its_values(tmp_path: Path) 
     git(repo, "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "init")
     write("ba9876543210", "bbbbbbbbbbbbbbbb", math.nan)  # new stamps, the same values
     assert table.read_bytes() != git(repo, "show", "HEAD:results/runs.parquet")
-    assert verify.changes_beyond_stamps(repo) == []
+    assert changes_beyond_stamps(repo) == []
     write("ba9876543210", "bbbbbbbbbbbbbbbb", 0.0041)  # a NaN became a number
-    assert verify.changes_beyond_stamps(repo) == ["results/runs.parquet"]
+    assert changes_beyond_stamps(repo) == ["results/runs.parquet"]
     write("ba9876543210", "bbbbbbbbbbbbbbbb", math.nan, seed=2019)  # the study's parameters
-    assert verify.changes_beyond_stamps(repo) == ["results/runs.parquet"]
+    assert changes_beyond_stamps(repo) == ["results/runs.parquet"]
 
 
 def test_the_main_job_runs_what_dvc_simulates() -> None:

@@ -393,7 +393,7 @@ def compare_units(study: str, units: Sequence[CheckUnit], drake: Mapping[int, An
     for a switching-sensitive metric), and per metric over the sample by the tests."""
 
     from stsmc.pipeline.studies.values import plain_value
-    from stsmc.pipeline.studies.verification import Unit, compare_rows
+    from stsmc.pipeline.studies.verification.compare import Unit, compare_rows
 
     compared = identical = 0
     judged: list[Judged] = []

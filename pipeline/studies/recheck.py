@@ -25,7 +25,7 @@ from typing import Any
 
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
-from stsmc.pipeline.studies.verification import STUDIES, committed_paths
+from stsmc.pipeline.studies.verification.units import STUDIES, committed_paths
 
 TUNE_UNIT = re.compile(r"^(?:trial (?P<trial>-?\d+)|the rule design) of (?P<controller>\S+) on "
                        r"setup (?P<setup>.+) \((?P<condition>\w+)\)$")
@@ -79,7 +79,7 @@ def tune_units(params: Params, results: Path):
         evaluate_trial,
         read_trials,
     )
-    from stsmc.pipeline.studies.verification import trial_design
+    from stsmc.pipeline.studies.verification.units import trial_design
 
     path = committed_paths(results)["tune"]
     frame, metadata = read_trials(path)
