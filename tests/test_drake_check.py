@@ -1,5 +1,5 @@
 """The studies' engines (`pipeline/sim/engines.py`) and the Drake check of a study on the compiled
-twin (`pipeline/studies/drake_check.py`): the sample's size and seeding, the comparison rule,
+twin (`pipeline/studies/drake_check/`): the sample's size and seeding, the comparison rule,
 the trajectory and claim summaries on hand-built cases, and end to end through `stsmc sweep`,
 `stsmc tune` and `stsmc calibrate` (the check in each table's provenance, a check beyond
 tolerance one line and exit 1 naming the unit, bad engine options one line and exit 2)."""
@@ -17,6 +17,14 @@ import yaml
 from stsmc.pipeline.config import ParamsError
 from stsmc.pipeline.sim.engines import ENGINES, check_engine
 from stsmc.pipeline.studies import drake_check as check
+from stsmc.pipeline.studies.drake_check.claims import claim_margin
+from stsmc.pipeline.studies.drake_check.sampling import KEY_OFFSET
+from stsmc.pipeline.studies.drake_check.statistics import TEST_ALPHA, floor_summary, metric_tests
+from stsmc.pipeline.studies.drake_check.trajectories import (
+    TWIN_PRIME_RUNS,
+    trajectory_agreement,
+    trajectory_summary,
+)
 from stsmc.pipeline.studies.engine import Task
 from tests.conftest import stsmc
 
@@ -51,7 +59,7 @@ def test_the_sample_is_a_function_of_seed_study_and_size_alone() -> None:
 def test_a_drake_task_is_the_same_call_on_drake_under_its_own_key() -> None:
     task = Task(7, print, ("data", "source", 7, {}, None, "compiled"))
     on_drake = check.drake_task(task, 5)
-    assert on_drake.key == check.KEY_OFFSET + 7 and on_drake.function is print
+    assert on_drake.key == KEY_OFFSET + 7 and on_drake.function is print
     # the engine "drake", and the next argument, against_twin, True (appended when absent)
     assert on_drake.args == ("data", "source", 7, {}, None, "drake", True)
     longer = check.drake_task(Task(7, print, ("a", "compiled", False, None)), 1)
@@ -63,7 +71,7 @@ def test_a_drake_task_is_the_same_call_on_drake_under_its_own_key() -> None:
     proposal = 9 * KEY_STRIDE + 3
     apart = check.drake_task(Task(proposal, print, task.args), 5, DRAKE_CHECK_OFFSET)
     assert apart.key == DRAKE_CHECK_OFFSET + proposal
-    assert apart.key > VERSUS_OFFSET + proposal and check.KEY_OFFSET + 3 == KEY_STRIDE + 3
+    assert apart.key > VERSUS_OFFSET + proposal and KEY_OFFSET + 3 == KEY_STRIDE + 3
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -91,15 +99,15 @@ def test_trajectories_agree_up_to_the_first_sign_difference_of_s() -> None:
                      [[1, 1], [1, -1], [1, -1], [-1, -1], [-1, -1]])
     candidate = _log([[0.0, 0.0], [0.1, 0.1 + 1e-12], [0.2 - 2e-12, 0.2], [1.3, 0.3], [0.4, 0.4]],
                      [[1, 1], [1, -1], [1, -1], [1, -1], [-1, -1]])
-    gap, first = check.trajectory_agreement(reference, candidate)
+    gap, first = trajectory_agreement(reference, candidate)
     assert first == pytest.approx(0.003, abs=1e-15)  # exact sample time
     assert gap == pytest.approx(2e-12, rel=1e-3)  # 0.2 − 2e-12 in binary: ~1e-17 off
-    same_gap, none = check.trajectory_agreement(reference, reference)
+    same_gap, none = trajectory_agreement(reference, reference)
     assert same_gap == 0.0 and none == math.inf
 
 
 def _unit(rows):
-    return check.CheckUnit("scenario 4", Task(check.KEY_OFFSET + 4, print, ()), pd.DataFrame(rows),
+    return check.CheckUnit("scenario 4", Task(KEY_OFFSET + 4, print, ()), pd.DataFrame(rows),
                            ("controller", "condition"))
 
 
@@ -187,7 +195,7 @@ def test_a_run_that_left_the_twins_trajectory_is_judged_against_the_chaos_floor(
     assert result.failure is None and result.floor["beyond_the_floor"] == 1
     assert result.floor["fisher_p"] == pytest.approx(1 / 3, rel=1e-9)  # [[1, 0], [0, 2]]
     # in ten runs of ten scenarios, against 0 of 20 twin′ left out: p = 1/C(30, 10) ≈ 3e-8
-    units = [check.CheckUnit(f"scenario {i}", Task(check.KEY_OFFSET + i, print, ()),
+    units = [check.CheckUnit(f"scenario {i}", Task(KEY_OFFSET + i, print, ()),
                              pd.DataFrame([ROW]), ("controller", "condition")) for i in range(10)]
     drake = {u.task.key: [{**moved, "twin_separation_s": 4.2, check.TWIN_PRIME_COLUMN: narrow}]
              for u in units}
@@ -206,10 +214,10 @@ def test_the_tests_over_the_sample_reject_a_shifted_engine_and_keep_a_fair_one()
     twin = rng.normal(1.0, 0.1, 40)
     fair = {"rms_error_m": [(f"scenario {i}", t + rng.normal(0, 1e-3), t, t + rng.normal(0, 1e-3))
                             for i, t in enumerate(twin)]}
-    summary, rejected = check.metric_tests(fair)
+    summary, rejected = metric_tests(fair)
     assert not rejected and summary["tests"] == 2 and summary["smallest_p_holm"] > 0.01
     shifted = {"rms_error_m": [(n, d + 3e-3, t, p) for n, d, t, p in fair["rms_error_m"]]}
-    summary, rejected = check.metric_tests(shifted)
+    summary, rejected = metric_tests(shifted)
     assert {r["test"] for r in rejected} == {"Mann–Whitney U", "Wilcoxon signed-rank W"}
     result = check.DrakeCheck("sweep", ("scenario 0",), 1, 0, None, 0, (), rejected=rejected)
     message = str(result.failure)
@@ -230,18 +238,18 @@ def test_drake_leaving_the_twin_more_often_than_the_floor_fails_the_study() -> N
                  "twin_position_difference_rad": 1e-12, "twin_first_sign_difference_s": math.inf,
                  "twin_separation_s": t} for t in separations]
 
-    summary = check.trajectory_summary(rows([0.5, 1.0, 2.0, 3.0, math.inf]))
+    summary = trajectory_summary(rows([0.5, 1.0, 2.0, 3.0, math.inf]))
     assert summary["runs"] == 5 and summary["following"] == 1 and summary["separated"] == 4
     assert summary["separated_without_a_sign_difference"] == 4
     assert summary["earliest_separation_s"] == 0.5 and summary["median_separation_s"] == 1.5
     assert summary["largest_in"] == "3 esmc uncertain"
-    apart = check.floor_summary([(1.0, [math.inf] * 6)] * 8 + [(math.inf, [math.inf] * 6)] * 2)
+    apart = floor_summary([(1.0, [math.inf] * 6)] * 8 + [(math.inf, [math.inf] * 6)] * 2)
     assert apart["separated_drake"] == 8 and apart["separated_twin_prime_1"] == 0
     assert apart["mcnemar_exact_p"] == pytest.approx(0.5 ** 8, rel=1e-12)
     passed = check.DrakeCheck("sweep", ("scenario 3",), 10, 10, None, 0, ())
     message = str(dataclasses.replace(passed, floor=apart).failure)
     assert "Drake in 8 of 10 runs, twin′₁ in 0 (McNemar's exact test" in message
-    fair = check.floor_summary([(1.0, [2.0] * 6)] * 5 + [(math.inf, [math.inf] * 6)] * 5)
+    fair = floor_summary([(1.0, [2.0] * 6)] * 5 + [(math.inf, [math.inf] * 6)] * 5)
     assert fair["mcnemar_exact_p"] == 1.0 and fair["runs_floor_separates_no_later_than_drake"] == 0
     assert dataclasses.replace(passed, floor=fair).failure is None
 
@@ -262,7 +270,7 @@ def test_the_margin_of_a_ranking_is_its_closest_neighbours_log_ratio() -> None:
     metrics = {"hostsmc": {"certain": {"rms_error_m": 1.0}},
                "esmc": {"certain": {"rms_error_m": 2.0}},
                "tsmc": {"certain": {"rms_error_m": 8.0}}}
-    assert check.claim_margin(claim, metrics, {}) == pytest.approx(math.log(2.0), rel=1e-12)
+    assert claim_margin(claim, metrics, {}) == pytest.approx(math.log(2.0), rel=1e-12)
 
 
 def test_the_margin_of_insensitivity_is_its_distance_to_the_threshold() -> None:
@@ -270,7 +278,7 @@ def test_the_margin_of_insensitivity_is_its_distance_to_the_threshold() -> None:
 
     claim = HOSTSMC_INSENSITIVITY.on_metric("rms_error_m")
     metrics = {"hostsmc": {"certain": {"rms_error_m": 1.0}, "uncertain": {"rms_error_m": 1.03}}}
-    assert check.claim_margin(claim, metrics, {}) == pytest.approx(2.0, rel=1e-9)  # |3 − 5| %
+    assert claim_margin(claim, metrics, {}) == pytest.approx(2.0, rel=1e-9)  # |3 − 5| %
 
 
 # --------------------------------------------------------------------------------- end to end
@@ -380,9 +388,9 @@ def test_the_committed_sweep_holds_on_drake_over_a_sample_that_covers_the_space(
     assert trajectories["following"] + trajectories["separated"] == trajectories["runs"]
     assert drake["runs_separated"] == trajectories["separated"] and drake["judged_against_the_floor"] > 0
     assert drake["floor"]["runs"] == len(sample)
-    assert drake["floor"]["mcnemar_exact_p"] >= check.TEST_ALPHA
+    assert drake["floor"]["mcnemar_exact_p"] >= TEST_ALPHA
     assert drake["tests"]["tests"] > 0 and drake["tests"]["rejected"] == 0
-    assert drake["claims"]["fisher_p"] >= check.TEST_ALPHA
+    assert drake["claims"]["fisher_p"] >= TEST_ALPHA
     assert drake["largest_difference"]["unit"].startswith("scenario ")
     for flip in drake["claims"]["flipped_scenarios"]:
         assert flip["scenario"] in scenarios and {"margin_compiled", "margin_drake"} <= set(flip)
@@ -572,10 +580,10 @@ def test_every_committed_study_records_its_check_the_same_way(study, table) -> N
     assert record["largest_difference"]["unit"] and record["trajectories"]["largest_in"]
     largest = record["largest_difference"]
     assert largest["share_of_allowed"] <= 1.0 or largest["basis"] == "floor"
-    assert record["floor"]["mcnemar_exact_p"] >= check.TEST_ALPHA
-    assert record["floor"]["fisher_p"] >= check.TEST_ALPHA  # beyond the floor no more than twin′
+    assert record["floor"]["mcnemar_exact_p"] >= TEST_ALPHA
+    assert record["floor"]["fisher_p"] >= TEST_ALPHA  # beyond the floor no more than twin′
     assert record["tests"]["rejected"] == 0
-    assert record["rule"]["twin_prime_runs"] == check.TWIN_PRIME_RUNS
+    assert record["rule"]["twin_prime_runs"] == TWIN_PRIME_RUNS
     assert "switching_sensitive_reported" not in record
     if study == "calibration":  # calibration.json carries the same record
         summary = json.loads((REPO / "results" / "calibration" / "calibration.json").read_text())

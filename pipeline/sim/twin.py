@@ -151,7 +151,7 @@ def simulate_run_twin(
     `simulate_run` does (`TrueUncertainty`, from the logged samples).
 
     `perturbation` ε ≠ 0 makes it a twin′ run (a Drake check's chaos floor,
-    `studies/drake_check.py`): after every RK3 step each state component x_i becomes
+    `studies/drake_check/`): after every RK3 step each state component x_i becomes
     x_i + x_i·ε·u_i, u_i in [−1, 1) drawn from (`perturbation_seed`, the step, i) by a
     counter-based generator (`twin_kernels.perturb_state`); ε = 2⁻⁵² is a change of about one ulp.
     ε = 0 (the default) runs bit for bit as without it.

@@ -1,6 +1,6 @@
 """`stsmc drake-check`: a committed study's Drake check made again, without the study.
 
-A study on the twin records its Drake check in its tables' metadata (`drake_check.py`). When
+A study on the twin records its Drake check in its tables' metadata (`drake_check/`). When
 the check's rule changes and the study's values do not, re-running the study (the tune: ≈ 20
 min) only to re-record its check is waste: this re-runs the units the committed record names
 (the same sample) on Drake beside the twin and its twin′ ensemble, compares them with the
