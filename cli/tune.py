@@ -61,7 +61,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Tune every controller's design on each setup with the same budget; write
         DIR/trials.parquet, DIR/claims.json and DIR/figures/."""
-        from stsmc.pipeline.studies.tune.analysis import write_tuned
+        from stsmc.pipeline.studies.tune.install import write_tuned
         from stsmc.pipeline.studies.tune.run import parse_setup, run_tune, setup_names
 
         check_count_options((trials, "--trials", "trials"))

@@ -198,7 +198,8 @@ def test_tuned_claims_are_tested_as_worded_at_the_matched_trials() -> None:
     certain re-runs are worse (RMS 100), so (a) fails as worded and (b) fails, though the
     uncertain condition alone would rank it first; "default" is chosen, not sampled: a point,
     outside k/n."""
-    from stsmc.pipeline.studies.tune.analysis import PERCENTILES, analyse, sampled_setups
+    from stsmc.pipeline.studies.tune.analysis import analyse, sampled_setups
+    from stsmc.pipeline.studies.tune.decisions import PERCENTILES
 
     frame = hand_made({"0": {}, "1": {"hostsmc": {"certain_rms": 100.0}},
                        "default": {"hostsmc": {"certain_rms": 100.0}}})
@@ -221,12 +222,13 @@ def test_a_controller_with_no_trial_within_the_budget_is_counted_apart() -> None
     """TSMC's trials all chatter more (τ TV 1 100 … 1 400) than the others' (100 … 400): below
     its τ TV it reaches no trial, and the setup is unreached — never a TSMC at +∞ that ranks
     last; at the top budgets (above 1 100) every controller reaches one."""
-    from stsmc.pipeline.studies.tune.analysis import PERCENTILES, _searches, analyse, pool_budgets
+    from stsmc.pipeline.studies.tune.analysis import analyse
+    from stsmc.pipeline.studies.tune.decisions import PERCENTILES, pool_budgets, setup_searches
 
     frame = hand_made({"0": {"tsmc": {"tv_offset": 1000.0}}})
     analysis = analyse(frame, {"setups": ["0"], "trials": 4, "duration_s": 1.0})
     a = analysis.claims["tuned/paper/error_ranking"]
-    budgets = pool_budgets(_searches(frame, ["tsmc", "esmc", "hostsmc"]), a.claim)
+    budgets = pool_budgets(setup_searches(frame, ["tsmc", "esmc", "hostsmc"]), a.claim)
     # np.percentile of the 12 pooled τ TVs (100 … 400 twice, 1 100 … 1 400), linear
     expected = [p for p, b in zip(PERCENTILES, budgets) if b < 1100.0]
     assert expected and [b.percentile for b in a.curve if b.unreached == 1] == expected
@@ -264,7 +266,8 @@ def test_tuned_claims_against_a_baseline_in_both_directions() -> None:
 def test_the_verdict_over_the_budgets(shares, kind) -> None:
     from stsmc.pipeline.analysis.definitions import claim_named
     from stsmc.pipeline.studies.sweep.claims import share_of
-    from stsmc.pipeline.studies.tune.analysis import PERCENTILES, BudgetPoint, curve_verdict
+    from stsmc.pipeline.studies.tune.analysis import BudgetPoint, curve_verdict
+    from stsmc.pipeline.studies.tune.decisions import PERCENTILES
 
     curve = [BudgetPoint(p, share_of({i: i < k for i in range(n)}, {}), 0, {}, 100.0 * p,
                          None) for p, (k, n) in zip(PERCENTILES, shares)]
@@ -347,7 +350,8 @@ def test_convergence_in_trials_counts_a_shorter_searchs_point_without_a_certain_
     16–19 (the full search's front, here) were re-run certain. With the first 16 trials the
     matched trial is trial 15, which has no certain re-run: the setup is not usable for a claim
     in both conditions (counted), while with all 20 it is decided."""
-    from stsmc.pipeline.studies.tune.analysis import analyse, claims_document
+    from stsmc.pipeline.studies.tune.analysis import analyse
+    from stsmc.pipeline.studies.tune.install import claims_document
 
     rows = []
     for c, scale in (("tsmc", 3.0), ("esmc", 2.0), ("hostsmc", 1.0)):

@@ -464,7 +464,7 @@ def evidence_rows(results: Path, verdicts: Sequence[Verdict], versus: Sequence[V
 
 def verdict_table_markdown(rows: Sequence[Evidence], figure: str | None) -> list[str]:
     """The table (and the forest plot under it) as report.md's first section."""
-    from stsmc.pipeline.studies.tune.analysis import POOL_RULE
+    from stsmc.pipeline.studies.tune.decisions import POOL_RULE
 
     header = ["claim", "single run (default)", *(STUDY_TITLES[s] for s in STUDIES), "verdict"]
     lines = ["## Every claim across all the evidence", "",

@@ -70,7 +70,7 @@ def _sweep_lines(sweep: Any, link: str) -> list[str]:
 
 
 def _tuned_lines(tuned: Any, link: str) -> list[str]:
-    from stsmc.pipeline.studies.tune.analysis import cell_text, versus_texts
+    from stsmc.pipeline.studies.tune.markdown import cell_text, versus_texts
 
     texts = versus_texts(tuned.controllers)
     if not texts:

@@ -154,7 +154,7 @@ def write_report(
             section = sweep_section_markdown(sweep, metrics, unavailable, link_prefix=SWEEP_LINK)
         tuned_section = None
         if tuned is not None:
-            from stsmc.pipeline.studies.tune.analysis import tuned_section_markdown
+            from stsmc.pipeline.studies.tune.markdown import tuned_section_markdown
 
             tuned_section = tuned_section_markdown(tuned, TUNE_LINK).splitlines()
         calibration_section = None

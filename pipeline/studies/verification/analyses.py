@@ -43,7 +43,7 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
         write_calibration,
     )
     from stsmc.pipeline.studies.calibrate.run import RUNS_FILE, TRIALS_FILE
-    from stsmc.pipeline.studies.tune.analysis import write_tuned
+    from stsmc.pipeline.studies.tune.install import write_tuned
 
     paths = committed_paths(results)
     reports = []
