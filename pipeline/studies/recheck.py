@@ -1,6 +1,6 @@
 """`stsmc drake-check`: a committed study's Drake check made again, without the study.
 
-A study on the twin records its Drake check in its tables' metadata (`drake_check.py`). When
+A study on the twin records its Drake check in its tables' metadata (`drake_check/`). When
 the check's rule changes and the study's values do not, re-running the study (the tune: ≈ 20
 min) only to re-record its check is waste: this re-runs the units the committed record names
 (the same sample) on Drake beside the twin and its twin′ ensemble, compares them with the
@@ -25,7 +25,7 @@ from typing import Any
 
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
-from stsmc.pipeline.studies.verification import STUDIES, committed_paths
+from stsmc.pipeline.studies.verification.units import STUDIES, committed_paths
 
 TUNE_UNIT = re.compile(r"^(?:trial (?P<trial>-?\d+)|the rule design) of (?P<controller>\S+) on "
                        r"setup (?P<setup>.+) \((?P<condition>\w+)\)$")
@@ -79,7 +79,7 @@ def tune_units(params: Params, results: Path):
         evaluate_trial,
         read_trials,
     )
-    from stsmc.pipeline.studies.verification import trial_design
+    from stsmc.pipeline.studies.verification.units import trial_design
 
     path = committed_paths(results)["tune"]
     frame, metadata = read_trials(path)

@@ -37,6 +37,7 @@ from stsmc.pipeline.studies.calibrate.run import (
     study_params,
 )
 from stsmc.pipeline.studies.engine import StudyError
+from stsmc.pipeline.studies.values import plain_value
 
 SETS = {
     "near_paper": "every evaluated setup within the stated distance of Tables 1–2",
@@ -257,7 +258,7 @@ def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any]
         },
         "sweep_best": ({"scenario": warm[0]["scenario"], "distance": warm[0]["sweep_distance"]}
                        if warm else None),
-        "drake_check": metadata.get("drake_check"),  # as the tables record it (drake_check.py)
+        "drake_check": metadata.get("drake_check"),  # as the tables record it (studies/drake_check/)
         "trials_used": int(len(search)),
         "finished_setups": int(np.isfinite(search["distance"]).sum()),
         "best_so_far": [_number(v) for v in np.minimum.accumulate(search["distance"].to_numpy())],
@@ -287,10 +288,6 @@ def error_shape(cells: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
             runs[f"{controller}/{condition}"] = {"paper": published, "ours": ours}
             gaps.append(math.log(ours / published) / 2.0)
     return {"rms_over_average": runs, "distance_floor": float(np.sqrt(np.mean(np.square(gaps))))}
-
-
-def plain_value(value: Any) -> Any:
-    return value.item() if isinstance(value, np.generic) else value
 
 
 # --------------------------------------------------------------------------------- writing

@@ -58,7 +58,7 @@ def rerun_and_check(stored: Mapping[tuple[str, str, str], float], best: Params, 
 
     - The study's engine must give the stored cells to REPRODUCE_RTOL: the same runs.
     - On the twin, Drake judges by the Drake check's rule (method §12): a run whose q stays within
-      `drake_check.TRAJECTORY_ATOL` of the twin's must give its cells to REPRODUCE_RTOL; a run
+      `drake_check.trajectories.TRAJECTORY_ATOL` of the twin's must give its cells to REPRODUCE_RTOL; a run
       that leaves the twin's trajectory (a switching decision taken the other way) agrees only
       statistically, so its cells are reported beside the stored ones, not judged."""
     from stsmc.pipeline.studies.drake_check import separation_time

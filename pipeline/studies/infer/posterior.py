@@ -27,7 +27,6 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import Params
-from stsmc.pipeline.studies.calibrate.analysis import plain_value
 from stsmc.pipeline.studies.calibrate.run import COORDINATE_PREFIX, DIRECTIONS
 from stsmc.pipeline.studies.engine import StudyError
 from stsmc.pipeline.studies.infer.run import RUNS_PER_SETUP
@@ -37,6 +36,7 @@ from stsmc.pipeline.studies.infer.weighted import (
     ks_distance,
     weighted_quantiles,
 )
+from stsmc.pipeline.studies.values import plain_value
 
 MARGINAL_BINS = 10  # bins of a numeric factor's marginal, equal in the unit cube (prior: 1/10 each)
 SIGNS = ("−", "+")  # the initial error's direction on a joint: coordinate < ½, ≥ ½

@@ -63,7 +63,7 @@ VERSUS_STREAM = 29  # SeedSequence((infer.seed, VERSUS_STREAM), spawn_key=(key,)
 # baseline design factors
 VERSUS_OFFSET = 10**15  # task key of the baselines' runs on particle `key`: VERSUS_OFFSET + key
 # task key of a Drake check's run of particle `key`: DRAKE_CHECK_OFFSET + key (the proposals' keys
-# t·KEY_STRIDE + j pass drake_check.KEY_OFFSET from the second generation on)
+# t·KEY_STRIDE + j pass drake_check.sampling.KEY_OFFSET from the second generation on)
 DRAKE_CHECK_OFFSET = 2 * 10**15
 STOPPING_KEYS = ("max_generations", "budget_runs", "minimum_epsilon", "epsilon_drop")  # not in
 # the identity: `--resume` with a larger budget or more generations goes on from the history
