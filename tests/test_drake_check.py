@@ -503,7 +503,7 @@ def test_drake_check_makes_a_committed_check_again_its_values_untouched(write_pa
     import pyarrow.parquet as pq
 
     from stsmc.pipeline.sim.twin import WRONG_FRICTION_ENV
-    from stsmc.pipeline.studies.recheck import rewrite_metadata
+    from stsmc.pipeline.studies.drake_check.recheck import rewrite_metadata
     from stsmc.pipeline.studies.sweep.run import read_sweep_metadata
 
     params = _tiny(write_params, **{"sweep.scenarios": 2})

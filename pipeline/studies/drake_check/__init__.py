@@ -17,7 +17,7 @@ the study in one line naming the metric, the unit and the value or statistic
 
 The sample is a function of (the study's check seed, the study, the unit count) alone, and its
 result goes into the study's provenance (`DrakeCheck.provenance`): a study's table is
-byte-identical for any number of workers, in one go or resumed. `recheck.py` makes a committed
+byte-identical for any number of workers, in one go or resumed. `recheck` makes a committed
 study's check again without the study.
 
 The package: `sampling` (which units, their Drake tasks, the default tolerances),
@@ -25,8 +25,9 @@ The package: `sampling` (which units, their Drake tasks, the default tolerances)
 value by its tolerance or against the chaos floor), `statistics` (the tests over the sample:
 Mann–Whitney, Wilcoxon, Holm; the floor's Fisher and McNemar tests), `record` (`DrakeCheck`: the
 failure line, the provenance record, the summary), `compare` (`compare_units`: the check made)
-and `claims` (a sweep's claims decided on both engines and on twin′). What the studies call is
-imported here.
+`claims` (a sweep's claims decided on both engines and on twin′) and `recheck` (`stsmc
+drake-check STUDY`: it imports the studies, so it is not imported here). What the studies call
+is imported here.
 """
 
 from stsmc.pipeline.studies.drake_check.claims import claim_flips, twin_prime_frame_rows
