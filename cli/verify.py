@@ -192,10 +192,10 @@ def register_drake_check(app: typer.Typer) -> None:
     ) -> None:
         """Make a committed study's Drake check again on the units its record names (Drake,
         the twin and its twin′ ensemble) and write the new record into the study's tables'
-        metadata, their values as they were (`pipeline/studies/drake_check/recheck.py`). Exit 1, in one
-        line naming the metric and the unit, if the check fails (nothing is written)."""
-        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        metadata, their values as they were (`pipeline/studies/drake_check/recheck.py`). Exit 1,
+        in one line naming the metric and the unit, if the check fails (nothing is written)."""
         from stsmc.pipeline.studies.drake_check.recheck import recheck
+        from stsmc.pipeline.studies.engine import StudyError, progress_bar
         from stsmc.pipeline.studies.verification.units import STUDIES
 
         check_workers_option(workers)
