@@ -17,12 +17,12 @@ RunsOption = Annotated[Path, typer.Option(
 def load_sweep_analysis(params_path: Path, runs_path: Path):
     """The sweep's SweepAnalysis; a table that is missing, broken, lacks columns or was made
     with other parameters is one line and exit 1 (a bad parameter file: exit 2)."""
-    from stsmc.pipeline.studies.sweep.claims import (
+    from stsmc.pipeline.studies.sweep.factors import analyse_sweep
+    from stsmc.pipeline.studies.sweep.table import (
         SweepTableError,
         check_made_with,
         read_sweep_table,
     )
-    from stsmc.pipeline.studies.sweep.factors import analyse_sweep
 
     params = load_params(params_path)
     try:

@@ -39,7 +39,7 @@ def committed_study(path: Path, check, section: str) -> Path | None:
     report.md keeps its `section`; a file of other parameters is left out with a note, not an
     error (no study is re-run here); None when there is no file."""
     from stsmc.pipeline.config import ParamsError
-    from stsmc.pipeline.studies.sweep.claims import SweepTableError
+    from stsmc.pipeline.studies.sweep.table import SweepTableError
 
     if not path.is_file():
         return None
@@ -59,7 +59,7 @@ def committed_studies(params_path: Path, out_dir: Path) -> dict[str, Path | None
     these parameters, as `build_report`'s keywords."""
     from stsmc.cli.report import load_calibration, load_inference, load_tuned_analysis
     from stsmc.pipeline.config import load_params
-    from stsmc.pipeline.studies.sweep.claims import check_made_with, read_sweep_table
+    from stsmc.pipeline.studies.sweep.table import check_made_with, read_sweep_table
 
     def check_sweep(runs: Path) -> None:
         check_made_with(read_sweep_table(runs), load_params(params_path))

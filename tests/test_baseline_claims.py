@@ -9,12 +9,12 @@ import pytest
 from stsmc.pipeline.analysis.claims import versus_verdicts
 from stsmc.pipeline.report.baselines import baselines_section_markdown
 from stsmc.pipeline.studies.sweep.claims import (
-    ScenarioRuns,
     added_controllers,
     claim_catalogue,
     decide_over_sweep,
     versus_claims,
 )
+from stsmc.pipeline.studies.sweep.table import ScenarioRuns
 
 METRICS = ("rms_error_m", "average_error_m", "torque_total_variation_nm_per_s",
            "torque_hf_power_share")

@@ -83,7 +83,8 @@ def test_tiny_calibration_writes_every_setup_and_its_summary(study) -> None:
     # six paired runs per setup, in the sweep's columns, keyed by the trial number
     assert len(runs) == 6 * len(trials) and not runs.duplicated(["scenario", "controller",
                                                                   "condition"]).any()
-    from stsmc.pipeline.studies.sweep.claims import paper_distances, read_sweep_table, scenario_runs
+    from stsmc.pipeline.studies.sweep.paper_distance import paper_distances
+    from stsmc.pipeline.studies.sweep.table import read_sweep_table, scenario_runs
 
     nearest = paper_distances(scenario_runs(read_sweep_table(SWEEP)))[:2]
     assert metadata["warm_start"] == [{"scenario": d.scenario, "sweep_distance": d.distance}

@@ -14,15 +14,7 @@ import pytest
 from stsmc.pipeline.analysis import paper
 from stsmc.pipeline.analysis.metrics import metrics_json_text
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
-from stsmc.pipeline.studies.sweep.claims import (
-    CLAIM_METRICS,
-    PAIRS,
-    SweepTableError,
-    clopper_pearson,
-    median_interval,
-    share_of,
-    sweep_table,
-)
+from stsmc.pipeline.studies.sweep.claims import PAIRS, clopper_pearson, share_of
 from stsmc.pipeline.studies.sweep.factors import (
     DUMMY_FACTOR,
     analyse_sweep,
@@ -38,6 +30,8 @@ from stsmc.pipeline.studies.sweep.figures import (
     write_sweep_figures,
 )
 from stsmc.pipeline.studies.sweep.markdown import sweep_section_markdown, sweep_verdict
+from stsmc.pipeline.studies.sweep.ratios import median_interval
+from stsmc.pipeline.studies.sweep.table import CLAIM_METRICS, SweepTableError, sweep_table
 from stsmc.pipeline.studies.sweep.tables import claims_document
 
 SEED = 7

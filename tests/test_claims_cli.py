@@ -13,9 +13,9 @@ import pytest
 
 from stsmc.pipeline.analysis.metrics import metrics_json_text
 from stsmc.pipeline.config import load_params
-from stsmc.pipeline.studies.sweep.claims import read_sweep_table
 from stsmc.pipeline.studies.sweep.factors import analyse_sweep
 from stsmc.pipeline.studies.sweep.run import PARQUET_METADATA_KEY
+from stsmc.pipeline.studies.sweep.table import read_sweep_table
 from stsmc.pipeline.studies.sweep.tables import claims_document
 
 TINY_SCENARIOS = 2

@@ -26,7 +26,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 def test_the_partial_sums_bound_the_distance_on_committed_setups() -> None:
     """Every prefix of RUN_ORDER's runs of the calibration's 300 setups: the partial distance
-    √(partial/12) is at most the setup's distance (`claims.paper_distance`), and all six give it
+    √(partial/12) is at most the setup's distance (`sweep.paper_distance`), and all six give it
     to round-off (1e-12 relative: the same 12 terms summed in another order)."""
     from stsmc.pipeline.studies.calibrate.run import evaluated
     from stsmc.pipeline.studies.infer.early import RUN_ORDER, EarlyRejection

@@ -111,8 +111,8 @@ def test_sweep_check_names_a_claim_whose_count_moved(tmp_path: Path) -> None:
 def test_committed_claims_match_the_committed_sweep_table() -> None:
     from stsmc.pipeline.analysis.metrics import metrics_json_text
     from stsmc.pipeline.config import load_params
-    from stsmc.pipeline.studies.sweep.claims import read_sweep_table
     from stsmc.pipeline.studies.sweep.factors import analyse_sweep
+    from stsmc.pipeline.studies.sweep.table import read_sweep_table
     from stsmc.pipeline.studies.sweep.tables import claims_document
 
     t0 = load_params(REPO / "params.yaml").report.steady_state_from_s

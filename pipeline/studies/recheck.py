@@ -38,13 +38,13 @@ def _json_rows(value: Any) -> list[dict[str, Any]]:
 
 def sweep_units(params: Params, results: Path):
     from stsmc.pipeline.studies import drake_check as check
-    from stsmc.pipeline.studies.sweep.claims import read_sweep_table
     from stsmc.pipeline.studies.sweep.run import (
         ENGINE_ARGUMENT,
         ID_COLUMNS,
         run_scenario,
         with_overrides,
     )
+    from stsmc.pipeline.studies.sweep.table import read_sweep_table
 
     path = committed_paths(results)["sweep"]
     table = read_sweep_table(path)
@@ -219,8 +219,8 @@ def recheck(params: Params, study: str, *, results: Path, workers: int = 1,
     drake = {u.task.key: _json_rows(done[u.task.key]) for u in units}
     result = check.compare_units(study, units, drake, tolerances, fresh_rows=fresh)
     if study == "sweep":
-        from stsmc.pipeline.studies.sweep.claims import read_sweep_table
         from stsmc.pipeline.studies.sweep.run import added_controllers, rows_frame
+        from stsmc.pipeline.studies.sweep.table import read_sweep_table
 
         factors = list(metadata["factors"])
         rows = [r for u in units for r in drake[u.task.key]]

@@ -108,8 +108,8 @@ def _given(row: Mapping[str, Any], name: str) -> bool:
 
 def _set_analysis(runs, metadata: Mapping[str, Any], trials: Sequence[int], path: Path,
                   steady_state_from_s: float):
-    from stsmc.pipeline.studies.sweep.claims import SweepTable
     from stsmc.pipeline.studies.sweep.factors import analyse_sweep
+    from stsmc.pipeline.studies.sweep.table import SweepTable
 
     if not trials:
         return None
@@ -219,7 +219,7 @@ def _number(value: float) -> float | None:
 
 def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any],
                      claims: Mapping[str, Any], params: Params) -> dict[str, Any]:
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
     from stsmc.pipeline.studies.sweep.tables import cell_name
 
     settings = metadata["calibrate"]
@@ -313,7 +313,7 @@ def write_calibration(out: Path, params: Params) -> dict[str, Any]:
     if not math.isfinite(row["distance"]):
         raise StudyError(f"{out / TRIALS_FILE}: no setup finished all six runs")
     best = best_params(study_params(params), row)
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     stored = {cell: float(row[cell_column(cell)]) for cell in PAPER_CELLS}
     again = rerun_and_check(stored, best, params.report, engine=metadata.get("engine", "drake"),

@@ -27,7 +27,7 @@ def rerun(best: Params, report, engine: str = "drake") -> dict[str, Any]:
     from stsmc.pipeline.analysis.metrics import run_metrics
     from stsmc.pipeline.control.design import resolve_gains
     from stsmc.pipeline.sim.engines import simulate
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     gains = resolve_gains(best)
     logs: dict[str, dict[str, Any]] = {}

@@ -6,7 +6,7 @@ and frequency, payload, link masses, friction, disturbance, Ts, measurement, tor
 the design factors (method §9) — plus the initial error's direction (its sign on each joint),
 which a sweep draws at random and a calibration searches. Its distance to the paper is method
 §10's: the RMS over the 12 cells of Tables 1–2 (RMS and average e_p, three controllers, two
-conditions) of ln(ours/paper), from the setup's six paired runs (`claims.paper_distance`, the
+conditions) of ln(ours/paper), from the setup's six paired runs (`sweep.paper_distance`, the
 sweep's own); a setup where any of the six did not finish is at +∞ (the one rule for unusable
 runs), told to the search and kept in the table.
 
@@ -162,7 +162,8 @@ def evaluated(trial: int, origin: str, coordinates: Mapping[str, float], rows: A
     """A trial's result (its rows, computed or kept) with its distance to the paper."""
     import pandas as pd
 
-    from stsmc.pipeline.studies.sweep.claims import SweepTable, paper_distance, scenario_runs
+    from stsmc.pipeline.studies.sweep.paper_distance import paper_distance
+    from stsmc.pipeline.studies.sweep.table import SweepTable, scenario_runs
 
     frame = rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(rows)
     frame = frame.reset_index(drop=True)
@@ -191,10 +192,10 @@ def warm_start_points(params: Params, runs_path: Path | None) -> list[WarmStart]
     """The sweep's `warm_start` setups nearest the paper, nearest first; the table must be a
     sweep of this scenario space (one line if not)."""
     from stsmc.pipeline.studies.scenarios import unit_points, varying_factors
-    from stsmc.pipeline.studies.sweep.claims import (
+    from stsmc.pipeline.studies.sweep.paper_distance import paper_distances
+    from stsmc.pipeline.studies.sweep.table import (
         SweepTableError,
         check_made_with,
-        paper_distances,
         read_sweep_table,
         scenario_runs,
     )
@@ -439,7 +440,7 @@ def trial_rows(params: Params, trials: Sequence[Evaluated]) -> list[dict[str, An
     """One row per evaluated setup: trial, origin, status, distance, the 12 cells, the factors,
     the direction and the coordinates."""
     from stsmc.pipeline.studies.scenarios import factor_names
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     names = factor_names(params.sweep.factors)
     rows = []

@@ -43,12 +43,8 @@ def claim_flips(compiled_frame: Any, drake_frame: Any, metadata: Mapping[str, An
 
     from scipy.stats import fisher_exact
 
-    from stsmc.pipeline.studies.sweep.claims import (
-        claim_catalogue,
-        decide_over_sweep,
-        scenario_runs,
-        sweep_table,
-    )
+    from stsmc.pipeline.studies.sweep.claims import claim_catalogue, decide_over_sweep
+    from stsmc.pipeline.studies.sweep.table import scenario_runs, sweep_table
 
     compiled = scenario_runs(sweep_table(compiled_frame, metadata, Path("compiled sample")))
     drake = scenario_runs(sweep_table(drake_frame, metadata, Path("drake sample")))

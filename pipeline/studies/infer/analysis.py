@@ -66,7 +66,7 @@ def stored_cells(row: Mapping[str, Any]) -> dict[tuple[str, str, str], float]:
     """A particle's 12 cells as the inference computed them (not the rerun's, whose last bits
     depend on the CPU)."""
     from stsmc.pipeline.studies.calibrate.run import cell_column
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     return {cell: float(row[cell_column(cell)]) for cell in PAPER_CELLS}
 
@@ -79,7 +79,7 @@ def summary_document(*, params: Params, metadata: Mapping[str, Any],
     from stsmc.pipeline.studies.calibrate.rerun import REPRODUCE_RTOL
     from stsmc.pipeline.studies.calibrate.run import cell_column
     from stsmc.pipeline.studies.infer.abc_smc import STOP_REASONS
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
     from stsmc.pipeline.studies.sweep.tables import cell_name
 
     settings = metadata["infer"]

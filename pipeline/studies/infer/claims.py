@@ -46,7 +46,7 @@ def fixed_by_tables(claim: Any) -> bool:
     — its metrics the tables' (whole-run RMS and average e_p) and its runs the paper's three in
     the two conditions — so that its P tends to the paper's own verdict as ε → 0 whatever the
     model (method §13): its P at a finite ε measures ε, not the claim."""
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     metrics = {metric for metric, _, _ in PAPER_CELLS}
     runs = {(controller, condition) for _, controller, condition in PAPER_CELLS}
@@ -55,12 +55,8 @@ def fixed_by_tables(claim: Any) -> bool:
 
 def claim_decisions(runs, keys: Sequence[int], versus: Sequence[str]) -> list[Any]:
     """Every claim of `claims.claim_catalogue(versus)` decided on each particle `keys`."""
-    from stsmc.pipeline.studies.sweep.claims import (
-        SweepTable,
-        claim_catalogue,
-        decide_over_sweep,
-        scenario_runs,
-    )
+    from stsmc.pipeline.studies.sweep.claims import claim_catalogue, decide_over_sweep
+    from stsmc.pipeline.studies.sweep.table import SweepTable, scenario_runs
 
     table = SweepTable(frame=runs[runs["scenario"].isin(list(keys))].reset_index(drop=True),
                        metadata={}, path=Path(RUNS_FILE))

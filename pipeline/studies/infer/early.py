@@ -1,7 +1,7 @@
 """Exact early rejection of a setup (method §13's cost): stop its runs once the distance to the
 paper's tables is certain to exceed ε_t.
 
-The distance is √(Σ of the 12 cells' ln(ours/paper)² / 12) (`claims.paper_distance`), so the
+The distance is √(Σ of the 12 cells' ln(ours/paper)² / 12) (`sweep.paper_distance`), so the
 sum over the cells of the runs finished so far is a lower bound of the whole sum, and a setup
 whose partial sum exceeds 12 ε_t² cannot be accepted: its remaining runs are skipped. Within a
 run (on the compiled twin), after k of its N samples, RMS e_p ≥ √(Σ_{i<k} e_i² / N) and the

@@ -73,7 +73,7 @@ def posterior_frame(history, runs, dimensions: Sequence[str], factors: Sequence[
 
     from stsmc.pipeline.interfaces import PAPER_CONTROLLER_NAMES
     from stsmc.pipeline.studies.calibrate.run import cell_column, evaluated
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     t = int(history.max_t)
     population = history.get_population(t)

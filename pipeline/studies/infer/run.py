@@ -13,7 +13,7 @@ the paper's three's.
 
 The discrepancy is the calibration's: a setup's six paired runs (`evaluate_setup`, the Dask
 task, which calls `calibrate.evaluate_setup`: the one place to thread an engine through) read
-by `calibrate.evaluated` — method §10's distance (`claims.paper_distance`), +∞ when one of the six
+by `calibrate.evaluated` — method §10's distance (`sweep.paper_distance`), +∞ when one of the six
 did not finish. Every setup shares the calibration's measurement-noise realisation (seeded by
 calibrate.seed: common random numbers), so a setup has the same distance in both studies.
 

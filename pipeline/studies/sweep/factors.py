@@ -45,18 +45,14 @@ import numpy as np
 
 from stsmc.pipeline.studies.sweep.claims import (
     ClaimResult,
-    PaperDistance,
-    Ratio,
-    SweepTable,
     added_controllers,
     claim_catalogue,
     clopper_pearson,
     decide_over_sweep,
-    paired_ratios,
-    paper_distances,
-    run_status_counts,
-    scenario_runs,
 )
+from stsmc.pipeline.studies.sweep.paper_distance import PaperDistance, paper_distances
+from stsmc.pipeline.studies.sweep.ratios import Ratio, paired_ratios
+from stsmc.pipeline.studies.sweep.table import SweepTable, run_status_counts, scenario_runs
 
 MIN_PER_SLICE = 16  # scenarios per slice of a numeric factor: a share to ≈ ±25 % (95 %)
 MAX_SLICES = 10  # SALib's default number of PAWN slices, reached at n ≥ 160

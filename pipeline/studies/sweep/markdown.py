@@ -9,15 +9,11 @@ from typing import Any
 
 from stsmc.pipeline.analysis.claims import OUTCOMES, UNUSABLE_RULE, decide_claim
 from stsmc.pipeline.report.common import RunKey, escape_cell, format_number, steady_state_start
-from stsmc.pipeline.studies.sweep.claims import (
-    PAPER_CLAIMS,
-    RUN_STATUSES,
-    WITHIN_FACTOR,
-    ClaimResult,
-    Share,
-)
+from stsmc.pipeline.studies.sweep.claims import PAPER_CLAIMS, ClaimResult, Share
 from stsmc.pipeline.studies.sweep.factors import SweepAnalysis
 from stsmc.pipeline.studies.sweep.figures import figure_name
+from stsmc.pipeline.studies.sweep.paper_distance import WITHIN_FACTOR
+from stsmc.pipeline.studies.sweep.table import RUN_STATUSES
 from stsmc.pipeline.studies.sweep.tables import (
     METHODS,
     nearest_table,

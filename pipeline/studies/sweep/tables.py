@@ -8,16 +8,7 @@ from typing import Any
 from stsmc.pipeline.analysis import paper
 from stsmc.pipeline.report.common import CONTROLLER_LABELS, MISSING, format_number
 from stsmc.pipeline.report.tables import Table
-from stsmc.pipeline.studies.sweep.claims import (
-    BOOTSTRAP_RESAMPLES,
-    EXCLUSION_REASONS,
-    PAPER_CELLS,
-    PAPER_CLAIMS,
-    WITHIN_FACTOR,
-    PaperDistance,
-    Share,
-    metric_label,
-)
+from stsmc.pipeline.studies.sweep.claims import EXCLUSION_REASONS, PAPER_CLAIMS, Share, metric_label
 from stsmc.pipeline.studies.sweep.factors import (
     DUMMY_FACTOR,
     DUMMY_STREAM,
@@ -25,6 +16,8 @@ from stsmc.pipeline.studies.sweep.factors import (
     SweepAnalysis,
     varying_factor_specs,
 )
+from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS, WITHIN_FACTOR, PaperDistance
+from stsmc.pipeline.studies.sweep.ratios import BOOTSTRAP_RESAMPLES
 
 NEAREST_COUNT = 5  # scenarios shown nearest the paper's tables
 EXCLUSION_LABELS = {"error": "error", "diverged": "diverged", "missing_run": "missing run",

@@ -43,12 +43,12 @@ def study_engine(metadata: Mapping[str, Any]) -> str:
 
 
 def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple[list[Unit], str]:
-    from stsmc.pipeline.studies.sweep.claims import (
+    from stsmc.pipeline.studies.sweep.run import ID_COLUMNS, run_scenario, with_overrides
+    from stsmc.pipeline.studies.sweep.table import (
         SweepTableError,
         check_made_with,
         read_sweep_table,
     )
-    from stsmc.pipeline.studies.sweep.run import ID_COLUMNS, run_scenario, with_overrides
 
     try:
         table = read_sweep_table(runs_path)
@@ -145,7 +145,7 @@ def calibration_summary_rows(unit: Unit, fresh_rows: Sequence[Mapping[str, Any]]
     """The fresh setup's distance and cells beside the committed trial row's, as one row each
     (so `compare_rows` compares them like any other column)."""
     from stsmc.pipeline.studies.calibrate.run import cell_column, evaluated
-    from stsmc.pipeline.studies.sweep.claims import PAPER_CELLS
+    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
 
     entry = evaluated(int(unit.extra["trial"]), str(unit.extra["origin"]), {}, list(fresh_rows))
     fresh = {"status": entry.status, "distance": entry.distance,
