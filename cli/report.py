@@ -182,7 +182,7 @@ def register(app: typer.Typer) -> None:
         build_report(params, logs, out, sweep_runs=sweep, tune_trials=tune,
                      calibration=calibration, inference=inference)
         if readme is not None:
-            from stsmc.pipeline.analysis.verdicts import write_readme_block
+            from stsmc.pipeline.analysis.verdict_table import write_readme_block
 
             try:
                 write_readme_block(readme, (out / "report.md").read_text(encoding="utf-8"))

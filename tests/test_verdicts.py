@@ -1,8 +1,8 @@
-"""report.md's first table: every claim across all the evidence (pipeline/analysis/verdicts.py):
-the verdict rule on hand-made cases, a missing study as an empty column with its reason, the
-posterior column from hand-made inference.json documents (its cells, its interval in the
-verdict, a missing, unreadable or claimless file as empty cells with reasons), and the
-committed table's numbers equal to the claims.json values it cites."""
+"""report.md's first table: every claim across all the evidence (pipeline/analysis/: evidence.py,
+verdicts.py, verdict_table.py): the verdict rule on hand-made cases, a missing study as an empty
+column with its reason, the posterior column from hand-made inference.json documents (its cells,
+its interval in the verdict, a missing, unreadable or claimless file as empty cells with
+reasons), and the committed table's numbers equal to the claims.json values it cites."""
 
 from __future__ import annotations
 
@@ -13,8 +13,7 @@ import pytest
 
 from stsmc.pipeline.analysis.claims import Verdict
 from stsmc.pipeline.analysis.definitions import claim_named, wording
-from stsmc.pipeline.analysis.verdicts import (
-    ANCHORS,
+from stsmc.pipeline.analysis.evidence import (
     STUDIES,
     STUDY_TITLES,
     VERDICT_RULE,
@@ -23,10 +22,9 @@ from stsmc.pipeline.analysis.verdicts import (
     Share,
     Tuned,
     decide,
-    evidence_rows,
-    forest_plot,
-    verdict_table_markdown,
 )
+from stsmc.pipeline.analysis.verdict_table import forest_plot, verdict_table_markdown
+from stsmc.pipeline.analysis.verdicts import ANCHORS, evidence_rows
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -105,7 +103,7 @@ def test_readme_block_is_the_reports_first_table() -> None:
     """README.md's results block is report.md's first table as `readme_block` makes it from
     the committed report.md (the one code, `stsmc report --readme`): it fails on a README whose
     copy is stale or was edited by hand."""
-    from stsmc.pipeline.analysis.verdicts import README_END, README_START, readme_block
+    from stsmc.pipeline.analysis.verdict_table import README_END, README_START, readme_block
 
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     report = (REPO / "results" / "report.md").read_text(encoding="utf-8")
@@ -117,7 +115,7 @@ def test_readme_block_is_the_reports_first_table() -> None:
 
 
 def test_readme_block_is_written_between_its_markers(tmp_path: Path) -> None:
-    from stsmc.pipeline.analysis.verdicts import readme_block, write_readme_block
+    from stsmc.pipeline.analysis.verdict_table import readme_block, write_readme_block
 
     report = "# r\n\n## Every claim across all the evidence\n\n| a |\n|---|\n| [x](#s) |\n\n## Next\n"
     readme = tmp_path / "README.md"

@@ -185,7 +185,8 @@ def write_report(
         baselines = baselines_section_markdown(metrics, unavailable, sweep=sweep, tuned=tuned,
                                                sweep_link=SWEEP_LINK, tune_link=TUNE_LINK)
         from stsmc.pipeline.analysis.claims import added_in, versus_verdicts
-        from stsmc.pipeline.analysis.verdicts import evidence_rows, forest_plot
+        from stsmc.pipeline.analysis.verdict_table import forest_plot
+        from stsmc.pipeline.analysis.verdicts import evidence_rows
 
         # from the committed claims.json files beside report.md (results/sweep, tune, calibration)
         # and the inference's inference.json (results/inference)

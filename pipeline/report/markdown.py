@@ -196,7 +196,7 @@ def report_markdown(
     if unavailable or missing:
         lines.append("")
     if evidence is not None:
-        from stsmc.pipeline.analysis.verdicts import verdict_table_markdown
+        from stsmc.pipeline.analysis.verdict_table import verdict_table_markdown
 
         lines += verdict_table_markdown(evidence, evidence_figure)
 
