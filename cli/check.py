@@ -112,7 +112,7 @@ def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: in
     (as written: through JSON, so NaN is null like in the baseline)."""
     from stsmc.cli.claims import load_sweep_analysis
     from stsmc.pipeline.analysis.metrics import metrics_json_text
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
     from stsmc.pipeline.studies.sweep.run import run_sweep, with_overrides
     from stsmc.pipeline.studies.sweep.tables import claims_document
 

@@ -95,7 +95,8 @@ def run_study(
     nothing runs (None is returned); otherwise `before_run()` refuses what it must, then
     `run(progress)` under a progress bar counting `noun` (resume is the study's own option)
     and its result is returned. A StudyError is one line, exit 1."""
-    from stsmc.pipeline.studies.engine import StudyError, progress_bar
+    from stsmc.pipeline.studies.engine import progress_bar
+    from stsmc.pipeline.studies.parts import StudyError
 
     if out.exists() and not out.is_dir():
         raise fail(f"{out}: --out must be a folder")

@@ -46,7 +46,7 @@ def _load_summary(params_path: Path, summary: Path, read_summary, params_identit
                   command: str) -> dict:
     """A study's summary JSON (`read_summary`), which must be of these parameters: one line
     naming `what` it is of and the `command` that makes it, if not."""
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
 
     try:
         document = read_summary(summary)
@@ -81,7 +81,7 @@ def load_calibration(params_path: Path, summary: Path) -> dict:
 def load_tuned_analysis(params_path: Path, trials: Path):
     """The tuned claims of `trials`, which must be a study of these parameters (one line if
     not)."""
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
     from stsmc.pipeline.studies.tune.analysis import analyse
     from stsmc.pipeline.studies.tune.run import read_trials, tune_hash
 

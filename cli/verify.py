@@ -103,7 +103,8 @@ def register(app: typer.Typer) -> None:
         value with the committed row within the tolerances. Exit 1, naming the unit, if any is
         beyond them."""
         from stsmc.pipeline.analysis.regression import load_tolerances
-        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        from stsmc.pipeline.studies.engine import progress_bar
+        from stsmc.pipeline.studies.parts import StudyError
         from stsmc.pipeline.studies.verification.run import verify_studies
 
         if against_head:
@@ -195,7 +196,8 @@ def register_drake_check(app: typer.Typer) -> None:
         metadata, their values as they were (`pipeline/studies/drake_check/recheck.py`). Exit 1,
         in one line naming the metric and the unit, if the check fails (nothing is written)."""
         from stsmc.pipeline.studies.drake_check.recheck import recheck
-        from stsmc.pipeline.studies.engine import StudyError, progress_bar
+        from stsmc.pipeline.studies.engine import progress_bar
+        from stsmc.pipeline.studies.parts import StudyError
         from stsmc.pipeline.studies.verification.units import STUDIES
 
         check_workers_option(workers)

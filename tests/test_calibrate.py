@@ -317,7 +317,7 @@ def test_best_yaml_check_fails_in_one_line_when_the_study_engine_does_not_reprod
     """A stored cell 1e-5 away from what its own engine gives again is a StudyError naming the
     cell: REPRODUCE_RTOL (1e-6) is ten times tighter than the change."""
     from stsmc.pipeline.studies.calibrate.rerun import rerun_and_check
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
 
     params, setup, twin_cells = separating_setup
     cell = ("rms_error_m", "esmc", "uncertain")

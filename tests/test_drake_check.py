@@ -25,7 +25,7 @@ from stsmc.pipeline.studies.drake_check.trajectories import (
     trajectory_agreement,
     trajectory_summary,
 )
-from stsmc.pipeline.studies.engine import Task
+from stsmc.pipeline.studies.parts import Task
 from tests.conftest import stsmc
 
 TOLERANCES = {"default": {"rtol": 1e-3, "atol": 1e-12}, "metrics": {},
@@ -425,7 +425,7 @@ def test_a_sweep_on_a_twin_with_friction_5_percent_off_fails_its_check(write_par
     """Two 0.5 s scenarios, both checked: the uncertain runs' friction is off, they leave
     Drake's trajectory at once, and a metric differs far beyond the twin′ runs' spread."""
     from stsmc.pipeline.config import load_params
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
     from stsmc.pipeline.studies.sweep.run import run_sweep
 
     _wrong_friction(monkeypatch)
@@ -442,7 +442,7 @@ def test_a_tune_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_path,
     two runs checked on Drake."""
     from stsmc.pipeline.config import load_params, with_values
     from stsmc.pipeline.io.provenance import REPO_ROOT
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
     from stsmc.pipeline.studies.tune.run import run_tune
 
     _wrong_friction(monkeypatch)
@@ -461,7 +461,7 @@ def test_a_calibration_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp
     """Two 1 s setups (six runs each), both checked on Drake."""
     from stsmc.pipeline.config import load_params
     from stsmc.pipeline.studies.calibrate.run import run_calibration
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
     from tests.test_calibrate import SWEEP, tiny_params
 
     _wrong_friction(monkeypatch)
@@ -476,8 +476,8 @@ def test_an_inference_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_
                                                                              monkeypatch) -> None:
     """One generation of 4 particles of 1 s runs, two particles checked on Drake."""
     from stsmc.pipeline.config import load_params
-    from stsmc.pipeline.studies.engine import StudyError
     from stsmc.pipeline.studies.infer.run import run_inference
+    from stsmc.pipeline.studies.parts import StudyError
     from tests.test_infer import tiny_params
 
     _wrong_friction(monkeypatch)

@@ -154,13 +154,13 @@ def test_the_family_threshold_of_34_uninformative_dimensions() -> None:
 
 
 def test_resume_across_code_takes_a_change_of_code_alone(tmp_path) -> None:
-    from stsmc.pipeline.studies.engine import StudyError
     from stsmc.pipeline.studies.infer.history import (
         code_history,
         open_history,
         read_identity,
         write_identity,
     )
+    from stsmc.pipeline.studies.parts import StudyError
 
     path = tmp_path / "h.db"
     write_identity(path, {"source_hash": "a", "infer_hash": "x"})
@@ -180,7 +180,7 @@ def test_resume_across_code_takes_a_change_of_code_alone(tmp_path) -> None:
 def test_parts_across_code_are_kept_only_when_the_code_alone_differs(tmp_path) -> None:
     """A part made by other code is another study's (refused on --resume) unless the store
     takes a change of code (`across_code`), and then only if nothing else differs."""
-    from stsmc.pipeline.studies.engine import JsonFormat, PartStore, StudyError
+    from stsmc.pipeline.studies.parts import JsonFormat, PartStore, StudyError
 
     def store(identity):
         return PartStore(tmp_path, identity, format=JsonFormat(), task="setup", study="inference")

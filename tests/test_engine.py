@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import JsonFormat, PartStore, StudyError, Task
 
 pytestmark = pytest.mark.slow  # every test starts a local Dask cluster (or a worker process)
 

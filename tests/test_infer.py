@@ -298,9 +298,9 @@ def test_stopping_rules(tmp_path) -> None:
 
 
 def test_history_refusals(tmp_path) -> None:
-    from stsmc.pipeline.studies.engine import StudyError
     from stsmc.pipeline.studies.infer.abc_smc import run_abc
     from stsmc.pipeline.studies.infer.history import HistoryExists
+    from stsmc.pipeline.studies.parts import StudyError
 
     path = tmp_path / "h.db"
     run_abc(["x"], core_settings(population=10, max_generations=1), distance_model(0.5), path,

@@ -313,7 +313,7 @@ def store_with_a_part(out: Path, params, *, true_lambda: bool = False):
 
 @pytest.mark.slow
 def test_resume_refuses_parts_of_another_sweep(reference_table, params, tmp_path) -> None:
-    from stsmc.pipeline.studies.engine import StudyError as SweepError
+    from stsmc.pipeline.studies.parts import StudyError as SweepError
 
     rows = pd.read_parquet(reference_table).query("scenario == 0").to_dict("records")
     with_lambda = store_with_a_part(tmp_path / "out", params, true_lambda=True)

@@ -36,7 +36,7 @@ from stsmc.pipeline.studies.calibrate.run import (
     read_calibration_table,
     study_params,
 )
-from stsmc.pipeline.studies.engine import StudyError
+from stsmc.pipeline.studies.parts import StudyError
 from stsmc.pipeline.studies.values import plain_value
 
 SETS = {

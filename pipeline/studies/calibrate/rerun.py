@@ -11,7 +11,7 @@ from typing import Any
 
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.calibrate.run import BEST_FILE
-from stsmc.pipeline.studies.engine import StudyError
+from stsmc.pipeline.studies.parts import StudyError
 
 # best.yaml's runs against the trial's: the same runs in the same order, bit-identical on the
 # machine that ran the trial, but on another CPU the logs' last bits differ (an ESMC cell moved by

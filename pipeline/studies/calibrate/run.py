@@ -49,7 +49,8 @@ import numpy as np
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.sim.engines import DEFAULT_ENGINE
-from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import PartStore, StudyError, Task, identity_hash
 
 TRIALS_FILE = "trials.parquet"
 RUNS_FILE = "runs.parquet"

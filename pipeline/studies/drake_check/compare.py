@@ -31,7 +31,7 @@ from stsmc.pipeline.studies.drake_check.trajectories import (
     trajectory_summary,
     twin_prime_ensemble,
 )
-from stsmc.pipeline.studies.engine import Task
+from stsmc.pipeline.studies.parts import Task
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from stsmc.pipeline.config import Params
-from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, StudyError, Task
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import JsonFormat, PartStore, StudyError, Task
 from stsmc.pipeline.studies.verification.units import STUDIES, committed_paths
 
 TUNE_UNIT = re.compile(r"^(?:trial (?P<trial>-?\d+)|the rule design) of (?P<controller>\S+) on "

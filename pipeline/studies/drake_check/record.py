@@ -15,7 +15,7 @@ from stsmc.pipeline.studies.drake_check.trajectories import (
     TWIN_PRIME_EPSILON,
     TWIN_PRIME_RUNS,
 )
-from stsmc.pipeline.studies.engine import StudyError
+from stsmc.pipeline.studies.parts import StudyError
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import ParamsError
-from stsmc.pipeline.studies.engine import Task
+from stsmc.pipeline.studies.parts import Task
 
 DRAKE_SHARE = 0.02  # -, the least share of a study's units re-run on Drake
 DRAKE_MINIMUM = 2  # -, and at least this many units

@@ -28,7 +28,6 @@ import pyabc
 from pyabc.weighted_statistics import weighted_quantile
 from scipy.special import ndtr
 
-from stsmc.pipeline.studies.engine import StudyError
 from stsmc.pipeline.studies.infer.history import (
     damaged,
     database_url,
@@ -44,6 +43,7 @@ from stsmc.pipeline.studies.infer.kernel import (
     ScreenedShrinkageTransition,
     StandardNormalPrior,
 )
+from stsmc.pipeline.studies.parts import StudyError
 
 INITIAL_EPSILON = sys.float_info.max  # generation 0's ε: every finite distance is accepted
 KEY_STRIDE = 10_000_000  # key of proposal j of generation t: t·KEY_STRIDE + j (j < KEY_STRIDE)

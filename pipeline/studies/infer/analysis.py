@@ -29,7 +29,6 @@ import numpy as np
 from stsmc.pipeline.analysis import paper
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.calibrate.run import COORDINATE_PREFIX, DIRECTIONS
-from stsmc.pipeline.studies.engine import StudyError
 from stsmc.pipeline.studies.infer.calibration import calibration_comparison
 from stsmc.pipeline.studies.infer.claims import (
     claim_decisions,
@@ -49,6 +48,7 @@ from stsmc.pipeline.studies.infer.run import (
 )
 from stsmc.pipeline.studies.infer.tables import tables
 from stsmc.pipeline.studies.infer.weighted import effective_size, weighted_quantiles
+from stsmc.pipeline.studies.parts import StudyError
 from stsmc.pipeline.studies.values import plain_value
 
 SUMMARY_FILE = "inference.json"

@@ -14,7 +14,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from stsmc.pipeline.studies.engine import StudyError
+from stsmc.pipeline.studies.parts import StudyError
 
 if TYPE_CHECKING:
     from stsmc.pipeline.studies.infer.abc_smc import Evaluation

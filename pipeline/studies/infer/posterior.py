@@ -28,7 +28,6 @@ import numpy as np
 
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.calibrate.run import COORDINATE_PREFIX, DIRECTIONS
-from stsmc.pipeline.studies.engine import StudyError
 from stsmc.pipeline.studies.infer.run import RUNS_PER_SETUP
 from stsmc.pipeline.studies.infer.weighted import (
     KS_CRITICAL,
@@ -36,6 +35,7 @@ from stsmc.pipeline.studies.infer.weighted import (
     ks_distance,
     weighted_quantiles,
 )
+from stsmc.pipeline.studies.parts import StudyError
 from stsmc.pipeline.studies.values import plain_value
 
 MARGINAL_BINS = 10  # bins of a numeric factor's marginal, equal in the unit cube (prior: 1/10 each)

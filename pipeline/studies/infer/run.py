@@ -51,7 +51,8 @@ import numpy as np
 
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params
 from stsmc.pipeline.sim.engines import DEFAULT_ENGINE
-from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import PartStore, StudyError, Task, identity_hash
 
 HISTORY_FILE = "history.db"
 RUNS_FILE = "runs.parquet"

@@ -5,7 +5,7 @@ index, the provenance), builds Drake inside the worker, runs every controller ×
 the scenario and returns plain metric rows.
 
 Results. Each finished scenario is written at once, atomically, as `DIR/parts/scenario-NNNNNN.parquet`
-(`engine.PartStore`); at the end the parts of scenarios 0 … N−1 become `DIR/runs.parquet` (atomic
+(`parts.PartStore`); at the end the parts of scenarios 0 … N−1 become `DIR/runs.parquet` (atomic
 rename) and the parts are removed. `--resume` keeps every finished scenario (from runs.parquet
 and the parts) of the same sweep — same parameters apart from N, same code (`store_identity`)
 — and computes only the rest, so a sweep stopped by Ctrl-C, SIGTERM or a crash loses at most
@@ -34,7 +34,8 @@ from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.control.registry import controller_names
 from stsmc.pipeline.interfaces import CONDITION_NAMES
 from stsmc.pipeline.sim.engines import DEFAULT_ENGINE
-from stsmc.pipeline.studies.engine import PartStore, Session, StudyError, Task, identity_hash
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import PartStore, StudyError, Task, identity_hash
 from stsmc.pipeline.studies.sweep.claims import added_controllers
 
 RUNS_FILE = "runs.parquet"

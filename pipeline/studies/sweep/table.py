@@ -90,7 +90,7 @@ def read_sweep_table(path: Path) -> SweepTable:
     lacks a column the claims need, or holds duplicate or unknown rows."""
     import pandas as pd
 
-    from stsmc.pipeline.studies.engine import StudyError
+    from stsmc.pipeline.studies.parts import StudyError
     from stsmc.pipeline.studies.sweep.run import read_sweep_metadata
 
     path = Path(path)

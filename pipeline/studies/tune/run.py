@@ -19,7 +19,7 @@ search asks its batch with a sampler seeded by (seed, setup, controller, batch) 
 the batch's trials of every search run on Dask in any order, and each search is told its
 results in trial order. So the trials are a function of the parameters alone — identical with
 1 or N workers, in one go or resumed. The study's storage is DIR/parts (one JSON part per
-evaluated trial, `engine.PartStore`): `--resume` rebuilds each search by asking and telling
+evaluated trial, `parts.PartStore`): `--resume` rebuilds each search by asking and telling
 the kept trials again (same seeds, same history: the same proposals, checked) and computes only
 the missing ones, so Ctrl-C, SIGTERM or a crash loses at most the trials in flight.
 
@@ -45,14 +45,8 @@ from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.control.registry import controller_names
 from stsmc.pipeline.runtime.recent import Recent
 from stsmc.pipeline.sim.engines import DEFAULT_ENGINE
-from stsmc.pipeline.studies.engine import (
-    JsonFormat,
-    PartStore,
-    Session,
-    StudyError,
-    Task,
-    identity_hash,
-)
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import JsonFormat, PartStore, StudyError, Task, identity_hash
 from stsmc.pipeline.studies.tune.fronts import front_mask
 
 TRIALS_FILE = "trials.parquet"

@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from stsmc.pipeline.studies.engine import StudyError, Task
+from stsmc.pipeline.studies.parts import StudyError, Task
 from stsmc.pipeline.studies.values import plain_value
 
 # where and how, not what, was computed (the engine: a row's simulator, `simulators.ENGINES`)

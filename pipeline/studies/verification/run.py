@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any
 
 from stsmc.pipeline.config import Params
-from stsmc.pipeline.studies.engine import JsonFormat, PartStore, Session, Task
+from stsmc.pipeline.studies.engine import Session
+from stsmc.pipeline.studies.parts import JsonFormat, PartStore, Task
 from stsmc.pipeline.studies.verification.analyses import analysis_reports
 from stsmc.pipeline.studies.verification.compare import (
     Difference,

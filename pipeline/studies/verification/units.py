@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from stsmc.pipeline.config import Params
-from stsmc.pipeline.studies.engine import Task
+from stsmc.pipeline.studies.parts import Task
 from stsmc.pipeline.studies.values import plain_value
 from stsmc.pipeline.studies.verification.compare import Unit, VerificationError, is_missing
 
