@@ -456,8 +456,8 @@ calibrate:
 infer:
   seed: 2013
   population: 128
-  max_generations: 7
-  budget_runs: 180000
+  max_generations: 12
+  budget_runs: 360000
   minimum_epsilon: 0.35
   epsilon_drop: 0.05
   epsilon_quantile: 0.5
@@ -506,3 +506,5 @@ infer:
   versus:
   - computed_torque
   - boundary_layer
+  grown_population: 256
+  grow_from: 9
