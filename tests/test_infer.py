@@ -678,8 +678,7 @@ def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
     ("changes", "extra", "message"),
     [
         ({"population": 0}, (), "infer.population must be ≥ 1"),
-        ({"grown_population": 256, "grow_from": 0}, (),
-         "infer: grow_from must be ≥ 1 with grown_population 256"),
+        ({"grown_population": 256}, (), "infer: grow_from must be ≥ 1 with grown_population 256"),
         ({}, ("--population", "0"), "--population must be a positive number"),
         ({}, ("--fix", "alpha=3"), "infer.fixed.alpha: unknown factor"),
         ({"priors": {"alpha": {"distribution": "uniform", "low": 0, "high": 1}}}, (),
