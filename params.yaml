@@ -230,15 +230,12 @@ infer:
   # of a setup's six paired runs. Generation 0 keeps the prior's setups whose six runs finish; each
   # next ε is a weighted quantile of the last generation's distances.
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
-  population: 128         # -, setups accepted per generation (particles), generations 0–8
-  grown_population: 256   # -, setups accepted per generation from generation grow_from on: with 128 the weights
-                          # degenerate as ε tightens (n_eff 102, 76, 54 in generations 6, 7, 8), with 256 n_eff ≈ 100
-  grow_from: 9            # -, the first generation of grown_population (0–8: population)
-  max_generations: 12     # -, generations at most (0: the prior): the committed inference's 0–4, then 5–9 resumed
-                          # with early rejection; minimum_epsilon is the rule meant to end it
+  population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
+  max_generations: 9      # -, generations at most (0: the prior): the committed inference's 0–4, then 5–8 resumed
+                          # with early rejection (each next ε the weighted median of the last generation's distances)
   budget_runs: 360000     # runs, at most this many for the search counted as 6 per setup evaluated (early rejection
-                          # runs fewer: the runs saved are in inference.json); 60 000 setups, far above the 28 000
-                          # that generations 0–8 took
+                          # runs fewer: the runs saved are in inference.json); 60 000 setups, far above the 21 794
+                          # that generations 0–7 took
   minimum_epsilon: 0.35   # -, stop once a generation's ε is at or below this (a typical cell within ≈ 42 %)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances

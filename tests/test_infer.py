@@ -257,29 +257,6 @@ def test_a_resumed_run_with_a_larger_budget_goes_on_as_one_run(tmp_path) -> None
     assert stored_populations(tmp_path / "a.db") == stored_populations(tmp_path / "b.db")
 
 
-def test_a_population_grown_from_a_later_generation_resumes_as_one_run(tmp_path) -> None:
-    """The population schedule (population, then grown_population from grow_from on) is not part
-    of the identity: 2 generations of 40, then --resume with 3 generations and 80 from generation
-    2, is the analysis run in one go with that schedule (the same particles, weights and ε); a
-    resume whose schedule the stored generations did not follow is refused in one line."""
-    from stsmc.pipeline.studies.infer.abc_smc import run_abc
-    from stsmc.pipeline.studies.parts import StudyError
-
-    grown = core_settings(population=40, grown_population=80, grow_from=2)
-    whole = run_abc(["x"], grown, distance_model(0.6), tmp_path / "a.db", {"case": 6})
-    assert [g.particles for g in whole.generations] == [40, 40, 80]
-    run_abc(["x"], core_settings(population=40, max_generations=2), distance_model(0.6),
-            tmp_path / "b.db", {"case": 6})
-    run_abc(["x"], grown, distance_model(0.6), tmp_path / "b.db", {"case": 6}, resume=True)
-    assert stored_populations(tmp_path / "a.db") == stored_populations(tmp_path / "b.db")
-    with pytest.raises(StudyError, match="generation 1 holds 40 particles, the parameters' "
-                        "population there is 80") as refused:
-        run_abc(["x"], core_settings(population=40, max_generations=4, grown_population=80,
-                                     grow_from=1), distance_model(0.6), tmp_path / "b.db",
-                {"case": 6}, resume=True)
-    assert "\n" not in str(refused.value)
-
-
 def test_stopping_rules(tmp_path) -> None:
     """ε stops falling: with a model whose distance is never below 0.2, the next ε's drop below
     10 % stops it (before that generation runs); the budget: a generation expected not to fit is
@@ -678,7 +655,6 @@ def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
     ("changes", "extra", "message"),
     [
         ({"population": 0}, (), "infer.population must be ≥ 1"),
-        ({"grown_population": 256}, (), "infer: grow_from must be ≥ 1 with grown_population 256"),
         ({}, ("--population", "0"), "--population must be a positive number"),
         ({}, ("--fix", "alpha=3"), "infer.fixed.alpha: unknown factor"),
         ({"priors": {"alpha": {"distribution": "uniform", "low": 0, "high": 1}}}, (),
@@ -694,7 +670,7 @@ def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
         ({}, ("--engine", "simulink"), "unknown engine 'simulink'"),
         ({}, ("--drake-check", "1"), "--drake-check must be at least 2"),
     ],
-    ids=["population-0", "grown-without-grow-from", "population-option-0", "unknown-fixed", "unknown-prior", "empty-range",
+    ids=["population-0", "population-option-0", "unknown-fixed", "unknown-prior", "empty-range",
          "inverted-range", "prior-not-a-distribution", "fixed-not-a-choice", "versus-paper",
          "unknown-key", "unknown-engine", "drake-check-1"],
 )

@@ -12,7 +12,6 @@ from stsmc.pipeline.config.base import (
     ParamsError,
     check_number,
     nonnegative,
-    optional,
     strictly_positive,
     vec,
 )
@@ -294,18 +293,3 @@ class InferConfig:
     # uniform / log_uniform range or a choice, in the factor's units: e.g. a wider range)
     versus: list[str]  # controllers beside the paper's three run on the posterior's setups, for
     # HOSTSMC against them (4 runs per particle, outside budget_runs; [] for none)
-    grown_population: int = optional(0, min=0, max=100_000)  # -, setups accepted per generation
-    # from generation `grow_from` on (a larger population where the weights degenerate as ε
-    # tightens); 0 (absent): `population` in every generation
-    grow_from: int = optional(0, min=0, max=1000)  # -, the first generation of `grown_population`
-
-    def __post_init__(self) -> None:
-        if self.grown_population and self.grow_from < 1:
-            raise ValueError(f"grow_from must be ≥ 1 with grown_population {self.grown_population}"
-                             " (generation 0 is the prior's)")
-
-    def population_at(self, t: int) -> int:
-        """Setups accepted in generation t."""
-        if self.grown_population and t >= self.grow_from:
-            return self.grown_population
-        return self.population

@@ -83,19 +83,12 @@ for _name in ("ABC", "ABC.History", "ABC.Sampler", "ABC.Epsilon", "ABC.Distance"
 @dataclass(frozen=True)
 class AbcSettings:
     seed: int  # -, with the generation index, seeds its proposals
-    population: int  # -, accepted particles per generation (before `grow_from`)
+    population: int  # -, accepted particles per generation
     max_generations: int  # -, generations at most (0 is the prior's)
     max_evaluations: int  # -, budget: evaluations at most, every one evaluated counted
     minimum_epsilon: float  # -, stop once a generation's ε is at or below this distance
     epsilon_drop: float  # -, stop when the next ε would be less than this fraction below the last
     epsilon_quantile: float  # -, the next ε: this weighted quantile of the last distances
-    grown_population: int = 0  # -, accepted particles from generation `grow_from` on (0: none)
-    grow_from: int = 0  # -, the first generation of `grown_population`
-
-    def population_at(self, t: int) -> int:
-        """Accepted particles in generation t."""
-        return self.grown_population if self.grown_population and t >= self.grow_from \
-            else self.population
 
 
 def generation_seed(seed: int, t: int) -> int:
@@ -307,44 +300,12 @@ def stop_reason(history: Any, records: Sequence[Mapping[str, int]],
         if drop < settings.epsilon_drop:
             return "epsilon_stalled"
     rate = expected_rate([g.acceptance_rate for g in stored], settings.epsilon_quantile)
-    if settings.population_at(len(stored)) / rate > settings.max_evaluations - spent:
+    if settings.population / rate > settings.max_evaluations - spent:
         return "budget_expected"
     return None
 
 
 # --------------------------------------------------------------------------------- the driver
-
-
-class ScheduledPopulation(pyabc.populationstrategy.PopulationStrategy):
-    """pyabc's population size of generation t: `AbcSettings.population_at(t)` (`population`,
-    then `grown_population` from `grow_from` on)."""
-
-    def __init__(self, settings: AbcSettings):
-        super().__init__()
-        self.settings = settings
-
-    def __call__(self, t: int | None = None) -> int:
-        return self.settings.population_at(0 if t is None or t < 0 else int(t))
-
-    def get_config(self) -> dict:
-        config = super().get_config()
-        config.update(population=self.settings.population,
-                      grown_population=self.settings.grown_population,
-                      grow_from=self.settings.grow_from)
-        return config
-
-
-def check_population_sizes(path: Path, stored: Sequence[Generation], settings: AbcSettings) -> None:
-    """A history resumed under a population schedule its generations did not follow is refused
-    in one line: the schedule is not part of the identity (it may grow the generations still to
-    come), so the stored ones are checked against it."""
-    for generation in stored:
-        if generation.particles != settings.population_at(generation.t):
-            raise StudyError(
-                f"{path}: generation {generation.t} holds {generation.particles} particles, the "
-                f"parameters' population there is {settings.population_at(generation.t)} "
-                "(infer.population, grown_population, grow_from): set them as the history was "
-                "made, or start again without --resume")
 
 
 @dataclass(frozen=True)
@@ -366,14 +327,13 @@ def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate
     sampler = EngineSampler(evaluate, model, settings.seed, path)
     # the probit coordinates z = Φ⁻¹(u): a standard normal prior is the unit cube's uniform one
     prior = StandardNormalPrior(dimensions)
-    abc = pyabc.ABCSMC(model, prior, distance_of, population_size=ScheduledPopulation(settings),
+    abc = pyabc.ABCSMC(model, prior, distance_of, population_size=settings.population,
                        transitions=TRANSITION(),
                        eps=ResumableQuantileEpsilon(INITIAL_EPSILON, settings.epsilon_quantile),
                        sampler=sampler, acceptor=pyabc.UniformAcceptor())
     try:
         if existing:
             history = abc.load(database_url(path), ABC_ID)
-            check_population_sizes(path, generations(history), settings)
         else:
             path.parent.mkdir(parents=True, exist_ok=True)
             history = abc.new(database_url(path), {})

@@ -66,10 +66,8 @@ VERSUS_OFFSET = 10**15  # task key of the baselines' runs on particle `key`: VER
 # task key of a Drake check's run of particle `key`: DRAKE_CHECK_OFFSET + key (the proposals' keys
 # t·KEY_STRIDE + j pass drake_check.sampling.KEY_OFFSET from the second generation on)
 DRAKE_CHECK_OFFSET = 2 * 10**15
-STOPPING_KEYS = ("max_generations", "budget_runs", "minimum_epsilon", "epsilon_drop",
-                 "grown_population", "grow_from")  # not in the identity: `--resume` with a larger
-# budget, more generations or a population grown from a later generation goes on from the history
-# (the stored generations' sizes are checked against the schedule: abc_smc.check_population_sizes)
+STOPPING_KEYS = ("max_generations", "budget_runs", "minimum_epsilon", "epsilon_drop")  # not in
+# the identity: `--resume` with a larger budget or more generations goes on from the history
 
 
 # --------------------------------------------------------------------------------- the space
@@ -207,8 +205,7 @@ def abc_settings(params: Params):
                        max_evaluations=settings.budget_runs // RUNS_PER_SETUP,
                        minimum_epsilon=settings.minimum_epsilon,
                        epsilon_drop=settings.epsilon_drop,
-                       epsilon_quantile=settings.epsilon_quantile,
-                       grown_population=settings.grown_population, grow_from=settings.grow_from)
+                       epsilon_quantile=settings.epsilon_quantile)
 
 
 # --------------------------------------------------------------------------------- the study
