@@ -230,12 +230,13 @@ infer:
   # of a setup's six paired runs. Generation 0 keeps the prior's setups whose six runs finish; each
   # next ε is a weighted quantile of the last generation's distances.
   seed: 2013              # -, seeds each generation's proposals (with its index) and the baselines' design draws
-  population: 128         # -, setups accepted per generation (particles): n_eff ≈ 100, a claim's probability to ≈ ±5 %
+  population: 128         # -, setups accepted per generation (particles): n_eff 55–102 in generations 6–8 (the
+                          # weights degenerate as ε tightens; 256 particles in a generation 9 gave n_eff 6)
   max_generations: 9      # -, generations at most (0: the prior): the committed inference's 0–4, then 5–8 resumed
                           # with early rejection (each next ε the weighted median of the last generation's distances)
   budget_runs: 360000     # runs, at most this many for the search counted as 6 per setup evaluated (early rejection
-                          # runs fewer: the runs saved are in inference.json); 60 000 setups, far above the 21 794
-                          # that generations 0–7 took
+                          # runs fewer: the runs saved are in inference.json); 60 000 setups, far above the 28 000
+                          # that generations 0–8 took
   minimum_epsilon: 0.35   # -, stop once a generation's ε is at or below this (a typical cell within ≈ 42 %)
   epsilon_drop: 0.05      # -, ε stops falling: stop when the next ε would be less than 5 % below the last
   epsilon_quantile: 0.5   # -, the next ε: the weighted median of the last generation's distances

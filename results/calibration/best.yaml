@@ -456,7 +456,7 @@ calibrate:
 infer:
   seed: 2013
   population: 128
-  max_generations: 12
+  max_generations: 9
   budget_runs: 360000
   minimum_epsilon: 0.35
   epsilon_drop: 0.05
@@ -506,5 +506,3 @@ infer:
   versus:
   - computed_torque
   - boundary_layer
-  grown_population: 256
-  grow_from: 9
