@@ -102,6 +102,7 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     assert sum(e["costs"]["saved_s"] for e in bounded) > 0
 
 
+@pytest.mark.slow  # the same two inferences on Dask (the `both` fixture)
 def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(both) -> None:
     """inference.json's generations carry the history's recorded costs (the runs saved are the
     skipped ones; every run started is counted once), the claims the tables do not fix are at 4
