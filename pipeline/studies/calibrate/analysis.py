@@ -217,20 +217,27 @@ def _number(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any],
-                     claims: Mapping[str, Any], params: Params) -> dict[str, Any]:
+def cells_beside_paper(row: Mapping[str, Any]) -> tuple[dict[str, dict[str, float]], list[str]]:
+    """A setup's 12 cells (a calibration trial's or an inference particle's row) beside the
+    paper's, {cell: {paper, ours, ratio}}, and the three farthest from it in log ratio."""
     from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
     from stsmc.pipeline.studies.sweep.tables import cell_name
 
-    settings = metadata["calibrate"]
-    search = trials[trials["origin"] != "around"].sort_values("trial")
-    around = trials[trials["origin"] == "around"]
     cells = {}
     for cell in PAPER_CELLS:
         ours = float(row[cell_column(cell)])
         published = paper.PAPER_TABLES[cell[0]][cell[1]][cell[2]]
         cells[cell_name(cell)] = {"paper": published, "ours": ours, "ratio": ours / published}
     resisting = sorted(cells, key=lambda c: -abs(math.log(cells[c]["ratio"])))[:3]
+    return cells, resisting
+
+
+def summary_document(trials, metadata: Mapping[str, Any], row: Mapping[str, Any],
+                     claims: Mapping[str, Any], params: Params) -> dict[str, Any]:
+    settings = metadata["calibrate"]
+    search = trials[trials["origin"] != "around"].sort_values("trial")
+    around = trials[trials["origin"] == "around"]
+    cells, resisting = cells_beside_paper(row)
     warm = metadata.get("warm_start") or []
     return {
         "provenance": {

@@ -19,14 +19,12 @@ is written. The largest relative difference found is recorded.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from stsmc.pipeline.analysis import paper
 from stsmc.pipeline.config import Params
 from stsmc.pipeline.studies.calibrate.run import COORDINATE_PREFIX, DIRECTIONS
 from stsmc.pipeline.studies.infer.calibration import calibration_comparison
@@ -75,20 +73,16 @@ def summary_document(*, params: Params, metadata: Mapping[str, Any],
                      records, table, posterior, margins, best, claims: Mapping[str, Any],
                      stop: str | None, tightening: Mapping[str, Any] | None = None,
                      calibration: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    from stsmc.pipeline.studies.calibrate.analysis import error_shape, setup_text
+    from stsmc.pipeline.studies.calibrate.analysis import (
+        cells_beside_paper,
+        error_shape,
+        setup_text,
+    )
     from stsmc.pipeline.studies.calibrate.rerun import REPRODUCE_RTOL
-    from stsmc.pipeline.studies.calibrate.run import cell_column
     from stsmc.pipeline.studies.infer.abc_smc import STOP_REASONS
-    from stsmc.pipeline.studies.sweep.paper_distance import PAPER_CELLS
-    from stsmc.pipeline.studies.sweep.tables import cell_name
 
     settings = metadata["infer"]
-    cells = {}
-    for cell in PAPER_CELLS:
-        ours = float(best[cell_column(cell)])
-        published = paper.PAPER_TABLES[cell[0]][cell[1]][cell[2]]
-        cells[cell_name(cell)] = {"paper": published, "ours": ours, "ratio": ours / published}
-    resisting = sorted(cells, key=lambda c: -abs(math.log(cells[c]["ratio"])))[:3]
+    cells, resisting = cells_beside_paper(best)
     weights = posterior["weight"].to_numpy()
     distances = posterior["distance"].to_numpy()
     # every run started (a generation without evaluation records: 6 a setup evaluated); an
