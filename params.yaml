@@ -255,4 +255,10 @@ infer:
     duration: {distribution: log_uniform, low: 2.0, high: 20.0}                                # s, the run's length
     computation_delay: {distribution: choice, values: [0, 1, 2]}                               # samples, on τ
     actuator_lag: {distribution: uniform, low: 0.0, high: 0.02}                                # s, first-order (< 1e-4: none)
+  # resample-move (method §13): the final population resampled by weight and each copy moved by ABC-MCMC at its
+  # ε (a random walk in the probit coordinates, accepted by the prior's ratio, then only within ε) — the weights
+  # of generations 6–8 degenerated (n_eff 102, 76, 55 of 128); the moved copies are equally weighted
+  move_sweeps: 40         # -, sweeps of the 128 copies at most
+  move_share: 0.99        # -, stop once 99 % of the copies moved at least once (Drovandi & Pettitt 2011)
+  move_step: 0.41         # -, the step: 2.38/√34 × the population's covariance factor (the random walk's optimum)
   versus: [computed_torque, boundary_layer]   # run on the posterior's setups (4 runs each, outside the budget)

@@ -12,6 +12,7 @@ from stsmc.pipeline.config.base import (
     ParamsError,
     check_number,
     nonnegative,
+    optional,
     strictly_positive,
     vec,
 )
@@ -293,3 +294,9 @@ class InferConfig:
     # uniform / log_uniform range or a choice, in the factor's units: e.g. a wider range)
     versus: list[str]  # controllers beside the paper's three run on the posterior's setups, for
     # HOSTSMC against them (4 runs per particle, outside budget_runs; [] for none)
+    move_sweeps: int = optional(0, min=0, max=10_000)  # -, resample-move of the final population
+    # (ABC-MCMC at its ε, method §13): sweeps of every copy at most (0: none)
+    move_share: float = optional(1.0, min=0.0, max=1.0)  # -, the moves stop once this share of
+    # the copies has moved at least once
+    move_step: float = optional(0.0, min=0.0, max=10.0)  # -, the random walk's step: this × the
+    # Cholesky factor of the population's weighted covariance (2.38/√d: the Gaussian optimum)

@@ -32,9 +32,11 @@ from stsmc.pipeline.studies.infer.history import (
     damaged,
     database_url,
     generation_records,
+    move_records,
     open_history,
     record_evaluations,
     record_generation,
+    record_moves,
     record_session,
     write_identity,
 )
@@ -43,6 +45,7 @@ from stsmc.pipeline.studies.infer.kernel import (
     ScreenedShrinkageTransition,
     StandardNormalPrior,
 )
+from stsmc.pipeline.studies.infer.moves import MoveSettings, rejuvenate, summary
 from stsmc.pipeline.studies.parts import StudyError
 
 INITIAL_EPSILON = sys.float_info.max  # generation 0's ε: every finite distance is accepted
@@ -57,6 +60,7 @@ STOP_REASONS = {
     "abandoned": "a generation reached the budget and was abandoned",
 }
 
+NO_MOVES = MoveSettings(sweeps=0, share=1.0, step=0.0)
 
 
 @dataclass(frozen=True)
@@ -89,6 +93,7 @@ class AbcSettings:
     minimum_epsilon: float  # -, stop once a generation's ε is at or below this distance
     epsilon_drop: float  # -, stop when the next ε would be less than this fraction below the last
     epsilon_quantile: float  # -, the next ε: this weighted quantile of the last distances
+    moves: MoveSettings = NO_MOVES  # the final population's resample-move (`moves`)
 
 
 def generation_seed(seed: int, t: int) -> int:
@@ -308,6 +313,40 @@ def stop_reason(history: Any, records: Sequence[Mapping[str, int]],
 # --------------------------------------------------------------------------------- the driver
 
 
+def move_final_population(history: Any, path: Path, dimensions: Sequence[str],
+                          settings: AbcSettings, sampler: EngineSampler) -> None:
+    """Generation max_t + 1: the last stored generation resampled and moved at its ε
+    (`moves.rejuvenate`), stored in pyabc's history with its particles' multiplicities as
+    weights, its attempt in stsmc_generations and what it took in stsmc_moves."""
+    from pyabc.population import Particle, Population
+
+    last = int(history.max_t)
+    epsilon = float(history.get_all_populations().set_index("t").loc[last, "epsilon"])
+    particles = history.get_population(last).particles
+    points = np.array([[float(p.parameter[name]) for name in dimensions] for p in particles])
+    t = last + 1
+    sampler.epsilon = epsilon  # early rejection at the population's own ε
+
+    def evaluate(batch):
+        return sampler._evaluate(t, [(key, unit_coordinates(dimensions, z)) for key, z in batch])
+
+    moved = rejuvenate(points, np.array([p.weight for p in particles]),
+                       np.array([p.distance for p in particles]),
+                       [int(p.sum_stat["key"]) for p in particles], epsilon, settings.moves, t=t,
+                       seed=settings.seed, copies=settings.population, stride=KEY_STRIDE,
+                       evaluate=evaluate)
+    population = Population([
+        Particle(m=0, parameter=pyabc.Parameter(dict(zip(dimensions, map(float, point), strict=True))),
+                 weight=float(weight), sum_stat={"distance": float(distance), "key": key},
+                 distance=float(distance))
+        for key, point, distance, weight in zip(moved.keys, moved.points, moved.distances,
+                                                moved.weights, strict=True)])
+    history.append_population(t, epsilon, population, nr_simulations=moved.evaluated,
+                              model_names=["setup"])
+    record_generation(path, t, moved.sweeps * settings.population, moved.evaluated, True)
+    record_moves(path, t, summary(moved, settings.moves, settings.population))
+
+
 @dataclass(frozen=True)
 class AbcOutcome:
     generations: list[Generation]  # every stored one
@@ -356,6 +395,8 @@ def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate
             record_generation(path, t, sampler.proposed, sampler.evaluated, done["successful"])
             stop = stop_reason(history, generation_records(path), settings)
             t += 1
+        if settings.moves.sweeps and int(history.max_t) >= 0 and int(history.max_t) not in move_records(path):
+            move_final_population(history, path, dimensions, settings, sampler)
         history.done(end_time=datetime.now())
         return AbcOutcome(generations(history), stop, generation_records(path))
     except (sqlalchemy.exc.SQLAlchemyError, sqlite3.Error) as exc:

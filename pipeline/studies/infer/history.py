@@ -68,6 +68,8 @@ def _records(path: Path) -> sqlite3.Connection:
     db.execute("CREATE TABLE IF NOT EXISTS stsmc_generations (attempt INTEGER PRIMARY KEY, "
                "t INTEGER NOT NULL, proposed INTEGER NOT NULL, evaluated INTEGER NOT NULL, "
                "complete INTEGER NOT NULL)")
+    db.execute("CREATE TABLE IF NOT EXISTS stsmc_moves (t INTEGER PRIMARY KEY, summary TEXT "
+               "NOT NULL)")
     db.execute("CREATE TABLE IF NOT EXISTS stsmc_evaluations (key INTEGER PRIMARY KEY, "
                "t INTEGER NOT NULL, distance REAL NOT NULL, bound INTEGER NOT NULL, "
                "costs TEXT NOT NULL)")
@@ -180,6 +182,31 @@ def record_generation(path: Path, t: int, proposed: int, evaluated: int, complet
                        "VALUES (?, ?, ?, ?)", (t, proposed, evaluated, int(complete)))
     finally:
         db.close()
+
+
+def record_moves(path: Path, t: int, summary: Mapping[str, Any]) -> None:
+    """What the resample-move that made generation t took (`moves.summary`)."""
+    db = _records(path)
+    try:
+        with db:
+            db.execute("INSERT INTO stsmc_moves (t, summary) VALUES (?, ?)",
+                       (t, json.dumps(dict(summary), sort_keys=True)))
+    finally:
+        db.close()
+
+
+def move_records(path: Path) -> dict[int, dict[str, Any]]:
+    """{t: `moves.summary`} of every generation made by a resample-move (read only: a history
+    made before resample-move has no such table and is not changed)."""
+    db = sqlite3.connect(f"file:{Path(path).resolve()}?mode=ro", uri=True)
+    try:
+        if not db.execute("SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = "
+                          "'stsmc_moves'").fetchone():
+            return {}
+        rows = db.execute("SELECT t, summary FROM stsmc_moves ORDER BY t").fetchall()
+    finally:
+        db.close()
+    return {int(t): json.loads(text) for t, text in rows}
 
 
 def generation_records(path: Path) -> list[dict[str, int]]:

@@ -68,6 +68,9 @@ VERSUS_OFFSET = 10**15  # task key of the baselines' runs on particle `key`: VER
 DRAKE_CHECK_OFFSET = 2 * 10**15
 STOPPING_KEYS = ("max_generations", "budget_runs", "minimum_epsilon", "epsilon_drop")  # not in
 # the identity: `--resume` with a larger budget or more generations goes on from the history
+MOVE_KEYS = ("move_sweeps", "move_share", "move_step")  # not in the identity either: the
+# resample-move acts on the population the SMC ends with, and a stored move generation records
+# its own settings (stsmc_moves)
 
 
 # --------------------------------------------------------------------------------- the space
@@ -172,7 +175,7 @@ def infer_hash(study: Params) -> str:
     identity = {key: data[key] for key in (*SIMULATION_SECTIONS, "report")}
     identity["sweep"] = {k: data["sweep"][k] for k in ("seed", "factors", "torque_limit_sets")}
     identity["noise_seed"] = data["calibrate"]["seed"]
-    identity["infer"] = {k: v for k, v in data["infer"].items() if k not in STOPPING_KEYS}
+    identity["infer"] = {k: v for k, v in data["infer"].items() if k not in (*STOPPING_KEYS, *MOVE_KEYS)}
     return identity_hash(identity)
 
 
@@ -198,6 +201,7 @@ def store_identity(study: Params, engine: str = DEFAULT_ENGINE) -> dict[str, Any
 
 def abc_settings(params: Params):
     from stsmc.pipeline.studies.infer.abc_smc import AbcSettings
+    from stsmc.pipeline.studies.infer.moves import MoveSettings
 
     settings = params.infer
     return AbcSettings(seed=settings.seed, population=settings.population,
@@ -205,7 +209,9 @@ def abc_settings(params: Params):
                        max_evaluations=settings.budget_runs // RUNS_PER_SETUP,
                        minimum_epsilon=settings.minimum_epsilon,
                        epsilon_drop=settings.epsilon_drop,
-                       epsilon_quantile=settings.epsilon_quantile)
+                       epsilon_quantile=settings.epsilon_quantile,
+                       moves=MoveSettings(sweeps=settings.move_sweeps, share=settings.move_share,
+                                          step=settings.move_step))
 
 
 # --------------------------------------------------------------------------------- the study
