@@ -130,3 +130,37 @@ def test_systematic_resampling_keeps_each_count_within_one(weights, expected) ->
     w = rng.random(50)
     counts = np.bincount(systematic_resample(w, 1000, rng), minlength=50)
     assert np.all(np.abs(counts - 1000 * w / w.sum()) < 1.0)
+
+
+def test_the_generations_table_shows_the_move(tmp_path) -> None:
+    """The move generation's row: its proposals are sweeps × copies (pyabc counts only the
+    simulated ones), its acceptance the accepted moves of them, its n_eff by multiplicity; the
+    report says whether the moved share reached its target."""
+    from stsmc.pipeline.studies.infer.generations import generation_table
+    from stsmc.pipeline.studies.infer.history import (
+        evaluation_records,
+        generation_records,
+        move_records,
+    )
+    from stsmc.pipeline.studies.infer.markdown import move_text
+    from stsmc.pipeline.studies.infer.posterior import open_history
+    from stsmc.pipeline.studies.infer.tables import generation_label
+
+    _, path = _moved_case(tmp_path)
+    moves = move_records(path)
+    table = generation_table(open_history(path), generation_records(path),
+                             evaluation_records(path), (), moves)
+    before, row = table[-2], table[-1]
+    move = moves[3]
+    assert "move" not in before and row["move"] == move
+    assert row["proposed"] == move["sweeps"] * 200 == move["proposals"]
+    assert row["evaluated"] == move["simulated"] < row["proposed"]
+    # exact: both are counts' ratios
+    assert row["acceptance_rate"] == move["accepted"] / move["proposals"]
+    assert row["n_eff"] == pytest.approx(move["effective_size"], rel=1e-12)  # float sums
+    assert row["epsilon"] == before["epsilon"]
+    assert generation_label(row) == "3 (resample-move)" and generation_label(before) == "2"
+    text = move_text(move, before["n_eff"])
+    assert "(the target, 99 %)" in text and f"{move['particles']} distinct particles" in text
+    short = move_text({**move, "moved_share": 0.5}, before["n_eff"])
+    assert "short of the target 99 %, at the cap of 30 sweeps" in short

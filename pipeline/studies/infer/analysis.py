@@ -187,6 +187,7 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None,
     from stsmc.pipeline.studies.infer.history import (
         evaluation_records,
         generation_records,
+        move_records,
         sessions,
     )
     from stsmc.pipeline.studies.infer.run import abc_settings
@@ -220,7 +221,7 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None,
     claims = claims_probabilities(decided, weights)
     tightening = claims_as_epsilon_tightens(decided, posterior, history_epsilon(history))
     table = generation_table(history, records, evaluation_records(out / HISTORY_FILE),
-                             sessions(out / HISTORY_FILE))
+                             sessions(out / HISTORY_FILE), move_records(out / HISTORY_FILE))
     placed = None if calibration is None else calibration_comparison(
         study, posterior, margins, dimensions, Path(calibration), history_epsilon(history))
     document = summary_document(params=params, metadata=metadata,

@@ -68,7 +68,7 @@ def marginals_figure(study: Params, posterior, document: Mapping[str, Any], path
 
 def epsilon_figure(table: Sequence[Mapping[str, Any]], path: Path) -> None:
     """ε by generation (from generation 1: generation 0 accepts every finished setup) against
-    the runs spent."""
+    the runs spent; a resample-move generation keeps its predecessor's ε."""
     from matplotlib.figure import Figure
 
     from stsmc.pipeline.report.figures import save_figure
@@ -80,7 +80,8 @@ def epsilon_figure(table: Sequence[Mapping[str, Any]], path: Path) -> None:
     spent = np.cumsum([r["runs"] for r in table])
     axis.plot([spent[r["generation"]] for r in rows], [r["epsilon"] for r in rows], "o-")
     for r in rows:
-        axis.annotate(f"{r['generation']}", (spent[r["generation"]], r["epsilon"]), fontsize=7,
+        axis.annotate(f"{r['generation']}" + (" (move)" if r.get("move") else ""),
+                      (spent[r["generation"]], r["epsilon"]), fontsize=7,
                       xytext=(3, 3), textcoords="offset points")
     axis.set_yscale("log")
     axis.set_xlabel("runs started (6 a setup evaluated, less those early rejection skipped)")

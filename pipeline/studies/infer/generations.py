@@ -1,7 +1,9 @@
 """An inference's generations from its history: per generation ε, pyabc's proposals, the setups
 evaluated, their runs and what exact early rejection saved (the history's stsmc_evaluations),
 the particles, acceptance rate, n_eff and wall time (`generation_table`: inference.json's
-"generations", tables/generations)."""
+"generations", tables/generations). A resample-move generation (`moves`) is a row of its own:
+its proposals are its sweeps × copies, its acceptance rate the moves accepted of them, and its
+"move" entry `moves.summary`."""
 
 from __future__ import annotations
 
@@ -26,6 +28,11 @@ def generation_costs(evaluations: Sequence[Mapping[str, Any]]) -> dict[int, dict
     return found
 
 
+def share(part: float, whole: float) -> float:
+    """part ÷ whole, 0 for nothing (a model whose evaluations record no simulated time)."""
+    return part / whole if whole else 0.0
+
+
 def generation_walls(history, started: Sequence[Any] = ()) -> dict[int, float | None]:
     """Each stored generation's wall time [s]: from the end of the previous generation (for
     generation 0: the analysis' start), or from the start of a session (`history.sessions`:
@@ -44,12 +51,14 @@ def generation_walls(history, started: Sequence[Any] = ()) -> dict[int, float | 
 
 def generation_table(history, records: Sequence[Mapping[str, Any]],
                      evaluations: Sequence[Mapping[str, Any]] = (),
-                     started: Sequence[Any] = ()) -> list[dict[str, Any]]:
+                     started: Sequence[Any] = (),
+                     moves: Mapping[int, Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
     """Per stored generation: ε (None for generation 0: any finished setup), pyabc's proposals,
     the setups evaluated (and those past the n-th acceptance: the last batch's tail), their
     runs — finished, and saved by early rejection (skipped, stopped within; the simulated
     seconds run and saved) where the history records them, else 6 a setup —, the particles,
-    acceptance rate, n_eff and wall time."""
+    acceptance rate, n_eff and wall time; `moves` (`history.move_records`): the generations a
+    resample-move made, {t: its summary}."""
     from stsmc.pipeline.studies.infer.abc_smc import generations
 
     complete = {r["t"]: r for r in records if r["complete"]}
@@ -72,12 +81,16 @@ def generation_table(history, records: Sequence[Mapping[str, Any]],
                         "runs_stopped": int(cost["runs_stopped"]), "runs_saved": int(saved),
                         "runs_saved_share": saved / (RUNS_PER_SETUP * evaluated),
                         "simulated_s": cost["simulated_s"], "saved_s": cost["saved_s"],
-                        "saved_s_share": cost["saved_s"] / (cost["simulated_s"] + cost["saved_s"]),
+                        "saved_s_share": share(cost["saved_s"], cost["simulated_s"] + cost["saved_s"]),
                         "bounds": int(cost["bounds"])})
         else:
             row.update({"runs_finished": None, "runs_stopped": 0, "runs_saved": 0,
                         "runs_saved_share": 0.0, "simulated_s": None, "saved_s": 0.0,
                         "saved_s_share": 0.0, "bounds": 0})
+        move = (moves or {}).get(g.t)
+        if move is not None:  # pyabc counts the simulated proposals; the move proposed more
+            row.update({"proposed": int(move["proposals"]), "evaluated_past_population": 0,
+                        "acceptance_rate": float(move["acceptance_rate"]), "move": dict(move)})
         table.append(row)
     return table
 

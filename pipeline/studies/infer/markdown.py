@@ -8,7 +8,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from stsmc.pipeline.studies.infer.tables import number_text
+from stsmc.pipeline.studies.infer.tables import generation_label, number_text
 
 
 def _probability_text(entry: Mapping[str, Any] | None) -> str:
@@ -36,6 +36,23 @@ def _steps_text(entry: Mapping[str, Any] | None) -> str:
 
 def _value_text(value: Any) -> str:
     return number_text(value, 3) if isinstance(value, float) else str(value)
+
+
+def move_text(move: Mapping[str, Any], before: float | None) -> str:
+    """The final population's resample-move in words (`moves.summary`)."""
+    reached = move["moved_share"] >= move["target_share"]
+    return (f"The last generation is a resample-move (method §13): the population before it, "
+            f"n_eff {number_text(before, 3)}, resampled to {move['copies']} equally weighted "
+            f"copies, each moved by ABC-MCMC at the same ε (a random walk of step "
+            f"{move['step']:g} × the weighted covariance factor, the prior's ratio tested first, "
+            f"then within ε): {move['sweeps']} sweeps, {move['simulated']} setups simulated, "
+            f"{move['accepted']} moves accepted ({100 * move['acceptance_rate']:.1f} % of the "
+            f"proposals); {100 * move['moved_share']:.1f} % of the copies moved at least once "
+            + ("(the target, " if reached else "(short of the target ")
+            + f"{100 * move['target_share']:g} %"
+            + (")" if reached else f", at the cap of {move['max_sweeps']} sweeps)")
+            + f", so {move['particles']} distinct particles weighted by multiplicity, n_eff "
+            f"{move['effective_size']:.0f}.")
 
 
 def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
@@ -91,9 +108,12 @@ def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
     for r in generations:
         epsilon = "any finished" if r["epsilon"] is None else f"{r['epsilon']:.3f}"
         wall = "—" if r.get("wall_s") is None else f"{r['wall_s'] / 60:.1f} min"
-        lines.append(f"| {r['generation']} | {epsilon} | {r['acceptance_rate']:.3f} | "
+        lines.append(f"| {generation_label(r)} | {epsilon} | {r['acceptance_rate']:.3f} | "
                      f"{r['runs']} | {r['runs_saved']} | {wall} |")
     lines.append("")
+    move = last.get("move")
+    if move:
+        lines += [move_text(move, generations[-2]["n_eff"] if len(generations) > 1 else None), ""]
     if identified:
         lines += ["| factor | prior | posterior |", "|---|---|---|"]
         for name in identified:

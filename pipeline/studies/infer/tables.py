@@ -31,7 +31,7 @@ def tables(document: Mapping[str, Any], cells: Mapping[tuple[str, str, str], flo
     keys = ["generation", "epsilon", "proposed", "evaluated", "evaluated_past_population", "runs",
             "runs_saved", "runs_saved_share", "simulated_s", "saved_s", "saved_s_share",
             "particles", "acceptance_rate", "n_eff", "wall_s"]
-    rows = [[str(r["generation"]), "any finished" if r["epsilon"] is None else f"{r['epsilon']:.4f}",
+    rows = [[generation_label(r), "any finished" if r["epsilon"] is None else f"{r['epsilon']:.4f}",
              str(r["proposed"]), f"{r['evaluated']} ({r['evaluated_past_population']})",
              str(r["runs"]), f"{r['runs_saved']} ({100 * r['runs_saved_share']:.0f} %)",
              "—" if r["simulated_s"] is None else f"{r['saved_s']:.0f} of "
@@ -46,7 +46,10 @@ def tables(document: Mapping[str, Any], cells: Mapping[tuple[str, str, str], flo
                        "started (6 a setup where the history records no evaluations); runs saved: "
                        "skipped by early rejection (of 6 a setup evaluated), simulated seconds "
                        "saved: those and the rest of the runs stopped within; wall: from the "
-                       "previous generation's end or the session's start (— unknown)."))
+                       "previous generation's end or the session's start (— unknown); a "
+                       "resample-move generation: proposed = its sweeps × copies, the prior's "
+                       "ratio rejected the rest of the evaluated, acceptance rate = moves "
+                       "accepted ÷ proposed, particles = the distinct ones, n_eff by multiplicity."))
     margins = document["marginals"]
     header = ["factor", "prior", "posterior", "D", "identified"]
     rows, csv_rows = [], []
@@ -107,3 +110,8 @@ def tables(document: Mapping[str, Any], cells: Mapping[tuple[str, str, str], flo
                            note=f"P [Wilson 95 %] over the final population's particles within "
                                 f"each threshold; {tightening['rule']}."))
     return found
+
+
+def generation_label(row) -> str:
+    """A generation's index, marked when a resample-move made it."""
+    return f"{row['generation']} (resample-move)" if row.get("move") else str(row["generation"])
