@@ -133,6 +133,15 @@ def register(app: typer.Typer) -> None:
                    f"{result.wall_s:.1f} s wall; stopped: {document['stop']['text']}")
         for row in document["generations"]:
             epsilon = "any finished" if row["epsilon"] is None else f"{row['epsilon']:.4f}"
+            move = row.get("move")
+            if move:
+                typer.echo(f"  generation {row['generation']} (resample-move): ε {epsilon}, "
+                           f"{move['accepted']} of {move['proposals']} moves accepted in "
+                           f"{move['sweeps']} sweeps ({move['simulated']} simulated), "
+                           f"{100 * move['moved_share']:.1f} % of {move['copies']} copies moved, "
+                           f"{move['particles']} distinct, n_eff {row['n_eff']:.0f}, "
+                           f"{row['runs']} runs ({row['runs_saved']} saved)")
+                continue
             typer.echo(f"  generation {row['generation']}: ε {epsilon}, {row['particles']} of "
                        f"{row['proposed']} accepted ({row['evaluated']} evaluated), n_eff "
                        f"{row['n_eff']:.0f}, {row['runs']} runs ({row['runs_saved']} saved)")

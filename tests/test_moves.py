@@ -5,6 +5,7 @@ it is deterministic and runs once; a wrong kernel is caught by the same checks."
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -100,7 +101,10 @@ def test_the_moves_are_deterministic_and_run_once(tmp_path) -> None:
     """The same seed, in one go or resumed, and the same again: the same bytes; a resume of a
     moved history does not move it again."""
     from stsmc.pipeline.studies.infer.abc_smc import run_abc
+    from stsmc.pipeline.studies.infer.generations import generation_walls
+    from stsmc.pipeline.studies.infer.history import sessions
     from stsmc.pipeline.studies.infer.moves import MoveSettings
+    from stsmc.pipeline.studies.infer.posterior import open_history
 
     _, path = _moved_case(tmp_path)
     (tmp_path / "b").mkdir()
@@ -110,9 +114,16 @@ def test_the_moves_are_deterministic_and_run_once(tmp_path) -> None:
     (tmp_path / "c").mkdir()
     run_abc(["x"], core_settings(), distance_model(0.05), tmp_path / "c" / "h.db", {"case": 1})
     settings = core_settings(moves=MoveSettings(sweeps=30, share=0.99, step=1.0))
-    run_abc(["x"], settings, distance_model(0.05), tmp_path / "c" / "h.db", {"case": 1},
-            resume=True)
-    assert stored_populations(tmp_path / "c" / "h.db") == stored_populations(path)
+    resumed = tmp_path / "c" / "h.db"
+    before = sessions(resumed)
+    time.sleep(1.5)  # a gap between the last generation and the session that moves it
+    run_abc(["x"], settings, distance_model(0.05), resumed, {"case": 1}, resume=True)
+    assert stored_populations(resumed) == stored_populations(path)
+    # the session that only moves is recorded: the move's wall time starts there, not at the
+    # last generation's end (a gap of 1.5 s here, a day for the committed inference's move)
+    assert len(sessions(resumed)) == len(before) + 1
+    walls = generation_walls(open_history(resumed), sessions(resumed))
+    assert walls[3] < 1.0, walls
     run_abc(["x"], settings, distance_model(0.05), path, {"case": 1}, resume=True)
     assert stored_populations(path) == stored_populations(again)
 

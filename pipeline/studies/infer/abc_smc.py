@@ -347,6 +347,13 @@ def move_final_population(history: Any, path: Path, dimensions: Sequence[str],
     record_moves(path, t, summary(moved, settings.moves, settings.population))
 
 
+def move_due(history: Any, path: Path, settings: AbcSettings) -> bool:
+    """Whether the final population is still to be moved: moves asked for, a generation stored
+    and the last one not made by a move."""
+    return bool(settings.moves.sweeps) and int(history.max_t) >= 0 and (
+        int(history.max_t) not in move_records(path))
+
+
 @dataclass(frozen=True)
 class AbcOutcome:
     generations: list[Generation]  # every stored one
@@ -378,8 +385,9 @@ def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate
             history = abc.new(database_url(path), {})
             write_identity(path, identity)
         stop = stop_reason(history, generation_records(path), settings)
-        if stop is None:
+        if stop is None or move_due(history, path, settings):
             record_session(path, datetime.now())  # pyabc's clock: its generations' end times
+        if stop is None:
             t = abc.initialize_components_before_run(
                 minimum_epsilon=settings.minimum_epsilon, max_nr_populations=settings.max_generations,
                 min_acceptance_rate=0.0, max_total_nr_simulations=np.inf, max_walltime=None,
@@ -395,7 +403,7 @@ def run_abc(dimensions: Sequence[str], settings: AbcSettings, evaluate: Evaluate
             record_generation(path, t, sampler.proposed, sampler.evaluated, done["successful"])
             stop = stop_reason(history, generation_records(path), settings)
             t += 1
-        if settings.moves.sweeps and int(history.max_t) >= 0 and int(history.max_t) not in move_records(path):
+        if move_due(history, path, settings):
             move_final_population(history, path, dimensions, settings, sampler)
         history.done(end_time=datetime.now())
         return AbcOutcome(generations(history), stop, generation_records(path))
