@@ -66,12 +66,15 @@ def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
     factors = margins["factors"]
     stop = document["stop"]
     lengths = document.get("run_lengths", {}).get("posterior_s")
+    prior = document["provenance"]["priors"].get("duration") or {}
+    prior_text = (f"; the prior's {prior['low']:g}–{prior['high']:g} s" if "low" in prior else "")
     length_text = (f"runs of {lengths['q05']:.1f}–{lengths['q95']:.1f} s in the posterior (5–95 %, "
-                   f"median {lengths['q50']:.1f} s; the prior's {lengths['min']:.0f}–"
-                   f"{lengths['max']:.0f} s range)" if lengths else
+                   f"median {lengths['q50']:.1f} s, {lengths['min']:.1f}–{lengths['max']:.1f} s "
+                   f"in all{prior_text})" if lengths else
                    f"runs of {document['provenance']['duration_s']:g} s")
     saved = document.get("runs_saved", 0)
     last = generations[-1]
+    searched = next(r for r in reversed(generations) if not r.get("move"))  # the SMC's last
     inert = margins.get("inert", [])
     lines = [
         "## What the paper's tables imply",
@@ -97,10 +100,13 @@ def inference_section_markdown(document: Mapping[str, Any], link: str) -> str:
         + ".",
         "",
         f"Exact early rejection (a setup's runs HOSTSMC's first, stopped once its distance is "
-        f"certain to exceed ε) saved {saved} runs; in the last generation "
-        f"{last['runs_saved']} of {6 * last['evaluated']} "
-        f"({100 * last['runs_saved_share']:.0f} %) and {100 * last['saved_s_share']:.0f} % of "
-        f"the simulated seconds ([generations]({link}/tables/generations.md)).",
+        f"certain to exceed ε) saved {saved} runs; in the last generation of the search "
+        f"({searched['generation']}) {searched['runs_saved']} of {6 * searched['evaluated']} "
+        f"({100 * searched['runs_saved_share']:.0f} %) and "
+        f"{100 * searched['saved_s_share']:.0f} % of the simulated seconds"
+        + (f", in the resample-move {100 * last['runs_saved_share']:.0f} % of its runs (its "
+           f"proposals lie in the posterior's support)" if last.get("move") else "")
+        + f" ([generations]({link}/tables/generations.md)).",
         "",
         "| generation | ε | acceptance rate | runs | runs saved | wall |",
         "|---|---|---|---|---|---|",
