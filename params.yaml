@@ -258,7 +258,9 @@ infer:
   # resample-move (method §13): the final population resampled by weight and each copy moved by ABC-MCMC at its
   # ε (a random walk in the probit coordinates, accepted by the prior's ratio, then only within ε) — the weights
   # of generations 6–8 degenerated (n_eff 102, 76, 55 of 128); the moved copies are equally weighted
-  move_sweeps: 40         # -, sweeps of the 128 copies at most
+  move_sweeps: 100        # -, sweeps of the 128 copies at most
   move_share: 0.99        # -, stop once 99 % of the copies moved at least once (Drovandi & Pettitt 2011)
-  move_step: 0.41         # -, the step: 2.38/√34 × the population's covariance factor (the random walk's optimum)
+  move_step: 0.3          # -, the step × the population's covariance factor: at 2.38/√34 = 0.41 (a Gaussian
+                          # target's optimum) 4.7 % of the copies moved per sweep (≈ 96 sweeps for 99 %); a
+                          # shorter step passes the prior's ratio and ε more often for fewer simulations in all
   versus: [computed_torque, boundary_layer]   # run on the posterior's setups (4 runs each, outside the budget)

@@ -506,3 +506,6 @@ infer:
   versus:
   - computed_torque
   - boundary_layer
+  move_sweeps: 100
+  move_share: 0.99
+  move_step: 0.3
