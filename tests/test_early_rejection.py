@@ -121,7 +121,11 @@ def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(both) -> Non
         assert row["runs_saved"] == sum(c["runs_skipped"] for c in mine)
         assert row["runs"] == sum(c["runs"] + c["runs_stopped"] for c in mine)
         assert row["runs"] + row["runs_saved"] == 6 * row["evaluated"]
-        assert row["evaluated_past_population"] == row["evaluated"] - row["proposed"] >= 0
+        if row.get("move"):  # the resample-move: its proposals, those simulated of them
+            assert row["evaluated_past_population"] == 0
+            assert row["proposed"] == row["move"]["proposals"] >= row["evaluated"]
+        else:
+            assert row["evaluated_past_population"] == row["evaluated"] - row["proposed"] >= 0
         assert row["wall_s"] > 0  # from the session's start (recorded) or the last generation
     assert summary["runs_spent"] == sum(r["runs"] for r in summary["generations"])
     assert summary["runs_saved"] > 0

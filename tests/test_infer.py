@@ -24,8 +24,10 @@ from tests.process_control import interrupt_then_resume
 
 REPO = Path(__file__).resolve().parents[1]
 STSMC = Path(sys.executable).with_name("stsmc")
+# two generations, then 2 sweeps of the resample-move (the committed file's 100 would move the
+# 4 copies until 99 % of them moved: all four)
 TINY = {"population": 4, "max_generations": 2, "budget_runs": 600, "duration": 1.0,
-        "minimum_epsilon": 0.0, "epsilon_drop": 0.0}
+        "minimum_epsilon": 0.0, "epsilon_drop": 0.0, "move_sweeps": 2}
 
 
 def core_settings(**changes):
@@ -341,6 +343,10 @@ def test_weighted_statistics_against_hand_computations() -> None:
     # the Wilson interval of 3/4 at n = 4 (textbook value: [0.301, 0.954])
     low, high = wilson(0.75, 4)
     assert (round(low, 3), round(high, 3)) == (0.301, 0.954)
+    # the interval holds the share itself, exactly, at the ends too (its bounds' rounding put
+    # 1 above the upper one at n_eff = 1.02, 1.03, …; the claims figure's error bars failed)
+    for n in np.linspace(1.0, 300.0, 2000):
+        assert wilson(1.0, n)[1] == 1.0 and wilson(0.0, n)[0] == 0.0, n
     # KS: one particle at u = 0.25 → sup |F − u| = max(0.25, 0.75) = 0.75; a choice of 3 with
     # shares (1, 0, 0): |1 − 1/3| = 2/3
     assert ks_distance(np.array([0.25]), np.array([1.0])) == 0.75
@@ -427,7 +433,11 @@ def test_tiny_inference_writes_its_posterior_and_what_it_says(study) -> None:
 
     _, out = study
     summary = json.loads((out / "inference.json").read_text())
-    assert [g["generation"] for g in summary["generations"]] == [0, 1]
+    # generations 0 and 1, then the resample-move of generation 1's population (2 sweeps)
+    assert [g["generation"] for g in summary["generations"]] == [0, 1, 2]
+    move = summary["generations"][2]["move"]
+    assert move["sweeps"] == 2 and move["proposals"] == 8 and move["copies"] == 4
+    assert summary["generations"][2]["epsilon"] == summary["generations"][1]["epsilon"]
     assert summary["stop"]["reason"] == "generations"
     assert summary["generations"][0]["epsilon"] is None  # any finished setup
     # every run started: 6 a setup less those early rejection skipped

@@ -44,9 +44,10 @@ def ks_distance(u: np.ndarray, weights: np.ndarray, bins: int | None = None) -> 
 
 
 def wilson(p: float, n: float, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of a share p observed in n (here n_eff, not an integer)."""
+    """The Wilson score interval of a share p observed in n (here n_eff, not an integer); it
+    holds p itself (at p = 0 or 1 the bound's rounding may fall an ulp on the wrong side)."""
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return min(p, max(0.0, centre - half)), max(p, min(1.0, centre + half))
 
 
