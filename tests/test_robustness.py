@@ -448,3 +448,20 @@ def test_same_parameters_give_identical_logs_and_metrics(
         assert (out / "tables" / table.name).read_bytes() == table.read_bytes(), table.name
     metrics = json.loads((out / "metrics.json").read_text())
     assert math.isfinite(metrics["hostsmc"]["uncertain"]["rms_error_m"])  # a real value
+
+
+def test_a_workers_sigterm_is_recorded_and_raised_at_its_next_report(monkeypatch):
+    """The worker's SIGTERM handler only records the signal (raised inside a ctypes callback,
+    e.g. numba's object cache while a worker loads its kernels, Python printed the traceback
+    and swallowed it: seen as a flaky traceback on Ctrl-C); the run leaves at its next progress
+    report, or before it starts, with the exit code 128 + 15."""
+    import signal as signals
+
+    from stsmc.pipeline.sim import runner
+
+    monkeypatch.setattr(runner, "_stop_signal", [])
+    runner.stop_worker_if_signalled()  # nothing received: goes on
+    assert runner._exit_on_sigterm(signals.SIGTERM, None) is None  # records, does not raise
+    with pytest.raises(SystemExit) as stopped:
+        runner.stop_worker_if_signalled()
+    assert stopped.value.code == 143

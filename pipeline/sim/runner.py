@@ -122,18 +122,32 @@ class _StopWorker(SystemExit):
     """Raised in a worker by the parent's SIGTERM."""
 
 
+_stop_signal: list[int] = []  # a worker's SIGTERM, recorded by its handler
+
+
 def _exit_on_sigterm(signum, frame) -> None:
-    raise _StopWorker(128 + signum)
+    # Record only: raising here could land in a ctypes callback (numba's object cache, seen
+    # while the workers load their kernels), where Python prints the exception's traceback and
+    # swallows it. The run stops at its next progress report (`stop_worker_if_signalled`).
+    _stop_signal.append(signum)
+
+
+def stop_worker_if_signalled() -> None:
+    """In a worker: leave through _StopWorker once the parent's SIGTERM has arrived."""
+    if _stop_signal:
+        raise _StopWorker(128 + _stop_signal[0])
 
 
 def _worker_run(kwargs: dict) -> RunSummary:
     key = (kwargs["controller"], kwargs["condition"])
 
     def progress(fraction: float) -> None:
+        stop_worker_if_signalled()
         if _progress_queue is not None:
             _progress_queue.put((key, fraction))
 
     try:
+        stop_worker_if_signalled()
         return run_one(**kwargs, progress=progress)
     except _StopWorker as stop:
         # The exception has unwound the log writer (its temporary file is gone). Leave now:
