@@ -50,7 +50,7 @@ def _moved_case(tmp_path, **moves):
 
 def test_the_moves_keep_the_exact_posterior_and_restore_the_weights(tmp_path) -> None:
     from stsmc.pipeline.studies.infer.history import move_records
-    from stsmc.pipeline.studies.infer.moves import effective_size
+    from stsmc.pipeline.studies.infer.weighted import effective_size
 
     outcome, path = _moved_case(tmp_path)
     assert outcome.stop == "generations" and [g.t for g in outcome.generations] == [0, 1, 2, 3]

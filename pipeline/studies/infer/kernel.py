@@ -25,6 +25,15 @@ MAX_BANDWIDTH = 0.95  # Silverman's factor is < 1 but for a handful of particles
 # shrinkage √(1 − h²) needs h < 1
 
 
+def jittered_cholesky(covariance: np.ndarray) -> np.ndarray:
+    """The lower Cholesky factor of `covariance` + a jitter of 1e-12 of its mean diagonal: a
+    population collapsed onto a lower-dimensional set (or of one particle) has a singular
+    covariance, and the jitter keeps its factor."""
+    dimension = covariance.shape[0]
+    jitter = 1e-12 * max(float(np.trace(covariance)), 1e-300) / dimension
+    return np.linalg.cholesky(covariance + jitter * np.eye(dimension))
+
+
 class ScreenedShrinkageTransition(Transition):
     """The perturbation kernel, in two blocks. A dimension whose weighted marginal the KS test
     cannot tell from its prior (D ≤ KS_CRITICAL/√n_eff, `ks_distance` of Φ(z)) is proposed from
@@ -64,11 +73,8 @@ class ScreenedShrinkageTransition(Transition):
         shrink = math.sqrt(1.0 - bandwidth**2)
         mean = weights @ moved
         covariance = np.atleast_2d(smart_cov(moved, weights)) * bandwidth**2
-        # a population collapsed onto a lower-dimensional set (or of one particle) has a
-        # singular covariance: a jitter of 1e-12 of its trace keeps its Cholesky factor
-        jitter = 1e-12 * max(float(np.trace(covariance)), 1e-300) / dimension
         self._locations = shrink * moved + (1.0 - shrink) * mean
-        self._cholesky = np.linalg.cholesky(covariance + jitter * np.eye(dimension))
+        self._cholesky = jittered_cholesky(covariance)
         # L⁻¹ once: pdf is called at every proposal (pyabc's weight), so a product, not a solve
         self._inverse = solve_triangular(self._cholesky, np.eye(dimension), lower=True)
         self._log_norm = (-0.5 * dimension * math.log(2.0 * math.pi)

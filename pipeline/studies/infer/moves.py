@@ -28,6 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from stsmc.pipeline.studies.infer.kernel import jittered_cholesky
+from stsmc.pipeline.studies.infer.weighted import effective_size
+
 MOVE_STREAM = 37  # SeedSequence((seed, MOVE_STREAM, t)): the resampling and moves of generation t
 
 
@@ -88,8 +91,7 @@ def rejuvenate(points: np.ndarray, weights: np.ndarray, distances: np.ndarray,
     dimension = z.shape[1]
     centred = points - weights @ points
     covariance = (centred * weights[:, None]).T @ centred / (1.0 - np.sum(weights**2))
-    jitter = 1e-12 * max(float(np.trace(covariance)), 1e-300) / dimension
-    factor = settings.step * np.linalg.cholesky(covariance + jitter * np.eye(dimension))
+    factor = settings.step * jittered_cholesky(covariance)
     moved = np.zeros(copies, dtype=bool)
     evaluated = prior_rejected = accepted = sweeps = 0
     while sweeps < settings.sweeps and moved.mean() < settings.share:
@@ -115,11 +117,6 @@ def rejuvenate(points: np.ndarray, weights: np.ndarray, distances: np.ndarray,
                            distances=d[first], weights=counts / copies, sweeps=sweeps,
                            evaluated=evaluated, prior_rejected=prior_rejected, accepted=accepted,
                            moved_share=float(moved.mean()))
-
-
-def effective_size(weights: np.ndarray) -> float:
-    w = np.asarray(weights, dtype=float)
-    return float(w.sum() ** 2 / np.square(w).sum())
 
 
 def summary(moved: MovedPopulation, settings: MoveSettings, copies: int) -> dict[str, Any]:
