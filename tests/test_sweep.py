@@ -84,8 +84,14 @@ def reference_table(tmp_path_factory) -> Path:
 
 
 def test_scenario_i_depends_on_seed_and_i_only(params) -> None:
-    # scenario 2 computed alone (the sequence skipped to it), as the 3rd of 4 and of 64 points
+    # scenario 2 computed alone (the sequence skipped to it), as the 3rd of 4 and of 64 points;
+    # every point of the committed sweep's size alone as in the batch the client hands its
+    # tasks (`run_sweep`: a worker draws no point of its own), to the bit
     assert np.array_equal(unit_points(params, 1, start=2)[0], unit_points(params, 64)[2])
+    committed = load_params(REPO / "params.yaml").sweep.scenarios
+    batch = unit_points(params, committed)
+    assert all(np.array_equal(unit_points(params, 1, start=i)[0], batch[i])
+               for i in range(committed))
     alone = scenario(params, 2)
     for count in (4, 64):
         again = scenario(params, 2, unit_points(params, count)[2])

@@ -5,6 +5,7 @@ analyses; it imports nothing of the studies."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -14,3 +15,11 @@ def plain_value(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     return value
+
+
+def column_records(frame: Any, columns: Sequence[str]) -> list[dict[str, Any]]:
+    """`frame.to_dict("records")` of the `columns` it has (in that order): the rows as plain
+    Python values, as pandas gives them. A study table is wide (≈ 250 columns of metrics) and
+    `to_dict` converts every column of every row, so a reader of a few columns asks for them."""
+    present = [c for c in dict.fromkeys(columns) if c in frame.columns]
+    return frame[present].to_dict("records")

@@ -39,6 +39,7 @@ def _json_rows(value: Any) -> list[dict[str, Any]]:
 
 def sweep_units(params: Params, results: Path):
     from stsmc.pipeline.studies import drake_check as check
+    from stsmc.pipeline.studies.scenarios import unit_points
     from stsmc.pipeline.studies.sweep.run import (
         ENGINE_ARGUMENT,
         ID_COLUMNS,
@@ -60,7 +61,8 @@ def sweep_units(params: Params, results: Path):
         provenance = {k: str(rows.iloc[0][k]) for k in ("package_version", "git_revision",
                                                         "sweep_hash")}
         task = check.drake_task(Task(index, run_scenario, (data, source, index, provenance, None,
-                                                           "compiled", True, False)),
+                                                           "compiled", True, False,
+                                                           unit_points(sweep, 1, start=index)[0])),
                                 ENGINE_ARGUMENT)
         units.append(check.CheckUnit(name, task, _own(rows), tuple(ID_COLUMNS)))
     return units, [path], metadata, None
@@ -79,6 +81,7 @@ def tune_units(params: Params, results: Path):
         RULE_TRIAL,
         evaluate_trial,
         read_trials,
+        setup_point,
     )
     from stsmc.pipeline.studies.verification.units import trial_design
 
@@ -99,7 +102,8 @@ def tune_units(params: Params, results: Path):
         design = trial_design(rows.iloc[0].to_dict(), match["controller"])
         task = check.drake_task(Task(key, evaluate_trial, (data, source, match["setup"],
                                                            match["controller"], design,
-                                                           match["condition"], "compiled")),
+                                                           match["condition"], "compiled", False,
+                                                           setup_point(params, match["setup"]))),
                                 ENGINE_ARGUMENT)
         units.append(check.CheckUnit(name, task, _own(rows.drop(columns=["condition"])), ()))
 

@@ -30,6 +30,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from stsmc.pipeline.studies.values import column_records
+
 MARGIN = 1e-9  # relative: stop only when the partial sum exceeds 12 ε² (1 + MARGIN)
 RUN_ORDER = (("hostsmc", "certain"), ("hostsmc", "uncertain"), ("esmc", "certain"),
              ("esmc", "uncertain"), ("tsmc", "certain"), ("tsmc", "uncertain"))
@@ -133,7 +135,8 @@ def distance_bound(frame: Any) -> tuple[float, bool]:
     its finished runs and the bounds of a stopped one (`BOUND_COLUMNS`), the skipped runs 0;
     (+∞, False) if a run did not finish. Only for rows with a run in BOUND_STATUSES."""
     total, bound = 0.0, False
-    for row in frame.to_dict("records"):
+    read = ["controller", "condition", "status", *BOUND_COLUMNS, *BOUND_COLUMNS.values()]
+    for row in column_records(frame, read):
         controller, condition, status = row["controller"], row["condition"], row["status"]
         if status == SKIPPED:
             bound = True
@@ -155,7 +158,8 @@ def costs(frame: Any) -> dict[str, float]:
     factor, else its logged span)."""
     runs = {"runs": 0, "runs_stopped": 0, "runs_skipped": 0, "simulated_s": 0.0,
             "saved_s": 0.0}
-    for row in frame.to_dict("records"):
+    read = ["status", LENGTH_COLUMN, SIMULATED_COLUMN, "duration", "duration_s"]
+    for row in column_records(frame, read):
         status = row["status"]
         if status == SKIPPED:
             runs["runs_skipped"] += 1

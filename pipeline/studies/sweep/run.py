@@ -124,14 +124,20 @@ def run_scenario(
     engine: str = DEFAULT_ENGINE,
     against_twin: bool = False,
     true_lambda: bool | None = None,
+    point: Any = None,
 ) -> list[dict[str, Any]]:
     """The Dask task: every controller × condition of scenario `index`, as table rows, on
-    `engine` (`simulators.ENGINES`); `against_twin`, `true_lambda`: see `scenario_rows`."""
+    `engine` (`simulators.ENGINES`); `against_twin`, `true_lambda`: see `scenario_rows`.
+    `point`: the scenario's Sobol point (`scenarios.unit_points`), given by the client so that
+    a worker need not import scipy.stats for it (≈ 1 s of a worker's start); None: drawn here."""
+    import numpy as np
+
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.scenarios import scenario as make_scenario
 
     params = params_from_dict(params_data, source=source)
-    return scenario_rows(params, make_scenario(params, index), provenance, logs_dir,
+    point = None if point is None else np.asarray(point, dtype=float)
+    return scenario_rows(params, make_scenario(params, index, point), provenance, logs_dir,
                          engine=engine, against_twin=against_twin, true_lambda=true_lambda)
 
 
@@ -416,6 +422,7 @@ def run_sweep(
 
     from stsmc.pipeline.sim.engines import check_engine
     from stsmc.pipeline.studies import drake_check as check
+    from stsmc.pipeline.studies.scenarios import unit_points
 
     start = time.perf_counter()
     check_engine(engine)
@@ -430,10 +437,13 @@ def run_sweep(
     store = SweepStore(out_dir, params, provenance, identity)
     data, source = params.to_dict(), params.source or "<params>"
     logs = None if logs_dir is None else str(Path(logs_dir).resolve())
-    tasks = [Task(i, run_scenario, (data, source, i, provenance, logs, engine)) for i in range(total)]
+    points = unit_points(params, total)  # every scenario's, as scenario(params, i) draws it
+    tasks = [Task(i, run_scenario, (data, source, i, provenance, logs, engine, False, None,
+                                    points[i])) for i in range(total)]
     # the check's Drake runs: no logs, the same λ metrics as the study's, each against the twin
     checks = [check.drake_task(Task(i, run_scenario, (data, source, i, provenance, None, engine,
-                                                      True, logs is not None)), ENGINE_ARGUMENT)
+                                                      True, logs is not None, points[i])),
+                               ENGINE_ARGUMENT)
               for i in positions]
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,
                  resume=resume, progress=progress, total=total) as session:

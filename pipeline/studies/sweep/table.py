@@ -23,6 +23,7 @@ from stsmc.pipeline.report.common import (
     STEADY_METRIC_OF,
     RunKey,
 )
+from stsmc.pipeline.studies.values import column_records
 
 RUN_STATUSES = ("ok", "diverged", "error")  # what `stsmc sweep` writes in the status column
 CLAIM_METRICS = tuple(
@@ -144,11 +145,12 @@ def scenario_runs(table: SweepTable) -> dict[int, ScenarioRuns]:
     """Every scenario's rows, keyed by scenario index."""
     result: dict[int, ScenarioRuns] = {}
     present = [m for m in CLAIM_METRICS if m in table.frame.columns]
+    read = ["controller", "condition", "status", "message", *present]
     for index, rows in table.frame.groupby("scenario", sort=True):
         metrics: dict[str, dict[str, dict[str, float]]] = {}
         unavailable: dict[RunKey, str] = {}
         status: dict[RunKey, str] = {}
-        for row in rows.to_dict("records"):
+        for row in column_records(rows, read):
             key = (row["controller"], row["condition"])
             status[key] = row["status"]
             if row["status"] != "ok":

@@ -41,6 +41,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from stsmc.pipeline.config import SIMULATION_SECTIONS, Params, ParamsError
 from stsmc.pipeline.control.registry import controller_names
 from stsmc.pipeline.runtime.recent import Recent
@@ -75,22 +77,32 @@ def parse_setup(name: str) -> str:
     return str(int(name))
 
 
-def setup_params(params: Params, name: str) -> Params:
+def setup_params(params: Params, name: str, point: Any = None) -> Params:
     """The parameters of a setup with the parameter file's own design (the rules with its
     margins): `default` is the file itself; scenario i has the sweep's setup i (reference,
-    initial error, conditions, Ts, measurement, torque limit) and the file's controllers."""
+    initial error, conditions, Ts, measurement, torque limit) and the file's controllers.
+    `point`: scenario i's Sobol point if the caller has it (`scenarios.unit_points`)."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.scenarios import scenario
 
     if name == DEFAULT_SETUP:
         return params
-    data = scenario(params, int(name)).params.to_dict()
+    point = None if point is None else np.asarray(point, dtype=float)
+    data = scenario(params, int(name), point).params.to_dict()
     torque_limit = data["controllers"]["torque_limit"]  # a setup factor, the rest is design
     horizon = data["controllers"]["bounds"]["horizon"]  # follows a duration factor's run
     data["controllers"] = params.to_dict()["controllers"]
     data["controllers"]["torque_limit"] = torque_limit
     data["controllers"]["bounds"]["horizon"] = horizon
     return params_from_dict(data, source=f"{params.source or '<params>'} setup {name}")
+
+
+def setup_point(params: Params, name: str) -> np.ndarray | None:
+    """The Sobol point of setup `name` (scenario i's, as `setup_params` draws it; None for
+    `default`): what the client hands `evaluate_trial` (a worker then needs no scipy.stats)."""
+    from stsmc.pipeline.studies.scenarios import unit_points
+
+    return None if name == DEFAULT_SETUP else unit_points(params, 1, start=int(name))[0]
 
 
 def with_design(params: Params, values: Mapping[str, Any],
@@ -113,12 +125,13 @@ SETUP_CACHE_SIZE = 8  # the last few setups' parameters, per process (a batch sp
 _setup_cache: Recent[tuple[Params, Params | ParamsError]] = Recent(SETUP_CACHE_SIZE)
 
 
-def study_and_setup_params(params_data: dict[str, Any], source: str,
-                           setup: str) -> tuple[Params, Params | ParamsError]:
+def study_and_setup_params(params_data: dict[str, Any], source: str, setup: str,
+                           point: Any = None) -> tuple[Params, Params | ParamsError]:
     """(the study's parameters, `setup_params` of `setup` or the ParamsError it raised), built
     once per process for the same file and setup: every trial of a setup starts from them
     (≈ 0.14 s a trial otherwise, a third of a twin trial). The study's own ParamsError is
-    raised, not cached. The cached values are frozen dataclasses, shared read-only."""
+    raised, not cached. The cached values are frozen dataclasses, shared read-only. `point`
+    (the setup's Sobol point, `setup_params`) is a function of the rest: not in the key."""
     from stsmc.pipeline.config import params_from_dict
 
     key = json.dumps([params_data, source, setup], sort_keys=True, default=str)
@@ -126,7 +139,7 @@ def study_and_setup_params(params_data: dict[str, Any], source: str,
     def build() -> tuple[Params, Params | ParamsError]:
         params = params_from_dict(params_data, source=source)
         try:
-            built: Params | ParamsError = setup_params(params, setup)
+            built: Params | ParamsError = setup_params(params, setup, point)
         except ParamsError as exc:  # the trial's error row, as often as it is asked
             built = exc
         return params, built
@@ -197,18 +210,19 @@ def sampler_seed(seed: int, setup: str, controller: str, batch: int) -> int:
 
 def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, controller: str,
                    design: dict[str, Any], condition: str, engine: str = DEFAULT_ENGINE,
-                   against_twin: bool = False) -> dict[str, Any]:
+                   against_twin: bool = False, point: Any = None) -> dict[str, Any]:
     """The Dask task: one run of `controller` in `condition` on `setup` with `design`, on
     `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every whole-run
     metric (`is_trial_metric`), every gain (JSON-able; a failed run has no metrics);
     `against_twin` (a Drake check's run): also the twin's agreement with it
-    (`drake_check.twin_agreement`)."""
+    (`drake_check.twin_agreement`). `point`: the setup's Sobol point, given by the client so
+    that a worker need not import scipy.stats for it (`sweep.run_scenario`)."""
     from stsmc.pipeline.analysis.metrics import run_metrics
     from stsmc.pipeline.control.design import resolve_gains
     from stsmc.pipeline.sim.engines import simulate
     from stsmc.pipeline.studies.sweep.run import gain_columns
 
-    params, setup_run = study_and_setup_params(params_data, source, setup)
+    params, setup_run = study_and_setup_params(params_data, source, setup, point)
     try:
         if isinstance(setup_run, ParamsError):
             raise setup_run
@@ -363,6 +377,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
         for slot, setup in enumerate(setups) for c in controllers
     ]
     index = {c: controller_names().index(c) for c in controllers}
+    points = {setup: setup_point(params, setup) for setup in setups}
 
     def task(search: _Search, trial: int, design: dict[str, Any], condition: str) -> Task:
         key = trial_key(search.slot, index[search.controller], trial, condition == "certain",
@@ -370,7 +385,8 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
         names[key] = (f"{'the rule design' if trial == RULE_TRIAL else f'trial {trial}'} of "
                       f"{search.controller} on setup {search.setup} ({condition})")
         return Task(key, evaluate_trial, (data, source, search.setup, search.controller,
-                                          design, condition, engine))
+                                          design, condition, engine, False,
+                                          points[search.setup]))
 
     uncertain_total = len(searches) * (tune.trials + 1)
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,

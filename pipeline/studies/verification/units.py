@@ -43,6 +43,7 @@ def study_engine(metadata: Mapping[str, Any]) -> str:
 
 
 def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple[list[Unit], str]:
+    from stsmc.pipeline.studies.scenarios import unit_points
     from stsmc.pipeline.studies.sweep.run import ID_COLUMNS, run_scenario, with_overrides
     from stsmc.pipeline.studies.sweep.table import (
         SweepTableError,
@@ -67,7 +68,8 @@ def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple
         provenance = {k: str(rows.iloc[0][k]) for k in ("package_version", "git_revision", "sweep_hash")}
         units.append(Unit("sweep", f"sweep scenario {index}",
                           Task(index, run_scenario, (data, source, index, provenance, None,
-                                                     study_engine(metadata))),
+                                                     study_engine(metadata), False, None,
+                                                     unit_points(sweep_params, 1, start=index)[0])),
                           rows, tuple(ID_COLUMNS)))
     return units, str(frame["git_revision"].iloc[0])
 
@@ -85,7 +87,7 @@ def trial_design(row: Mapping[str, Any], controller: str) -> dict[str, Any]:
 
 
 def tune_units(params: Params, trials_path: Path, count: int, seed: int) -> tuple[list[Unit], str]:
-    from stsmc.pipeline.studies.tune.run import evaluate_trial, read_trials, tune_hash
+    from stsmc.pipeline.studies.tune.run import evaluate_trial, read_trials, setup_point, tune_hash
 
     frame, metadata = read_trials(trials_path)
     if metadata.get("tune_hash") != tune_hash(params, metadata["setups"]):
@@ -100,7 +102,8 @@ def tune_units(params: Params, trials_path: Path, count: int, seed: int) -> tupl
         units.append(Unit("tune", f"tune trial {row['trial']} of {controller} on setup {setup} "
                           f"({condition})",
                           Task(i, evaluate_trial, (data, source, setup, controller, design, condition,
-                                                   study_engine(metadata))),
+                                                   study_engine(metadata), False,
+                                                   setup_point(params, setup))),
                           frame.iloc[[i]], ("condition",)))
     return units, str(metadata.get("git_revision"))
 
