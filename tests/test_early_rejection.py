@@ -1,9 +1,10 @@
 """Exact early rejection in `stsmc infer` (`pipeline/studies/infer/early.py`, method §13's cost).
 
-The bounds against the exact distance on committed setups; then a tiny inference (population 4,
-3 generations, 1 s runs, 1 worker) with and without early rejection: the same particles,
-weights, ε schedule and files, every recorded lower bound below the exact distance of the same
-proposal and above its generation's ε, and runs saved."""
+The bounds against the exact distance on committed setups; the checks of a tiny inference
+(population 4, 2 generations and the resample-move, 1 s runs, 1 worker) with and without early
+rejection: the same particles, weights, ε schedule and files, every recorded lower bound below
+the exact distance of the same proposal and above its generation's ε, and runs saved. The two
+inferences are tests/test_infer.py's (its 1-worker run is one of them), which runs these checks."""
 
 from __future__ import annotations
 
@@ -15,10 +16,7 @@ import pytest
 
 from tests.test_infer import (
     POSTERIOR_FILES,
-    infer_args,
-    run_cli,
     stored_populations,
-    tiny_params,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,18 +46,7 @@ def test_the_partial_sums_bound_the_distance_on_committed_setups() -> None:
     assert checked > 250
 
 
-@pytest.fixture(scope="module")
-def both(tmp_path_factory) -> tuple[Path, Path]:
-    folder = tmp_path_factory.mktemp("early")
-    params = tiny_params(folder, max_generations=3)
-    for name, extra in (("early", ()), ("full", ("--no-early-rejection",))):
-        done = run_cli(*infer_args(params, folder / name, "--workers", "1", *extra))
-        assert done.returncode == 0, done.stderr
-    return folder / "early", folder / "full"
-
-
-@pytest.mark.slow  # two inferences on Dask
-def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
+def check_same_but_the_cost(early: Path, full: Path) -> None:
     """The same stored generations (particles, weights, distances, ε, pyabc's counts), the same
     evaluations recorded, the same bytes of every posterior file; each proposal's distance the
     same unless marked a bound, and then below the exact one (1e-12 relative: round-off of the
@@ -67,7 +54,6 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     within (else the test tests nothing)."""
     from stsmc.pipeline.studies.infer.history import evaluation_records, generation_records
 
-    early, full = both
     assert stored_populations(early / "history.db") == stored_populations(full / "history.db")
     assert generation_records(early / "history.db") == generation_records(full / "history.db")
     for name in POSTERIOR_FILES:
@@ -102,8 +88,7 @@ def test_early_rejection_changes_nothing_but_the_cost(both) -> None:
     assert sum(e["costs"]["saved_s"] for e in bounded) > 0
 
 
-@pytest.mark.slow  # the same two inferences on Dask (the `both` fixture)
-def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(both) -> None:
+def check_the_counts_and_the_tightening(early: Path) -> None:
     """inference.json's generations carry the history's recorded costs (the runs saved are the
     skipped ones; every run started is counted once), the claims the tables do not fix are at 4
     thresholds (the first the final ε, the others tighter), and the shared sliding_slope — read
@@ -113,7 +98,6 @@ def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(both) -> Non
 
     from stsmc.pipeline.studies.infer.history import evaluation_records
 
-    early, _ = both
     summary = json.loads((early / "inference.json").read_text())
     records = evaluation_records(early / "history.db")
     for row in summary["generations"]:

@@ -472,12 +472,45 @@ def test_tiny_inference_writes_its_posterior_and_what_it_says(study) -> None:
     assert not (out / "parts").exists()
 
 
-@pytest.mark.slow
-def test_one_worker_gives_the_same_posterior(study, tmp_path) -> None:
-    params, reference = study
-    done = run_cli(*infer_args(params, tmp_path / "one", "--workers", "1"))
+@pytest.fixture(scope="module")
+def one_worker(study, tmp_path_factory) -> Path:
+    """The same tiny inference on 1 worker process (with early rejection, the default)."""
+    params, _ = study
+    out = tmp_path_factory.mktemp("infer-one") / "one"
+    done = run_cli(*infer_args(params, out, "--workers", "1"))
     assert done.returncode == 0, done.stderr
-    same_posterior(tmp_path / "one", reference)
+    return out
+
+
+@pytest.fixture(scope="module")
+def without_early_rejection(study, tmp_path_factory) -> Path:
+    """The same tiny inference on 1 worker process with --no-early-rejection: every run of
+    every proposal to its end (tests/test_early_rejection.py compares it with `one_worker`)."""
+    params, _ = study
+    out = tmp_path_factory.mktemp("infer-full") / "full"
+    done = run_cli(*infer_args(params, out, "--workers", "1", "--no-early-rejection"))
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+@pytest.mark.slow
+def test_one_worker_gives_the_same_posterior(study, one_worker) -> None:
+    _, reference = study
+    same_posterior(one_worker, reference)
+
+
+@pytest.mark.slow  # two inferences on Dask (one the fixture's of the test above)
+def test_early_rejection_changes_nothing_but_the_cost(one_worker, without_early_rejection) -> None:
+    from tests.test_early_rejection import check_same_but_the_cost
+
+    check_same_but_the_cost(one_worker, without_early_rejection)
+
+
+@pytest.mark.slow  # the same inference with early rejection
+def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(one_worker) -> None:
+    from tests.test_early_rejection import check_the_counts_and_the_tightening
+
+    check_the_counts_and_the_tightening(one_worker)
 
 
 @pytest.mark.slow
