@@ -97,6 +97,18 @@ def test_tiny_tune_writes_every_trial_its_fronts_and_claims(reference) -> None:
     assert not (reference / "parts").exists()
 
 
+@pytest.mark.slow  # the tiny tune of the fixture
+def test_the_claims_without_figures_are_the_same_claims(reference, tmp_path) -> None:
+    """`write_tuned(figures=False)` (what `stsmc verify` compares): claims.json alone, the same
+    bytes as the study's own, which drew its figures."""
+    from stsmc.pipeline.studies.tune.install import write_tuned
+
+    out = tmp_path / "claims-only"
+    write_tuned(reference / TRIALS_FILE, out, figures=False)
+    assert sorted(p.name for p in out.iterdir()) == ["claims.json"]
+    assert (out / "claims.json").read_bytes() == (reference / "claims.json").read_bytes()
+
+
 @pytest.mark.slow
 def test_one_worker_gives_the_same_bytes(reference, tmp_path) -> None:
     done = run_tune_cli(tmp_path / "one", "--workers", "1")

@@ -64,6 +64,11 @@ def staging(out_dir: Path) -> Iterator[Path]:
         shutil.rmtree(folder, ignore_errors=True)
 
 
+def owned(entries: tuple[str, ...], figures: bool) -> tuple[str, ...]:
+    """A study's owned `entries`, without "figures" when its figures were not drawn."""
+    return entries if figures else tuple(e for e in entries if e != "figures")
+
+
 def install_entries(staging: Path, out_dir: Path, entries: tuple[str, ...] = OWNED_ENTRIES) -> None:
     """Move the owned `entries` from `staging` into `out_dir`, rolling back on failure."""
     if not out_dir.exists():

@@ -300,13 +300,14 @@ def error_shape(cells: Mapping[str, Mapping[str, float]]) -> dict[str, Any]:
 # --------------------------------------------------------------------------------- writing
 
 
-def write_calibration(out: Path, params: Params) -> dict[str, Any]:
+def write_calibration(out: Path, params: Params, *, figures: bool = True) -> dict[str, Any]:
     """best.yaml, calibration.json, claims.json, tables/ and figures/ from DIR's tables,
-    staged and swapped in as a whole; returns calibration.json's content."""
+    staged and swapped in as a whole; returns calibration.json's content. `figures` False:
+    no figures/ (`stsmc verify` compares the documents only)."""
     import yaml
 
     from stsmc.pipeline.analysis.metrics import atomic_write_text, write_metrics_json
-    from stsmc.pipeline.report.install import install_entries, staging
+    from stsmc.pipeline.report.install import install_entries, owned, staging
     from stsmc.pipeline.report.tables import write_tables
 
     out = Path(out)
@@ -336,11 +337,11 @@ def write_calibration(out: Path, params: Params) -> dict[str, Any]:
         write_metrics_json(document, folder / SUMMARY_FILE)
         write_metrics_json(claims, folder / CLAIMS_FILE)
         write_tables(paper_tables(again["cells"]), folder / "tables", document["provenance"])
-        figures = folder / "figures"
-        figures.mkdir()
-        distance_figure(trials, document, figures / "distance_by_trial.png")
-        position_error_figures(again["logs"], figures)
-        install_entries(folder, out, OWNED_ENTRIES)
+        if figures:
+            (folder / "figures").mkdir()
+            distance_figure(trials, document, folder / "figures" / "distance_by_trial.png")
+            position_error_figures(again["logs"], folder / "figures")
+        install_entries(folder, out, owned(OWNED_ENTRIES, figures))
     return {**document, "rerun": again["check"]}  # the check: not written (CPU-dependent bits)
 
 

@@ -168,18 +168,19 @@ def run_lengths(posterior, table: Sequence[Mapping[str, Any]]) -> dict[str, Any]
 
 
 def write_inference(out: Path, params: Params, *, stop: str | None = None,
-                    calibration: Path | None = None) -> dict[str, Any]:
+                    calibration: Path | None = None, figures: bool = True) -> dict[str, Any]:
     """inference.json, posterior.parquet, best.yaml, tables/ and figures/ from DIR's history.db
     and runs.parquet, staged and swapped in as a whole; returns inference.json's content and
     best.yaml's check (`calibrate.rerun.rerun_and_check`: "rerun", not written: its last bits
     depend on the CPU).
     `stop`: why the search stopped (the run knows; --analyse-only recomputes it from the
     database). `calibration`: a calibration's trials.parquet of the same space, whose best
-    setup is placed in the posterior (`calibration_comparison`)."""
+    setup is placed in the posterior (`calibration_comparison`). `figures` False: no figures/
+    (`stsmc verify` compares the documents only)."""
     import yaml
 
     from stsmc.pipeline.analysis.metrics import atomic_file, atomic_write_text, write_metrics_json
-    from stsmc.pipeline.report.install import install_entries, staging
+    from stsmc.pipeline.report.install import install_entries, owned, staging
     from stsmc.pipeline.report.tables import write_tables
     from stsmc.pipeline.studies.calibrate.rerun import rerun_and_check
     from stsmc.pipeline.studies.calibrate.run import best_params
@@ -242,12 +243,13 @@ def write_inference(out: Path, params: Params, *, stop: str | None = None,
             write_parquet(posterior, stream, {"params_identity": expected,
                                               "dimensions": dimensions}, key=b"stsmc.posterior")
         write_tables(tables(document, stored_cells(best)), folder / "tables", provenance)
-        figures = folder / "figures"
-        figures.mkdir()
-        marginals_figure(study, posterior, margins, figures / "marginals.png")
-        epsilon_figure(table, figures / "epsilon_by_generation.png")
-        claims_figure(tightening, figures / "claims_as_epsilon_tightens.png")
-        install_entries(folder, out, OWNED_ENTRIES)
+        if figures:
+            drawn = folder / "figures"
+            drawn.mkdir()
+            marginals_figure(study, posterior, margins, drawn / "marginals.png")
+            epsilon_figure(table, drawn / "epsilon_by_generation.png")
+            claims_figure(tightening, drawn / "claims_as_epsilon_tightens.png")
+        install_entries(folder, out, owned(OWNED_ENTRIES, figures))
     return {**document, "rerun": again["check"]}
 
 

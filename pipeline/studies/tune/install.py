@@ -100,11 +100,12 @@ def claims_document(analysis: TunedAnalysis) -> dict[str, Any]:
 TUNED_OWNED_ENTRIES = ("claims.json", "figures")
 
 
-def write_tuned(trials_path: Path, out_dir: Path) -> dict[str, Any]:
+def write_tuned(trials_path: Path, out_dir: Path, *, figures: bool = True) -> dict[str, Any]:
     """claims.json and figures/ of a tune study into `out_dir` (staged, then swapped in; the
-    trials table is left alone); returns claims.json's content."""
+    trials table is left alone); returns claims.json's content. `figures` False: claims.json
+    alone (`stsmc verify` compares it; the figures are ≈ 80 % of the time)."""
     from stsmc.pipeline.analysis.metrics import write_metrics_json
-    from stsmc.pipeline.report.install import install_entries, staging
+    from stsmc.pipeline.report.install import install_entries, owned, staging
     from stsmc.pipeline.studies.tune.run import read_trials
 
     frame, metadata = read_trials(trials_path)
@@ -113,7 +114,8 @@ def write_tuned(trials_path: Path, out_dir: Path) -> dict[str, Any]:
     out_dir = Path(out_dir)
     with staging(out_dir) as folder:
         write_metrics_json(document, folder / "claims.json")
-        write_front_figures(frame, analysis, folder / "figures")
-        write_budget_figures(analysis, folder / "figures")
-        install_entries(folder, out_dir, TUNED_OWNED_ENTRIES)
+        if figures:
+            write_front_figures(frame, analysis, folder / "figures")
+            write_budget_figures(analysis, folder / "figures")
+        install_entries(folder, out_dir, owned(TUNED_OWNED_ENTRIES, figures))
     return document

@@ -377,7 +377,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
         for slot, setup in enumerate(setups) for c in controllers
     ]
     index = {c: controller_names().index(c) for c in controllers}
-    points = {setup: setup_point(params, setup) for setup in setups}
+    setup_points = {setup: setup_point(params, setup) for setup in setups}
 
     def task(search: _Search, trial: int, design: dict[str, Any], condition: str) -> Task:
         key = trial_key(search.slot, index[search.controller], trial, condition == "certain",
@@ -386,7 +386,7 @@ def run_tune(params: Params, *, out: Path, setups: Sequence[str], workers: int =
                       f"{search.controller} on setup {search.setup} ({condition})")
         return Task(key, evaluate_trial, (data, source, search.setup, search.controller,
                                           design, condition, engine, False,
-                                          points[search.setup]))
+                                          setup_points[search.setup]))
 
     uncertain_total = len(searches) * (tune.trials + 1)
     with Session(store, scheduler=scheduler, workers=workers, connect_timeout_s=connect_timeout_s,

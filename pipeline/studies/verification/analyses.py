@@ -31,9 +31,10 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
     claims (from its tables, its best setup run again) and the inference's summary, posterior
     and best.yaml (from copies of its history.db and runs.parquet, its best setup run again),
     made again with the current code into `scratch` and compared with the committed files
-    (history.db itself, which holds pyabc's timestamps, only read). Figures are drawn but not
-    compared: their pixels follow the logs' last bits on another CPU; the tables are the
-    documents' numbers as text (`stsmc verify --against-head` after `dvc repro` compares them)."""
+    (history.db itself, which holds pyabc's timestamps, only read). Figures are not drawn:
+    their pixels follow the logs' last bits on another CPU, so they are not compared (`dvc
+    repro` draws them); the tables are the documents' numbers as text (`stsmc verify
+    --against-head` after `dvc repro` compares them)."""
     import json
     import shutil
 
@@ -49,7 +50,7 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
     reports = []
     if "tune" in studies:
         start = time.perf_counter()
-        fresh = write_tuned(paths["tune"], Path(scratch) / "tune")
+        fresh = write_tuned(paths["tune"], Path(scratch) / "tune", figures=False)
         committed = json.loads((paths["tune"].parent / "claims.json").read_text(encoding="utf-8"))
         n, same, found = compare_documents("tune claims.json", committed, fresh, tolerances)
         reports.append(study_report("tune analysis", ("claims.json",), n, same, found,
@@ -61,7 +62,7 @@ def analysis_reports(params: Params, results: Path, tolerances: Mapping[str, Any
         folder.mkdir(parents=True, exist_ok=True)
         for name in (TRIALS_FILE, RUNS_FILE):
             shutil.copyfile(paths["calibration"] / name, folder / name)
-        write_calibration(folder, params)
+        write_calibration(folder, params, figures=False)
         n = same = 0
         found: list[Difference] = []
         committed = {name: json.loads((paths["calibration"] / name).read_text(encoding="utf-8"))
@@ -107,7 +108,8 @@ def inference_analysis_report(params: Params, committed: Path, tolerances: Mappi
     for name in (HISTORY_FILE, RUNS_FILE):
         shutil.copyfile(committed / name, folder / name)
     trials = committed.parent / "calibration" / "trials.parquet"  # as dvc.yaml's infer_report
-    write_inference(folder, params, calibration=trials if trials.is_file() else None)
+    write_inference(folder, params, calibration=trials if trials.is_file() else None,
+                    figures=False)
     summary = json.loads((committed / SUMMARY_FILE).read_text(encoding="utf-8"))
     n, same, found = compare_documents(f"inference {SUMMARY_FILE}", summary, json.loads(
         (folder / SUMMARY_FILE).read_text(encoding="utf-8")), tolerances)
