@@ -78,11 +78,10 @@ def load_calibration(params_path: Path, summary: Path) -> dict:
                          "stsmc calibrate")
 
 
-def load_tuned_analysis(params_path: Path, trials: Path):
-    """The tuned claims of `trials`, which must be a study of these parameters (one line if
-    not)."""
+def read_tune_study(params_path: Path, trials: Path):
+    """(frame, metadata) of `trials`, which must be a tune study of these parameters (one line
+    if not)."""
     from stsmc.pipeline.studies.parts import StudyError
-    from stsmc.pipeline.studies.tune.analysis import analyse
     from stsmc.pipeline.studies.tune.run import read_trials, tune_hash
 
     try:
@@ -93,7 +92,15 @@ def load_tuned_analysis(params_path: Path, trials: Path):
     if metadata.get("tune_hash") != expected:
         raise ParamsError(f"{trials}: a tune study of other parameters (tune_hash "
                           f"{metadata.get('tune_hash')}, these give {expected}): run `stsmc tune`")
-    return analyse(frame, metadata)
+    return frame, metadata
+
+
+def load_tuned_analysis(params_path: Path, trials: Path):
+    """The tuned claims of `trials`, which must be a study of these parameters (one line if
+    not)."""
+    from stsmc.pipeline.studies.tune.analysis import analyse
+
+    return analyse(*read_tune_study(params_path, trials))
 
 
 def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False,

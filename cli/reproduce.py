@@ -57,7 +57,7 @@ def committed_studies(params_path: Path, out_dir: Path) -> dict[str, Path | None
     calibration (OUT/calibration/calibration.json, `make calibrate`: "Nearest the paper") and
     inference (OUT/inference/inference.json, `make infer`: "What the paper's tables imply") of
     these parameters, as `build_report`'s keywords."""
-    from stsmc.cli.report import load_calibration, load_inference, load_tuned_analysis
+    from stsmc.cli.report import load_calibration, load_inference, read_tune_study
     from stsmc.pipeline.config import load_params
     from stsmc.pipeline.studies.sweep.table import check_made_with, read_sweep_table
 
@@ -68,7 +68,7 @@ def committed_studies(params_path: Path, out_dir: Path) -> dict[str, Path | None
         "sweep_runs": committed_study(out_dir / "sweep" / "runs.parquet", check_sweep,
                                       "the sweep's section"),
         "tune_trials": committed_study(out_dir / "tune" / "trials.parquet",
-                                       lambda trials: load_tuned_analysis(params_path, trials),
+                                       lambda trials: read_tune_study(params_path, trials),
                                        "the tuned section"),
         "calibration": committed_study(out_dir / "calibration" / "calibration.json",
                                        lambda summary: load_calibration(params_path, summary),

@@ -24,18 +24,15 @@ STSMC = Path(sys.executable).with_name("stsmc")
 SHORT_DURATION = 0.5  # s of simulated time per run of the shared session run (500 steps)
 # `make test` runs on pytest-xdist with `--dist loadscope --no-loadscope-reorder`: each module
 # goes whole to the next free worker, in collection order. These modules hold most of the
-# suite's time (s of test time, measured on 2 cores: dvc ≈ 110 before it ran `stsmc reproduce`
-# too, sweep ≈ 108, calibrate ≈ 95, verify ≈ 90, tune ≈ 78, claims_cli ≈ 70, twin ≈ 45 (its
-# Drake runs; ≈ 27 s more when its kernels compile), example_plugin ≈ 31, regression ≈ 28,
-# robustness ≈ 28), so they go first and the short ones fill in after; none is left to run
-# alone at the end. Then the modules that hold most of `make test-fast` (-m "not slow": the
-# slow tests of the modules above left out), longest first: report, replay, claims, cli (the
-# shared run), controllers.
-LONGEST_MODULES_FIRST = ("test_dvc", "test_sweep", "test_calibrate", "test_verify", "test_tune",
-                         "test_claims_cli", "test_twin", "test_example_plugin", "test_drake_check",
-                         "test_regression", "test_robustness", "test_mechanisms", "test_infer",
-                         "test_report", "test_replay", "test_claims", "test_cli",
-                         "test_controllers")
+# suite's time (`pytest --durations`, measured on 2 cores; the figures are in the issue notes),
+# longest first, so that the short ones fill in after and none is left to run alone at the end;
+# then the modules that hold most of `make test-fast` (-m "not slow": the slow tests of the
+# modules above left out), longest first.
+LONGEST_MODULES_FIRST = ("test_dvc", "test_infer", "test_calibrate", "test_sweep",
+                         "test_claims_cli", "test_drake_check", "test_tune", "test_regression",
+                         "test_verify", "test_robustness", "test_example_plugin", "test_claims",
+                         "test_moves", "test_twin", "test_mechanisms", "test_report",
+                         "test_replay", "test_cli", "test_controllers")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -17,6 +17,7 @@ from stsmc.pipeline.studies.sweep.factors import analyse_sweep
 from stsmc.pipeline.studies.sweep.run import PARQUET_METADATA_KEY
 from stsmc.pipeline.studies.sweep.table import read_sweep_table
 from stsmc.pipeline.studies.sweep.tables import claims_document
+from tests.conftest import stsmc_in_process
 
 TINY_SCENARIOS = 2
 TINY_DURATION_S = 1.5  # past T₀ = 1 s: the t ≥ T₀ claims have values
@@ -115,7 +116,9 @@ def test_claims_refuses_bad_tables_in_one_line_and_writes_nothing(
     shutil.copytree(tiny_claims, out)
     before = tree_bytes(out)
     for name, (path, mentions) in damaged_tables(tiny_sweep, tmp_path).items():
-        result = run_stsmc("claims", "-p", repo_params, "--runs", path, "--out", out)
+        # in this process: each refusal stops on reading the table (the console script's own
+        # one-line errors are test_robustness.py's)
+        result = stsmc_in_process("claims", "-p", repo_params, "--runs", path, "--out", out)
         one_line_failure(result, 1, mentions)
         assert tree_bytes(out) == before, name
     assert not list(tmp_path.glob(".sweep.staging-*"))
