@@ -119,6 +119,13 @@ def unit_points(params: Params, count: int, start: int = 0) -> np.ndarray:
     return np.stack([columns[n] for n in names], axis=1)
 
 
+def scenario_point(params: Params, index: int) -> np.ndarray:
+    """Scenario `index`'s point of the sweep's Sobol sequence (`unit_points`, skipped to it):
+    what a study's client hands its tasks, so that a worker draws none (it would import
+    scipy.stats for it)."""
+    return unit_points(params, 1, start=index)[0]
+
+
 def factor_values(params: Params, point: np.ndarray) -> dict[str, Any]:
     """Every factor's value at one point of the unit cube (fixed factors: their value)."""
     factors = params.sweep.factors
@@ -314,8 +321,7 @@ def apply_design(controllers: dict[str, Any], values: dict[str, Any]) -> None:
 def scenario(params: Params, index: int, point: np.ndarray | None = None) -> Scenario:
     """Scenario `index` of the sweep (`point`: its Sobol point, if already computed)."""
     sweep = params.sweep
-    if point is None:
-        point = unit_points(params, 1, start=index)[0]
+    point = scenario_point(params, index) if point is None else np.asarray(point, dtype=float)
     values = factor_values(params, point)
     seeds = np.random.SeedSequence(sweep.seed, spawn_key=(index,)).spawn(2)
     signs = np.where(np.random.default_rng(seeds[0]).random(6) < 0.5, -1.0, 1.0)

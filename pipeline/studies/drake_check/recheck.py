@@ -39,7 +39,7 @@ def _json_rows(value: Any) -> list[dict[str, Any]]:
 
 def sweep_units(params: Params, results: Path):
     from stsmc.pipeline.studies import drake_check as check
-    from stsmc.pipeline.studies.scenarios import unit_points
+    from stsmc.pipeline.studies.scenarios import scenario_point
     from stsmc.pipeline.studies.sweep.run import (
         ENGINE_ARGUMENT,
         ID_COLUMNS,
@@ -62,7 +62,7 @@ def sweep_units(params: Params, results: Path):
                                                         "sweep_hash")}
         task = check.drake_task(Task(index, run_scenario, (data, source, index, provenance, None,
                                                            "compiled", True, False,
-                                                           unit_points(sweep, 1, start=index)[0])),
+                                                           scenario_point(sweep, index))),
                                 ENGINE_ARGUMENT)
         units.append(check.CheckUnit(name, task, _own(rows), tuple(ID_COLUMNS)))
     return units, [path], metadata, None

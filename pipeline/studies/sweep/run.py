@@ -128,15 +128,12 @@ def run_scenario(
 ) -> list[dict[str, Any]]:
     """The Dask task: every controller × condition of scenario `index`, as table rows, on
     `engine` (`simulators.ENGINES`); `against_twin`, `true_lambda`: see `scenario_rows`.
-    `point`: the scenario's Sobol point (`scenarios.unit_points`), given by the client so that
-    a worker need not import scipy.stats for it (≈ 1 s of a worker's start); None: drawn here."""
-    import numpy as np
-
+    `point`: the scenario's Sobol point (`scenarios.scenario_point`), given by the client;
+    None: drawn here."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.scenarios import scenario as make_scenario
 
     params = params_from_dict(params_data, source=source)
-    point = None if point is None else np.asarray(point, dtype=float)
     return scenario_rows(params, make_scenario(params, index, point), provenance, logs_dir,
                          engine=engine, against_twin=against_twin, true_lambda=true_lambda)
 

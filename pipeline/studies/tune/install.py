@@ -103,7 +103,7 @@ TUNED_OWNED_ENTRIES = ("claims.json", "figures")
 def write_tuned(trials_path: Path, out_dir: Path, *, figures: bool = True) -> dict[str, Any]:
     """claims.json and figures/ of a tune study into `out_dir` (staged, then swapped in; the
     trials table is left alone); returns claims.json's content. `figures` False: claims.json
-    alone (`stsmc verify` compares it; the figures are ≈ 80 % of the time)."""
+    alone (what `stsmc verify` compares)."""
     from stsmc.pipeline.analysis.metrics import write_metrics_json
     from stsmc.pipeline.report.install import install_entries, owned, staging
     from stsmc.pipeline.studies.tune.run import read_trials

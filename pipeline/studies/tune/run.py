@@ -81,13 +81,12 @@ def setup_params(params: Params, name: str, point: Any = None) -> Params:
     """The parameters of a setup with the parameter file's own design (the rules with its
     margins): `default` is the file itself; scenario i has the sweep's setup i (reference,
     initial error, conditions, Ts, measurement, torque limit) and the file's controllers.
-    `point`: scenario i's Sobol point if the caller has it (`scenarios.unit_points`)."""
+    `point`: scenario i's Sobol point if the caller has it (`setup_point`)."""
     from stsmc.pipeline.config import params_from_dict
     from stsmc.pipeline.studies.scenarios import scenario
 
     if name == DEFAULT_SETUP:
         return params
-    point = None if point is None else np.asarray(point, dtype=float)
     data = scenario(params, int(name), point).params.to_dict()
     torque_limit = data["controllers"]["torque_limit"]  # a setup factor, the rest is design
     horizon = data["controllers"]["bounds"]["horizon"]  # follows a duration factor's run
@@ -98,11 +97,11 @@ def setup_params(params: Params, name: str, point: Any = None) -> Params:
 
 
 def setup_point(params: Params, name: str) -> np.ndarray | None:
-    """The Sobol point of setup `name` (scenario i's, as `setup_params` draws it; None for
-    `default`): what the client hands `evaluate_trial` (a worker then needs no scipy.stats)."""
-    from stsmc.pipeline.studies.scenarios import unit_points
+    """The Sobol point of setup `name` (scenario i's, `scenarios.scenario_point`; None for
+    `default`): what the client hands `evaluate_trial`."""
+    from stsmc.pipeline.studies.scenarios import scenario_point
 
-    return None if name == DEFAULT_SETUP else unit_points(params, 1, start=int(name))[0]
+    return None if name == DEFAULT_SETUP else scenario_point(params, int(name))
 
 
 def with_design(params: Params, values: Mapping[str, Any],
@@ -215,8 +214,8 @@ def evaluate_trial(params_data: dict[str, Any], source: str, setup: str, control
     `engine` (`simulators.ENGINES`) — status, message, the engine that ran it, every whole-run
     metric (`is_trial_metric`), every gain (JSON-able; a failed run has no metrics);
     `against_twin` (a Drake check's run): also the twin's agreement with it
-    (`drake_check.twin_agreement`). `point`: the setup's Sobol point, given by the client so
-    that a worker need not import scipy.stats for it (`sweep.run_scenario`)."""
+    (`drake_check.twin_agreement`). `point`: the setup's Sobol point, given by the
+    client (`setup_point`)."""
     from stsmc.pipeline.analysis.metrics import run_metrics
     from stsmc.pipeline.control.design import resolve_gains
     from stsmc.pipeline.sim.engines import simulate

@@ -43,7 +43,7 @@ def study_engine(metadata: Mapping[str, Any]) -> str:
 
 
 def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple[list[Unit], str]:
-    from stsmc.pipeline.studies.scenarios import unit_points
+    from stsmc.pipeline.studies.scenarios import scenario_point
     from stsmc.pipeline.studies.sweep.run import ID_COLUMNS, run_scenario, with_overrides
     from stsmc.pipeline.studies.sweep.table import (
         SweepTableError,
@@ -69,7 +69,7 @@ def sweep_units(params: Params, runs_path: Path, count: int, seed: int) -> tuple
         units.append(Unit("sweep", f"sweep scenario {index}",
                           Task(index, run_scenario, (data, source, index, provenance, None,
                                                      study_engine(metadata), False, None,
-                                                     unit_points(sweep_params, 1, start=index)[0])),
+                                                     scenario_point(sweep_params, index))),
                           rows, tuple(ID_COLUMNS)))
     return units, str(frame["git_revision"].iloc[0])
 
