@@ -5,6 +5,7 @@ an error run, a non-finite value), what decides a claim, and the distance to the
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,9 +18,12 @@ from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
 from stsmc.pipeline.studies.sweep.claims import PAIRS, clopper_pearson, share_of
 from stsmc.pipeline.studies.sweep.factors import (
     DUMMY_FACTOR,
+    KS_EXACT_MAX_N,
     analyse_sweep,
     dummy_values,
+    ks_of_binary,
     noise_floor,
+    pawn_of_binary,
     slice_count,
 )
 from stsmc.pipeline.studies.sweep.figures import (
@@ -235,6 +239,87 @@ def test_the_deciding_factor_is_found_from_the_bins():
     always = analysis.factors["pairwise/esmc<tsmc/rms_error_m/certain"]
     assert always.sentence == ("holds in every usable scenario (32/32): no factor changes it "
                                "here")
+
+
+# ------------------------------------------------------------- PAWN: the twin of SALib's
+
+# pawn_of_binary and ks_of_binary are SALib's PAWN and scipy's ks_2samp statistic in closed form
+# for a 0/1 outcome: equal, not close (atol = rtol = 0), since they stand in for the libraries
+
+
+def binary_cases(n: int, count: int):
+    """Seeded (x, y): continuous or tied factor values (SALib's empty slices), shares 2–98 %."""
+    rng = np.random.default_rng(np.random.SeedSequence(39, spawn_key=(n,)))
+    for trial in range(count):
+        x = rng.random(n) if trial % 3 else rng.integers(0, 1 + trial % 7, n).astype(float)
+        y = (rng.random(n) < rng.uniform(0.02, 0.98)).astype(int)
+        if x.min() < x.max() and y.min() < y.max():
+            yield trial, x, y
+
+
+def salib_loop(x: np.ndarray, y: np.ndarray, slices: int) -> tuple[float, float]:
+    """SALib.analyze.pawn's loop as it is written (one ks_2samp per slice), on the S + 1
+    quantile levels it reads (SALib itself asks numpy for all of its arange's, which at S = 6
+    and 9 include one above 1: a ValueError)."""
+    from scipy.stats import ks_2samp
+
+    levels = np.arange(0, 1 + 1 / slices, 1 / slices)[:slices + 1]
+    edges = np.nanquantile(x, levels)
+    distances = np.full(slices, np.nan)
+    for s in range(slices):
+        inside = y[(x >= edges[s]) & (x < edges[s + 1])]
+        if len(inside):
+            distances[s] = ks_2samp(inside, y).statistic
+    return float(np.nanmedian(distances)), float(np.nanmax(distances))
+
+
+@pytest.mark.parametrize("n", [3, 17, 37, 100, 128, 150, 512])  # 100, 150: S = 6, 9 in the sweep
+def test_pawn_of_a_binary_outcome_is_salibs_bit_for_bit(n):
+    from SALib.analyze import pawn
+
+    checked = 0
+    for trial, x, y in binary_cases(n, 24):
+        slices = int(2 + trial % 9) if n >= 17 else 2
+        expected = salib_loop(x, y, slices)
+        assert pawn_of_binary(x, y, slices) == expected, (n, trial, slices)
+        if slices not in (6, 9):  # and SALib's own call, where it runs
+            problem = {"num_vars": 1, "names": ["x"],
+                       "bounds": [[float(x.min()), float(x.max())]]}
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # its nanmean of empty slices
+                result = pawn.analyze(problem, x[:, None], y.astype(float), S=slices)
+            assert expected == (float(result["median"][0]), float(result["maximum"][0]))
+        checked += 1
+    assert checked >= 12
+
+
+def test_a_claim_of_96_to_111_or_144_to_159_usable_scenarios_has_its_pawn():
+    # slice_count gives S = 6 and 9 there, where SALib 1.6's own call raises
+    from SALib.analyze import pawn
+
+    for n in (96, 111, 144, 159):
+        _, x, y = next(binary_cases(n, 3))
+        slices = slice_count(n)
+        assert slices in (6, 9)
+        problem = {"num_vars": 1, "names": ["x"], "bounds": [[0.0, 1.0]]}
+        with pytest.raises(ValueError, match="Quantiles must be in the range"):
+            pawn.analyze(problem, x[:, None], y.astype(float), S=slices)
+        median, largest = pawn_of_binary(x, y, slices)
+        assert 0.0 <= median <= largest <= 1.0
+
+
+@pytest.mark.parametrize("n", [2, 51, 512, KS_EXACT_MAX_N + 1])  # the last: scipy's asymptotic mode
+def test_ks_of_a_binary_subsample_is_scipys_bit_for_bit(n):
+    from scipy.stats import ks_2samp
+
+    for trial, _, y in binary_cases(n, 6 if n > KS_EXACT_MAX_N else 24):
+        rng = np.random.default_rng(trial)
+        for size in sorted({1, max(1, n // 7), max(1, n // 2), n}):
+            part = y[rng.permutation(n)[:size]]
+            expected = float(ks_2samp(part, y).statistic)
+            found = ks_of_binary(np.array([(part == 0).sum()]), np.array([size]),
+                                 int((y == 0).sum()), n)
+            assert float(found[0]) == expected, (n, trial, size)
 
 
 # --------------------------------------------------------------------------------- noise floor

@@ -18,6 +18,14 @@ SALib's equal-count slices [q_s, q_{s+1}) are for continuous factors: with the t
 categorical factor they would leave out its last value, so a categorical factor is conditioned
 on each of its values with the same statistic (`scipy.stats.ks_2samp`, as SALib uses).
 
+The indices are SALib's and scipy's to the last bit, computed in closed form (`pawn_of_binary`,
+`ks_of_binary`): for a 0/1 outcome every ECDF is a step at 0, so ks_2samp's statistic is
+|zeros₁/n₁ − zeros₂/n₂| on the grid 1/lcm(n₁, n₂) it rounds to for an exact p-value, and PAWN
+is its median and max over SALib's slices. They are a twin of the libraries, not a second
+definition: test_claims compares them value for value with `SALib.analyze.pawn` and
+`scipy.stats.ks_2samp` (the libraries also compute an exact p-value per slice, which PAWN
+never reads and which was most of a sweep analysis' time).
+
 Noise floor: a dummy factor (`DUMMY_FACTOR`) that no run uses — uniform on [0, 1), drawn per
 scenario from `SeedSequence((sweep seed, DUMMY_STREAM), spawn_key=(i,))`, so scenario i's value
 depends on the seed and i alone — is sliced and scored by the very computation of a numeric
@@ -114,9 +122,43 @@ def factor_columns(table: SweepTable) -> dict[str, dict[int, Any]]:
             for name in varying_factor_specs(table)}
 
 
-def _numeric_effect(name: str, x: np.ndarray, y: np.ndarray) -> FactorEffect:
-    from SALib.analyze import pawn
+KS_EXACT_MAX_N = 10_000  # scipy's MAX_AUTO_N: up to it ks_2samp's 'auto' mode is 'exact'
 
+
+def ks_of_binary(zeros: np.ndarray, n: np.ndarray, zeros_all: int, n_all: int) -> np.ndarray:
+    """`scipy.stats.ks_2samp(a, b).statistic` of 0/1 samples a (`zeros` of `n`, per entry) and
+    b (`zeros_all` of `n_all`), bit for bit: both ECDFs step only at 0, so the statistic is
+    |zeros/n − zeros_all/n_all|, which scipy's exact mode then rounds to a multiple of
+    1/lcm(n, n_all) (its `_attempt_exact_2kssamp`). n ≥ 1."""
+    zeros, n = np.asarray(zeros, dtype=np.int64), np.asarray(n, dtype=np.int64)
+    distance = np.abs(zeros / n - zeros_all / n_all)
+    if max(int(n.max(initial=0)), n_all) > KS_EXACT_MAX_N:
+        return distance  # scipy's asymptotic mode: the distance as it is
+    lcm = (n // np.gcd(n, n_all)) * n_all
+    return np.round(distance * lcm).astype(np.int64) * 1.0 / lcm
+
+
+def pawn_of_binary(x: np.ndarray, y: np.ndarray, slices: int) -> tuple[float, float]:
+    """(median, max) of `SALib.analyze.pawn.analyze(problem, x[:, None], y, S=slices)` for a
+    0/1 outcome `y`, bit for bit: SALib's slices [q_s, q_{s+1}) at the quantiles
+    `np.arange(0, 1 + 1/S, 1/S)` of x (its last value in none), ks_2samp of each non-empty
+    slice's outcomes against all of them, NaN for an empty one, then nanmedian and nanmax.
+    Only the S + 1 levels SALib reads are asked for: at S = 6 and 9 that arange overshoots to
+    a level above 1, on which SALib 1.6 raises (numpy: "Quantiles must be in the range
+    [0, 1]"), so that a claim of 96–111 or 144–159 usable scenarios had no analysis."""
+    step = 1 / slices
+    levels = np.clip(np.arange(0, 1 + step, step)[:slices + 1], 0.0, 1.0)
+    edges = np.nanquantile(x, levels)
+    inside = (x >= edges[:slices, None]) & (x < edges[1:slices + 1, None])  # slice × scenario
+    counts = inside.sum(axis=1)
+    zeros = (inside & (y == 0)).sum(axis=1)
+    distances = np.full(slices, np.nan)
+    filled = counts > 0
+    distances[filled] = ks_of_binary(zeros[filled], counts[filled], int((y == 0).sum()), len(y))
+    return float(np.nanmedian(distances)), float(np.nanmax(distances))
+
+
+def _numeric_effect(name: str, x: np.ndarray, y: np.ndarray) -> FactorEffect:
     slices = slice_count(len(y))
     edges = np.quantile(x, np.linspace(0.0, 1.0, slices + 1))
     bins = []
@@ -126,24 +168,22 @@ def _numeric_effect(name: str, x: np.ndarray, y: np.ndarray) -> FactorEffect:
         label = f"[{_edge(edges[s])}, {_edge(edges[s + 1])}{']' if last else ')'}"
         bins.append(FactorBin(label, int(y[inside].sum()), int(inside.sum()),
                               (float(edges[s]), float(edges[s + 1]))))
-    problem = {"num_vars": 1, "names": [name], "bounds": [[float(x.min()), float(x.max())]]}
     if np.all(y == y[0]) or x.min() == x.max():
         return FactorEffect(name, bins, 0.0, 0.0)  # one outcome or one value: nothing to split
-    result = pawn.analyze(problem, x[:, None], y.astype(float), S=slices)
-    return FactorEffect(name, bins, float(result["median"][0]), float(result["maximum"][0]))
+    return FactorEffect(name, bins, *pawn_of_binary(x, y, slices))
 
 
 def _categorical_effect(
     name: str, x: np.ndarray, y: np.ndarray, values: Sequence[Any]
 ) -> FactorEffect:
-    from scipy.stats import ks_2samp
-
-    bins, distances = [], []
+    bins, zeros, counts = [], [], []
     for index, value in enumerate(values):
         inside = x == index
         bins.append(FactorBin(_value_text(value), int(y[inside].sum()), int(inside.sum())))
         if inside.any():
-            distances.append(float(ks_2samp(y[inside], y).statistic))
+            zeros.append(int((y[inside] == 0).sum()))
+            counts.append(int(inside.sum()))
+    distances = ks_of_binary(np.array(zeros), np.array(counts), int((y == 0).sum()), len(y))
     return FactorEffect(name, bins, float(np.median(distances)), float(np.max(distances)))
 
 
