@@ -15,6 +15,7 @@ import pytest
 from stsmc.pipeline.analysis import paper
 from stsmc.pipeline.analysis.metrics import metrics_json_text
 from stsmc.pipeline.interfaces import CONDITION_NAMES, CONTROLLER_NAMES
+from stsmc.pipeline.report.figures import save_figure
 from stsmc.pipeline.studies.sweep.claims import PAIRS, clopper_pearson, share_of
 from stsmc.pipeline.studies.sweep.factors import (
     DUMMY_FACTOR,
@@ -27,6 +28,7 @@ from stsmc.pipeline.studies.sweep.factors import (
     slice_count,
 )
 from stsmc.pipeline.studies.sweep.figures import (
+    ClaimFigures,
     claim_figure,
     edge_labels,
     overlapping_texts,
@@ -393,8 +395,8 @@ def test_bin_edges_read_to_two_significant_digits_unless_neighbours_would_coinci
     assert edge_labels([2.03, 19.6, 49.9, 123.4]) == ["2", "20", "50", "120"]
 
 
-def sweep_like_analysis():
-    """128 scenarios over the sweep's own factors (params.yaml's ranges and values), the
+def sweep_like_analysis(count: int = 128):
+    """`count` scenarios (128) over the sweep's own factors (params.yaml's ranges and values), the
     paper's three controllers with random errors: HOSTSMC's 3× when the initial error is large."""
     from stsmc.pipeline.config import load_params
 
@@ -403,7 +405,7 @@ def sweep_like_analysis():
              .items() if isinstance(spec, dict) and name not in ADDED_ONLY}
     rng = np.random.default_rng(28)
     scenarios = []
-    for index in range(128):
+    for index in range(count):
         factors = {}
         for name, spec in specs.items():
             if spec["distribution"] == "choice":
@@ -451,6 +453,27 @@ def test_no_text_of_a_claim_figure_or_the_map_overlaps_another():
         figure = sensitivity_map(chosen, analysis, "What decides each claim (whole run)")
         assert overlapping_texts(figure) == []
         assert figure.axes[0].get_xticklabels()[-1].get_text() == "dummy (noise floor)"
+
+
+@pytest.mark.slow  # six 23-panel figures
+def test_a_claim_figure_drawn_into_the_shared_one_is_the_figure_drawn_alone(tmp_path):
+    # write_sweep_figures draws every claim into one ClaimFigures: a claim's PNG must not depend
+    # on the claims before it — here 8 bins per numeric factor, then 2 (40 scenarios), then 8
+    import matplotlib.style
+
+    many, few = sweep_like_analysis(), sweep_like_analysis(40)
+    sequence = [(many, "paper/error_ranking"), (few, "ranking/rms_error_m/certain"),
+                (many, "ranking/rms_error_m/certain")]
+    shared = ClaimFigures()
+    with matplotlib.style.context("default"):
+        for index, (analysis, name) in enumerate(sequence):
+            result, factors = analysis.result(name), analysis.factors[name]
+            save_figure(claim_figure(result, factors), tmp_path / f"alone-{index}.png")
+            save_figure(shared.figure(result, factors), tmp_path / f"shared-{index}.png")
+            assert ((tmp_path / f"alone-{index}.png").read_bytes()
+                    == (tmp_path / f"shared-{index}.png").read_bytes()), (index, name)
+    assert [len(few.factors[sequence[1][1]].effects[0].bins),
+            len(many.factors[sequence[2][1]].effects[0].bins)] == [2, 8]
 
 
 def test_overlapping_texts_finds_labels_drawn_into_each_other():

@@ -93,12 +93,13 @@ def _share_axes(axis, effect: FactorEffect, factors: ClaimFactors, overall: floa
     high = [b.ci95[1] - s if b.ci95 else 0.0 for s, b in zip(shares, bins, strict=True)]
     positions = np.arange(len(bins))
     colour = DUMMY if dummy else ABOVE if factors.above_floor(effect) else BELOW
-    axis.bar(positions, shares, color=colour, alpha=0.8, width=0.8,
-             hatch="////" if dummy else None, edgecolor="white" if dummy else None, lw=0)
-    axis.errorbar(positions, shares, yerr=[low, high], fmt="none", ecolor="black", lw=0.8,
-                  capsize=2)
+    added = [axis.bar(positions, shares, color=colour, alpha=0.8, width=0.8,
+                      hatch="////" if dummy else None, edgecolor="white" if dummy else None,
+                      lw=0),
+             axis.errorbar(positions, shares, yerr=[low, high], fmt="none", ecolor="black",
+                           lw=0.8, capsize=2)]
     if overall is not None:
-        axis.axhline(overall, color="tab:red", lw=0.9, ls="--")
+        added.append(axis.axhline(overall, color="tab:red", lw=0.9, ls="--"))
     axis.set_xlim(-0.5, len(bins) - 0.5)
     if bins and bins[0].edges is not None:  # numeric: the edges at the bars' boundaries
         edges = [b.edges[0] for b in bins] + [bins[-1].edges[1]]
@@ -129,19 +130,68 @@ def _share_axes(axis, effect: FactorEffect, factors: ClaimFactors, overall: floa
     if first_column:
         axis.set_ylabel("share", fontsize=7, labelpad=2)
     axis.grid(True, axis="y", alpha=0.3)
+    return added
 
 
-def claim_figure(result: ClaimResult, factors: ClaimFactors) -> Figure:
-    """A claim's share per bin of every factor and of the dummy (the last panel)."""
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
+def _panels(factors: ClaimFactors) -> list[FactorEffect]:
+    """A claim figure's panels: every factor, then the dummy."""
+    return [*factors.effects, *([factors.dummy] if factors.dummy else [])]
 
-    effects = [*factors.effects, *([factors.dummy] if factors.dummy else [])]
-    rows = max(1, -(-len(effects) // FACTOR_COLUMNS))
+
+def _claim_grid(panels: int) -> tuple[Figure, np.ndarray]:
+    """The empty figure of a claim with `panels` panels, FACTOR_COLUMNS to a row."""
+    rows = max(1, -(-panels // FACTOR_COLUMNS))
     width = LEFT + RIGHT + FACTOR_COLUMNS * PANEL_W + (FACTOR_COLUMNS - 1) * GAP_W
     height = TOP + BOTTOM + rows * PANEL_H + (rows - 1) * GAP_H
     figure = Figure(figsize=(width, height))
     axes = figure.subplots(rows, FACTOR_COLUMNS, squeeze=False).ravel()
+    for axis in axes[panels:]:
+        axis.set_visible(False)
+    figure.subplots_adjust(left=LEFT / width, right=1 - RIGHT / width, bottom=BOTTOM / height,
+                           top=1 - TOP / height, wspace=GAP_W / PANEL_W, hspace=GAP_H / PANEL_H)
+    return figure, axes
+
+
+def claim_figure(result: ClaimResult, factors: ClaimFactors) -> Figure:
+    """A claim's share per bin of every factor and of the dummy (the last panel)."""
+    figure, axes = _claim_grid(len(_panels(factors)))
+    _draw_claim(figure, axes, result, factors)
+    return figure
+
+
+class ClaimFigures:
+    """The claim figures of one sweep drawn into one figure: its grid of axes is made once
+    (for as many panels as the claims have) and each claim's bars, intervals, line, ticks,
+    titles and legend are drawn into it after the previous claim's are removed, so that a
+    claim's PNG is byte for byte the one `claim_figure` gives alone (test_claims). Making the
+    axes (each makes its ticks) is the larger part of making a figure of 25 panels."""
+
+    def __init__(self) -> None:
+        self._panels: int | None = None
+        self._figure: Figure | None = None
+        self._axes: np.ndarray | None = None
+        self._drawn: list = []
+
+    def figure(self, result: ClaimResult, factors: ClaimFactors) -> Figure:
+        panels = len(_panels(factors))
+        if panels != self._panels:
+            self._figure, self._axes = _claim_grid(panels)
+            self._panels, self._drawn = panels, []
+        for artist in self._drawn:
+            artist.remove()
+        self._drawn = _draw_claim(self._figure, self._axes, result, factors)
+        return self._figure
+
+
+def _draw_claim(figure: Figure, axes: np.ndarray, result: ClaimResult,
+                factors: ClaimFactors) -> list:
+    """A claim into the grid of `_claim_grid`: its title, legend and panels; returns the
+    artists it added (the suptitle and the axes' titles and ticks are set, not added)."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    effects = _panels(factors)
+    height = figure.get_figheight()
     share = result.share
     overall = "not usable anywhere" if share.share is None else (
         f"{share.k}/{share.n} = {100 * share.share:.0f} % "
@@ -153,20 +203,12 @@ def claim_figure(result: ClaimResult, factors: ClaimFactors) -> Figure:
                Line2D([], [], color="black", lw=0.8, marker="_", markersize=5)]
     labels = [f"holds overall: {overall}", "share per bin: PAWN above the noise floor",
               "… at or below it", "dummy factor (the noise floor)", "95 % Clopper–Pearson"]
-    figure.legend(handles, labels, loc="upper center", ncol=len(handles), fontsize=7.5,
-                  frameon=False, bbox_to_anchor=(0.5, 1 - 0.42 / height), handlelength=1.8,
-                  columnspacing=1.4)
+    added = [figure.legend(handles, labels, loc="upper center", ncol=len(handles),
+                           fontsize=7.5, frameon=False, bbox_to_anchor=(0.5, 1 - 0.42 / height),
+                           handlelength=1.8, columnspacing=1.4)]
     for index, (axis, effect) in enumerate(zip(axes, effects, strict=False)):
-        _share_axes(axis, effect, factors, share.share, index % FACTOR_COLUMNS == 0)
-    for axis in axes[len(effects):]:
-        axis.set_visible(False)
-    figure.subplots_adjust(left=LEFT / width, right=1 - RIGHT / width, bottom=BOTTOM / height,
-                           top=1 - TOP / height, wspace=GAP_W / PANEL_W, hspace=GAP_H / PANEL_H)
-    return figure
-
-
-def _claim_figure(result: ClaimResult, factors: ClaimFactors, path: Path) -> None:
-    save_figure(claim_figure(result, factors), path)
+        added += _share_axes(axis, effect, factors, share.share, index % FACTOR_COLUMNS == 0)
+    return added
 
 
 def sensitivity_map(results: Sequence[ClaimResult], analysis: SweepAnalysis,
@@ -292,13 +334,15 @@ def write_sweep_figures(analysis: SweepAnalysis, figures_dir: Path, *,
     figures_dir.mkdir(parents=True, exist_ok=True)
     written = {}
     with matplotlib.style.context("default"):  # independent of any user matplotlibrc
+        claim_figures = ClaimFigures()
         for result in analysis.results:
             if result.claim.name.split("/")[0] not in FIGURE_FAMILIES:
                 continue
             name = figure_name(result.claim.name)
             if progress:
                 progress(f"figure {name}")
-            _claim_figure(result, analysis.factors[result.claim.name], figures_dir / name)
+            save_figure(claim_figures.figure(result, analysis.factors[result.claim.name]),
+                        figures_dir / name)
             written[result.claim.name] = name
         for steady, window in ((False, "whole run"), (True, "t ≥ T₀")):
             # the paper's claims (HOSTSMC against the baselines: report.md's own section)
