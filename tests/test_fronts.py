@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from stsmc.pipeline.studies.tune.fronts import (
     best_within,
@@ -27,6 +28,22 @@ def test_front_of_a_small_set():
 def test_all_diverged_is_a_front_of_infinite_points():
     assert front_mask([(INF, INF), (np.nan, np.nan)]).tolist() == [True, True]  # NaN counts as +∞
     assert front_mask([(INF, INF), (1.0, INF)]).tolist() == [False, True]
+
+
+@pytest.mark.parametrize("block", [7, 1024])  # several blocks of points, and one
+def test_the_front_is_every_point_no_other_dominates(monkeypatch, block):
+    from stsmc.pipeline.studies.tune import fronts
+
+    monkeypatch.setattr(fronts, "FRONT_BLOCK", block)
+    rng = np.random.default_rng(9)
+    points = rng.integers(0, 6, (60, 2)).astype(float)  # ties on a coarse grid
+    points[rng.random(60) < 0.1] = INF
+    points[rng.random(60) < 0.05, 0] = np.nan
+    clean = np.where(np.isnan(points), INF, points)
+    expected = [not any(dominates(clean[j], clean[i]) for j in range(60) if j != i)
+                for i in range(60)]
+    assert front_mask(points).tolist() == expected
+    assert 0 < sum(expected) < 60
 
 
 def test_point_dominance_needs_one_strict_improvement():

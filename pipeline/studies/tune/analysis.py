@@ -261,7 +261,9 @@ def analyse(frame, metadata: Mapping[str, Any]) -> TunedAnalysis:
     sampled = sampled_setups(setups)
     present = set(frame.controller)
     controllers = [c for c in PAPER if c in present] + added_controllers(present)
-    searches_of = {s: setup_searches(frame[frame.setup == s], controllers) for s in setups}
+    metrics = sorted({m for claim in tuned_claims(controllers) for m in claim.metrics})
+    searches_of = {s: setup_searches(frame[frame.setup == s], controllers, metrics)
+                   for s in setups}
     trials = int(metadata.get("trials") or max(len(x.points) for x in searches_of[setups[0]].values()))
     caps = [t for t in TRIAL_COUNTS if t < trials] + [trials]
     claims: dict[str, TunedClaim] = {}

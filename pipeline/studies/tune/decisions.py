@@ -17,6 +17,7 @@ import numpy as np
 from stsmc.pipeline.analysis.definitions import ClaimDef
 from stsmc.pipeline.studies.tune.fronts import front_dominates, front_mask, objectives
 from stsmc.pipeline.studies.tune.run import OBJECTIVES, RULE_TRIAL
+from stsmc.pipeline.studies.values import column_records
 
 PERCENTILES = (10, 20, 30, 40, 50, 60, 70, 80, 90)  # the budgets of every matched claim
 POOL_RULE = ("a matched claim's budgets in a setup are the 10th, 20th, …, 90th percentiles "
@@ -52,16 +53,27 @@ class Search:
     rule: dict[str, dict[str, Any]]  # condition → the rule-designed point's row
 
 
-def setup_searches(rows, controllers: Sequence[str]) -> dict[str, Search]:
-    """Each controller's search (`Search`) over one setup's rows."""
+RECORD_COLUMNS = ("trial", "condition", "status")  # what a decision reads of a row, but metrics
+
+
+def setup_searches(rows, controllers: Sequence[str],
+                   metrics: Sequence[str] | None = None) -> dict[str, Search]:
+    """Each controller's search (`Search`) over one setup's rows; its rows with every column,
+    or only RECORD_COLUMNS and `metrics` (those its claims are decided on: a trials table is
+    wide, and rows made of all of its columns were most of an analysis' time)."""
+    def records(frame) -> list[dict[str, Any]]:
+        if metrics is None:
+            return frame.to_dict("records")
+        return column_records(frame, [*RECORD_COLUMNS, *metrics])
+
     result = {}
     for c in controllers:
         points, uncertain = search_points(rows, c)
         mine = rows[rows.controller == c]
-        certain = {int(r["trial"]): r for r in mine[mine.condition == "certain"].to_dict("records")}
-        rule = {r["condition"]: r for r in mine[mine.trial == RULE_TRIAL].to_dict("records")}
-        result[c] = Search(points, uncertain.trial.to_numpy(dtype=int),
-                            uncertain.to_dict("records"), certain, rule)
+        certain = {int(r["trial"]): r for r in records(mine[mine.condition == "certain"])}
+        rule = {r["condition"]: r for r in records(mine[mine.trial == RULE_TRIAL])}
+        result[c] = Search(points, uncertain.trial.to_numpy(dtype=int), records(uncertain),
+                           certain, rule)
     return result
 
 

@@ -31,15 +31,19 @@ def dominates(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(a <= b) and np.any(a < b))
 
 
+FRONT_BLOCK = 1024  # points compared with all others at once (memory: n × FRONT_BLOCK pairs)
+
+
 def front_mask(points) -> np.ndarray:
     """Boolean mask of the non-dominated points (a point equal to another stays on the front)."""
     points = objectives(points)
     mask = np.ones(len(points), dtype=bool)
-    for i, point in enumerate(points):
-        others = np.delete(points, i, axis=0)
-        if len(others) and np.any(np.all(others <= point, axis=1) & np.any(others < point, axis=1)):
-            mask[i] = False
-    return mask
+    for start in range(0, len(points), FRONT_BLOCK):  # a block of points against all of them
+        block = points[start:start + FRONT_BLOCK]
+        weakly = np.all(points[:, None, :] <= block[None, :, :], axis=2)  # [j, i]: p_j ≤ p_i
+        strictly = np.any(points[:, None, :] < block[None, :, :], axis=2)
+        mask[start:start + FRONT_BLOCK] = ~np.any(weakly & strictly, axis=0)  # no p_j dominates
+    return mask  # (p_i never dominates itself: it is not strictly below itself anywhere)
 
 
 def front_dominates(front_a, front_b) -> bool:
