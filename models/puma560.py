@@ -23,7 +23,6 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -32,9 +31,9 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import ModelInstanceIndex, RotationalInertia, SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
+from stsmc.models.model_file import MODEL_PATH
 from stsmc.pipeline.interfaces import DynamicsTerms
 
-MODEL_PATH = Path(__file__).resolve().with_name("puma560.urdf")
 MODEL_INSTANCE_NAME = "puma560"
 NUM_JOINTS = 6
 JOINT_NAMES = ("j1", "j2", "j3", "j4", "j5", "j6")

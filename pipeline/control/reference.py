@@ -60,7 +60,7 @@ class Reference:
 @lru_cache(maxsize=1)
 def urdf_joint_limits() -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper position limits [rad] of j1..j6, read from the model file."""
-    from stsmc.models.puma560 import MODEL_PATH
+    from stsmc.models.model_file import MODEL_PATH
 
     root = ET.parse(MODEL_PATH).getroot()
     lower, upper = [], []

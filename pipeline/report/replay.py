@@ -188,7 +188,7 @@ def arm_urdf_text(base_in_world: np.ndarray, ghost_rgba: tuple[float, ...] | Non
     """The PUMA 560 URDF with its base welded at `base_in_world`; for the ghost (`ghost_rgba`
     given) every material that colour and no pedestal, which never moves and would only tint
     the logged arm's."""
-    from stsmc.models.puma560 import MODEL_PATH  # imports Drake: here, not for `stsmc --help`
+    from stsmc.models.model_file import MODEL_PATH
 
     ET.register_namespace("drake", "http://drake.mit.edu")
     root = ET.parse(MODEL_PATH).getroot()
