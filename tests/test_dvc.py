@@ -1,8 +1,9 @@
 """The DVC pipeline and the README's main job: in a fresh clone, offline and with no remote,
-`stsmc reproduce` and `dvc repro` rebuild every log and replay and leave every committed file as
-it is but for the source-revision stamps (numbers, tables, figures, report, metrics.json: the
-text numbers are rounded so that the logs' last bits, which depend on the CPU, do not show;
-dvc.lock's hashes of those logs are the machine's); metrics show and experiments work."""
+`stsmc reproduce` rebuilds every log and replay, DVC's own stages rebuild them byte for byte,
+and both leave every committed file as it is but for the source-revision stamps (numbers,
+tables, figures, report, metrics.json: the text numbers are rounded so that the logs' last
+bits, which depend on the CPU, do not show; dvc.lock's hashes of those logs are the machine's);
+metrics show and experiments work."""
 
 from __future__ import annotations
 
@@ -119,17 +120,34 @@ def test_fresh_clone_reproduce_then_repro_give_the_committed_results(clone: Path
     assert reproduce.returncode == 0, reproduce.stdout + reproduce.stderr
     assert changes_beyond_stamps_and_their_hashes(clone) == [], (
         "stsmc reproduce changed committed files")
-    # dvc repro: the sweep's runs.parquet and the other studies are committed and up to date,
-    # so only the single runs' stages (and the claims, report, replays after them) may run
+    # DVC records reproduce's logs and replays as its stages' outputs (their hashes are this
+    # machine's: the logs' last bits are its CPU's), then one simulate and one replay stage —
+    # the two templates of dvc.yaml's matrices — rebuild their files from DVC's own commands:
+    # byte for byte reproduce's. (Every stage rebuilt took ten runs: it proved no more of the
+    # commands, and reproduce's runs are these very ones.)
+    rebuilt = ("results/logs/hostsmc-uncertain.mcap", "results/replays/uncertain.html")
+    reproduced = {path: (clone / path).read_bytes() for path in rebuilt}
+    commit = run(DVC, "commit", "--force", "simulate", "replay", cwd=clone)
+    assert commit.returncode == 0, commit.stdout + commit.stderr
+    again = run(DVC, "repro", "--force", "--single-item", "simulate@hostsmc-uncertain",
+                "replay@uncertain", cwd=clone, timeout=900)
+    assert again.returncode == 0, again.stdout + again.stderr
+    for stage in ("simulate@hostsmc-uncertain", "replay@uncertain"):
+        assert f"Running stage '{stage}'" in again.stdout, stage
+    assert {path: (clone / path).read_bytes() for path in rebuilt} == reproduced
+    # dvc repro: the single runs and replays are now DVC's, the studies committed and up to
+    # date, so nothing but the fingerprints may run
     repro = run(DVC, "repro", cwd=clone, timeout=900)
     assert repro.returncode == 0, repro.stdout + repro.stderr
-    for stage in ("sweep", "tune", "calibrate"):
-        assert f"Running stage '{stage}'" not in repro.stdout, stage
+    assert [line for line in repro.stdout.splitlines() if line.startswith("Running stage")] == [
+        "Running stage 'fingerprint':"]
     for name in ("tsmc", "esmc", "hostsmc", "computed_torque", "boundary_layer"):
         for condition in ("certain", "uncertain"):
             assert (clone / "results" / "logs" / f"{name}-{condition}.mcap").is_file()
     for condition in ("certain", "uncertain"):
         assert (clone / "results" / "replays" / f"{condition}.html").is_file()
+    status = json.loads(run(DVC, "status", "--json", cwd=clone).stdout or "{}")
+    assert status == {"fingerprint": ["always changed"]}
     assert changes_beyond_stamps_and_their_hashes(clone) == [], "dvc repro changed committed files"
 
 
