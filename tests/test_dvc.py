@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -151,11 +152,29 @@ def test_fresh_clone_reproduce_then_repro_give_the_committed_results(clone: Path
     assert changes_beyond_stamps_and_their_hashes(clone) == [], "dvc repro changed committed files"
 
 
+def stage_edges(clone: Path) -> set[tuple[str, str]]:
+    """dvc dag's edges (stage → the stage that reads its outputs), by stage name."""
+    shown = run(DVC, "dag", "--md", cwd=clone)
+    assert shown.returncode == 0, shown.stderr
+    names = dict(re.findall(r'(node\d+)\["([^"]+)"\]', shown.stdout))
+    return {(names[a], names[b]) for a, b in re.findall(r"(node\d+)-->(node\d+)", shown.stdout)}
+
+
 def test_metrics_show_and_an_experiment(clone: Path) -> None:
     shown = run(DVC, "metrics", "show", "--json", cwd=clone)
     assert shown.returncode == 0, shown.stderr
     assert "rms_error_m" in shown.stdout
     assert "ranking/rms_error_m/certain" in shown.stdout  # the sweep's claims.json
+    # what a change re-runs: the sweep's table feeds its claims and the calibration (warm start,
+    # its space), every study's claims the report; the single runs feed only the report and
+    # the replays, so no study's change re-runs them
+    edges = stage_edges(clone)
+    assert {("sweep", "claims"), ("sweep", "calibrate"), ("claims", "report"),
+            ("calibrate", "calibrate_report"), ("calibrate", "infer_report"),
+            ("calibrate_report", "report"), ("infer_report", "report"),
+            ("tune", "tune_claims"), ("tune_claims", "report")} <= edges
+    assert {b for a, b in edges if a.startswith("simulate@")} == {
+        "report", "replay@certain", "replay@uncertain"}
     # an experiment on the sweep's size re-runs the sweep, its claims, the calibration (in the
     # sweep's space, warm-started from the sweep) and the report, never the single runs (every
     # `report` key is read by the sweep's metrics too, so a report-only experiment does not
@@ -166,9 +185,10 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
                      "-S", "calibrate.around=1", "-S", "calibrate.duration=1.0",
                      cwd=clone, timeout=900)
     assert experiment.returncode == 0, experiment.stdout + experiment.stderr
-    assert "Running stage 'simulate@" not in experiment.stdout
-    for stage in ("sweep", "claims", "calibrate", "calibrate_report", "infer_report", "report"):
-        assert f"Running stage '{stage}'" in experiment.stdout, stage
+    ran = {line.split("'")[1] for line in experiment.stdout.splitlines()
+           if line.startswith("Running stage")}
+    assert ran == {"fingerprint", "sweep", "claims", "calibrate", "calibrate_report",
+                   "infer_report", "report"}, ran
     # best.yaml is a complete parameter file: both copies carry the experiment's values (their
     # stages declare the whole params.yaml, not only the keys their analyses read)
     for study in ("calibration", "inference"):
