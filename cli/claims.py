@@ -42,6 +42,9 @@ def register(app: typer.Typer) -> None:
             "--out", "-o", help="Folder for claims.json, tables/, figures/.")] = Path(
             "results/sweep"),
         params: ParamsOption = Path("params.yaml"),
+        figures: Annotated[bool, typer.Option(
+            "--figures/--no-figures", help="Draw figures/ (--no-figures: claims.json and "
+            "tables/ only, an existing figures/ left as it is).")] = True,
         quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Only errors.")] = False,
     ) -> None:
         """Shares of the paper's claims over a sweep, with intervals; what decides them; the
@@ -53,11 +56,14 @@ def register(app: typer.Typer) -> None:
         if out.exists() and not out.is_dir():
             raise fail(f"{out}: --out must be a folder")
         analysis = load_sweep_analysis(params, runs)
-        write_sweep_claims(analysis, out)
+        write_sweep_claims(analysis, out, figures=figures)
+        if not figures and (out / "figures").is_dir():
+            typer.echo(f"note: {out}/figures/ left as it was (--no-figures): its figures may be "
+                       "of another table", err=True)
         if quiet:
             return
+        written = f"{out}/claims.json, {out}/tables/" + (f", {out}/figures/" if figures else "")
         typer.echo(f"claims: {len(analysis.results)} claims over "
-                   f"{analysis.table.provenance()['scenarios']} scenarios of {runs} → "
-                   f"{out}/claims.json, {out}/tables/, {out}/figures/")
+                   f"{analysis.table.provenance()['scenarios']} scenarios of {runs} → {written}")
         for name, (_, text) in PAPER_CLAIMS.items():
             typer.echo(f"  {text}: {share_text(analysis.result(name).share)}")

@@ -61,6 +61,27 @@ def test_claims_writes_claims_json_tables_and_figures(tiny_claims, tiny_sweep, r
     assert metrics_json_text(claims_document(analysis)) == (tiny_claims / "claims.json").read_text()
 
 
+@pytest.mark.slow  # the tiny sweep's fixture
+def test_claims_without_figures_are_the_same_claims_and_tables(tiny_claims, tiny_sweep,
+                                                               repo_params, tmp_path):
+    out = tmp_path / "sweep"
+    done = stsmc_in_process("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
+                            "--no-figures")
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["claims.json", "tables"]
+    assert (out / "claims.json").read_bytes() == (tiny_claims / "claims.json").read_bytes()
+    for table in (tiny_claims / "tables").iterdir():
+        assert (out / "tables" / table.name).read_bytes() == table.read_bytes(), table.name
+    # figures of an earlier table are left as they are, and the user is told
+    shutil.copytree(tiny_claims / "figures", out / "figures")
+    again = stsmc_in_process("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
+                             "--no-figures", "-q")
+    assert again.returncode == 0, again.stderr
+    assert again.stderr.strip() == (f"note: {out}/figures/ left as it was (--no-figures): its "
+                                    "figures may be of another table")
+    assert len(list((out / "figures").glob("*.png"))) == 28
+
+
 @pytest.mark.slow
 def test_report_with_the_sweep_places_its_section_beside_the_verdicts(
     run_stsmc, repo_params, short_logs, tiny_sweep, tmp_path

@@ -10,7 +10,7 @@ from typing import Any
 
 from stsmc.pipeline.analysis.metrics import write_metrics_json
 from stsmc.pipeline.report.common import ProgressCallback
-from stsmc.pipeline.report.install import install_entries, staging
+from stsmc.pipeline.report.install import install_entries, owned, staging
 from stsmc.pipeline.report.tables import write_tables
 from stsmc.pipeline.studies.sweep.factors import SweepAnalysis
 from stsmc.pipeline.studies.sweep.figures import write_sweep_figures
@@ -20,11 +20,13 @@ SWEEP_OWNED_ENTRIES = ("claims.json", "tables", "figures")
 
 
 def write_sweep_claims(
-    analysis: SweepAnalysis, out_dir: Path, *, progress: ProgressCallback | None = None
+    analysis: SweepAnalysis, out_dir: Path, *, progress: ProgressCallback | None = None,
+    figures: bool = True,
 ) -> dict[str, Any]:
     """Write claims.json, tables/ and figures/ of a sweep into `out_dir` as a whole (staged,
     then swapped in; anything else there, e.g. runs.parquet, is left alone) and return
-    claims.json's content."""
+    claims.json's content. `figures` False: claims.json and tables/ alone (the figures are
+    most of the time), an existing figures/ left as it is."""
     out_dir = Path(out_dir)
     document = claims_document(analysis)
     with staging(out_dir) as folder:
@@ -32,8 +34,9 @@ def write_sweep_claims(
         if progress:
             progress("tables")
         write_tables(sweep_tables(analysis), folder / "tables", document["provenance"])
-        write_sweep_figures(analysis, folder / "figures", progress=progress)
+        if figures:
+            write_sweep_figures(analysis, folder / "figures", progress=progress)
         if progress:
             progress(f"install into {out_dir}")
-        install_entries(folder, out_dir, SWEEP_OWNED_ENTRIES)
+        install_entries(folder, out_dir, owned(SWEEP_OWNED_ENTRIES, figures))
     return document
