@@ -455,7 +455,7 @@ def test_no_text_of_a_claim_figure_or_the_map_overlaps_another():
         assert figure.axes[0].get_xticklabels()[-1].get_text() == "dummy (noise floor)"
 
 
-@pytest.mark.slow  # six 23-panel figures
+@pytest.mark.slow  # five 23-panel figures
 def test_a_claim_figure_drawn_into_the_shared_one_is_the_figure_drawn_alone(tmp_path):
     # write_sweep_figures draws every claim into one ClaimFigures: a claim's PNG must not depend
     # on the claims before it — here 8 bins per numeric factor, then 2 (40 scenarios), then 8
@@ -468,10 +468,11 @@ def test_a_claim_figure_drawn_into_the_shared_one_is_the_figure_drawn_alone(tmp_
     with matplotlib.style.context("default"):
         for index, (analysis, name) in enumerate(sequence):
             result, factors = analysis.result(name), analysis.factors[name]
-            save_figure(claim_figure(result, factors), tmp_path / f"alone-{index}.png")
             save_figure(shared.figure(result, factors), tmp_path / f"shared-{index}.png")
-            assert ((tmp_path / f"alone-{index}.png").read_bytes()
-                    == (tmp_path / f"shared-{index}.png").read_bytes()), (index, name)
+            if index:  # the first is drawn into a new grid: claim_figure's own making
+                save_figure(claim_figure(result, factors), tmp_path / f"alone-{index}.png")
+                assert ((tmp_path / f"alone-{index}.png").read_bytes()
+                        == (tmp_path / f"shared-{index}.png").read_bytes()), (index, name)
     assert [len(few.factors[sequence[1][1]].effects[0].bins),
             len(many.factors[sequence[2][1]].effects[0].bins)] == [2, 8]
 
