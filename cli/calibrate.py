@@ -11,6 +11,7 @@ from stsmc.cli.common import (
     ConnectTimeoutOption,
     DrakeCheckOption,
     EngineOption,
+    FiguresOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
@@ -78,6 +79,7 @@ def register(app: typer.Typer) -> None:
             "claims.json, tables/ and figures/ again from DIR's trials.parquet and runs.parquet "
             "(the best setup's six runs are run again to check best.yaml; DVC's "
             "calibrate_report stage).")] = False,
+        figures: FiguresOption = True,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Search the scenario space for the setup nearest the paper's Tables 1–2; write its
@@ -103,10 +105,10 @@ def register(app: typer.Typer) -> None:
             params_ = with_values(params_, overrides, "--trials/--duration/--sampler/--fix")
 
         def analyse() -> None:
-            document = write_calibration(out, params_)
+            document = write_calibration(out, params_, figures=figures)
             if not quiet:
                 best = document["best"]
-                typer.echo(f"{out}: best.yaml, calibration.json, claims.json, tables/, figures/ "
+                typer.echo(f"{out}: best.yaml, calibration.json, claims.json, tables/{', figures/' if figures else ''} "
                            f"from its tables; nearest the paper: trial {best['trial']} at "
                            f"{best['distance']:.3f} ({rerun_text(document['rerun'])})")
 
@@ -115,7 +117,7 @@ def register(app: typer.Typer) -> None:
                                      scheduler=scheduler, connect_timeout_s=connect_timeout,
                                      resume=resume, progress=progress, engine=engine,
                                      drake_check=drake_check, tolerances=tolerance_table)
-            return result, write_calibration(out, params_)
+            return result, write_calibration(out, params_, figures=figures)
 
         done = run_study(out, noun="setups", run=run, quiet=quiet, analyse_only=analyse_only,
                          analyse=analyse)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
+from stsmc.cli.common import EXIT_FAILED, FiguresOption, ParamsOption, fail, handles_errors
 from stsmc.pipeline.config import load_params
 
 RunsOption = Annotated[Path, typer.Option(
@@ -42,9 +42,7 @@ def register(app: typer.Typer) -> None:
             "--out", "-o", help="Folder for claims.json, tables/, figures/.")] = Path(
             "results/sweep"),
         params: ParamsOption = Path("params.yaml"),
-        figures: Annotated[bool, typer.Option(
-            "--figures/--no-figures", help="Draw figures/ (--no-figures: claims.json and "
-            "tables/ only, an existing figures/ left as it is).")] = True,
+        figures: FiguresOption = True,
         quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Only errors.")] = False,
     ) -> None:
         """Shares of the paper's claims over a sweep, with intervals; what decides them; the

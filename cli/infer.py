@@ -12,6 +12,7 @@ from stsmc.cli.common import (
     ConnectTimeoutOption,
     DrakeCheckOption,
     EngineOption,
+    FiguresOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
@@ -77,6 +78,7 @@ def register(app: typer.Typer) -> None:
             "--calibration", help="A calibration's trials.parquet of the same space: its best "
             "setup placed in the posterior (inference.json's `calibration`, the report's "
             "table).", show_default=False)] = None,
+        figures: FiguresOption = True,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """ABC-SMC: which setups give the paper's Tables 1–2, how likely each claim is there.
@@ -101,10 +103,10 @@ def register(app: typer.Typer) -> None:
             raise fail(f"{calibration}: no such calibration table (--calibration)")
 
         def analyse() -> None:
-            document = write_inference(out, params_, calibration=calibration)
+            document = write_inference(out, params_, calibration=calibration, figures=figures)
             if not quiet:
                 typer.echo(f"{out}: inference.json, posterior.parquet, best.yaml, tables/, "
-                           f"figures/ from its history; best particle {document['best']['key']} "
+                           f"{'figures/ ' if figures else ''}from its history; best particle {document['best']['key']} "
                            f"at {document['best']['distance']:.3f} ({rerun_text(document['rerun'])})")
 
         def refuse_a_history() -> None:
@@ -120,7 +122,7 @@ def register(app: typer.Typer) -> None:
                                    tolerances=tolerance_table, early_rejection=early_rejection,
                                    across_code=across_code)
             return result, write_inference(out, params_, stop=result.outcome.stop,
-                                           calibration=calibration)
+                                           calibration=calibration, figures=figures)
 
         done = run_study(out, noun="setups (of the budget)", run=run, quiet=quiet,
                          analyse_only=analyse_only, analyse=analyse, before_run=refuse_a_history)

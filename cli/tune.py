@@ -12,6 +12,7 @@ from stsmc.cli.common import (
     ConnectTimeoutOption,
     DrakeCheckOption,
     EngineOption,
+    FiguresOption,
     ParamsOption,
     ProgressQuietOption,
     SchedulerOption,
@@ -57,6 +58,7 @@ def register(app: typer.Typer) -> None:
             "--analyse-only", help="Run nothing: make DIR/claims.json and DIR/figures/ again "
             "from DIR/trials.parquet (a study of these parameters), e.g. after a change to the "
             "claims (DVC's tune_claims stage).")] = False,
+        figures: FiguresOption = True,
         quiet: ProgressQuietOption = False,
     ) -> None:
         """Tune every controller's design on each setup with the same budget; write
@@ -91,9 +93,9 @@ def register(app: typer.Typer) -> None:
             if metadata.get("tune_hash") != tune_hash(params_, setups):
                 raise fail(f"{trials_path}: a tune study of other parameters or setups: run "
                            "`stsmc tune`", EXIT_FAILED)
-            document = write_tuned(trials_path, out)
+            document = write_tuned(trials_path, out, figures=figures)
             if not quiet:
-                typer.echo(f"{out}/claims.json, {out}/figures/: {len(document['claims'])} claims "
+                typer.echo(f"{out}/claims.json{f', {out}/figures/' if figures else ''}: {len(document['claims'])} claims "
                            f"from {trials_path}")
 
         def run(progress):
@@ -105,7 +107,7 @@ def register(app: typer.Typer) -> None:
                            analyse=analyse)
         if analyse_only:
             return
-        document = write_tuned(result.path, out)
+        document = write_tuned(result.path, out, figures=figures)
         typer.echo(f"{result.path}: {result.rows} runs ({result.computed} computed now, "
                    f"{result.kept} kept); {result.wall_s:.1f} s wall")
         report_drake_check(result.drake_check)

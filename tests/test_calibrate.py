@@ -111,9 +111,10 @@ def test_tiny_calibration_writes_every_setup_and_its_summary(study) -> None:
 @pytest.mark.slow
 def test_one_worker_gives_the_same_bytes(study, tmp_path) -> None:
     params, reference = study
-    done = run_cli(*calibrate_args(params, tmp_path / "one", "--workers", "1"))
+    done = run_cli(*calibrate_args(params, tmp_path / "one", "--workers", "1", "--no-figures"))
     assert done.returncode == 0, done.stderr
     same_tables(tmp_path / "one", reference)
+    assert (reference / "figures").is_dir() and not (tmp_path / "one" / "figures").exists()
 
 
 @pytest.mark.slow
@@ -125,8 +126,9 @@ def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
         assert not (out / TRIALS_FILE).exists()
 
     # past the warm start, inside the first search batch
-    interrupt_then_resume(calibrate_args(params, out, "--workers", "1"),
-                          lambda: run_cli(*calibrate_args(params, out, "--workers", "2", "--resume")),
+    interrupt_then_resume(calibrate_args(params, out, "--workers", "1", "--no-figures"),
+                          lambda: run_cli(*calibrate_args(params, out, "--workers", "2", "--resume",
+                                                          "--no-figures")),
                           lambda: len(parts(out)), 4, "4 finished setups", stopped=stopped)
     same_tables(out, reference)
 
@@ -135,7 +137,8 @@ def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
 def test_cmaes_is_the_same_for_one_and_two_workers(tmp_path) -> None:
     params = tiny_params(tmp_path, sampler="cmaes", duration=0.5)
     for workers in ("1", "2"):
-        done = run_cli(*calibrate_args(params, tmp_path / workers, "--workers", workers))
+        done = run_cli(*calibrate_args(params, tmp_path / workers, "--workers", workers,
+                                       "--no-figures"))
         assert done.returncode == 0, done.stderr
     same_tables(tmp_path / "1", tmp_path / "2")
     trials, _ = read_calibration_table(tmp_path / "1" / TRIALS_FILE)

@@ -477,7 +477,7 @@ def one_worker(study, tmp_path_factory) -> Path:
     """The same tiny inference on 1 worker process (with early rejection, the default)."""
     params, _ = study
     out = tmp_path_factory.mktemp("infer-one") / "one"
-    done = run_cli(*infer_args(params, out, "--workers", "1"))
+    done = run_cli(*infer_args(params, out, "--workers", "1", "--no-figures"))
     assert done.returncode == 0, done.stderr
     return out
 
@@ -488,7 +488,8 @@ def without_early_rejection(study, tmp_path_factory) -> Path:
     every proposal to its end (tests/test_early_rejection.py compares it with `one_worker`)."""
     params, _ = study
     out = tmp_path_factory.mktemp("infer-full") / "full"
-    done = run_cli(*infer_args(params, out, "--workers", "1", "--no-early-rejection"))
+    done = run_cli(*infer_args(params, out, "--workers", "1", "--no-early-rejection",
+                               "--no-figures"))
     assert done.returncode == 0, done.stderr
     return out
 
@@ -496,7 +497,8 @@ def without_early_rejection(study, tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_one_worker_gives_the_same_posterior(study, one_worker) -> None:
     _, reference = study
-    same_posterior(one_worker, reference)
+    same_posterior(one_worker, reference)  # and without figures (--no-figures) the same files
+    assert (reference / "figures").is_dir() and not (one_worker / "figures").exists()
 
 
 @pytest.mark.slow  # two inferences on Dask (one the fixture's of the test above)
@@ -522,8 +524,9 @@ def test_sigint_then_resume_gives_the_same_posterior(study, tmp_path) -> None:
         assert not (out / "posterior.parquet").exists()
 
     # generation 0's 4 setups and 2 of generation 1's first batch: mid-generation 1
-    interrupt_then_resume(infer_args(params, out, "--workers", "1"),
-                          lambda: run_cli(*infer_args(params, out, "--workers", "2", "--resume")),
+    interrupt_then_resume(infer_args(params, out, "--workers", "1", "--no-figures"),
+                          lambda: run_cli(*infer_args(params, out, "--workers", "2", "--resume",
+                                                      "--no-figures")),
                           lambda: len(parts(out)), 6, "6 finished setups", stopped=stopped)
     same_posterior(out, reference)
 

@@ -111,9 +111,12 @@ def test_the_claims_without_figures_are_the_same_claims(reference, tmp_path) -> 
 
 @pytest.mark.slow
 def test_one_worker_gives_the_same_bytes(reference, tmp_path) -> None:
-    done = run_tune_cli(tmp_path / "one", "--workers", "1")
+    done = run_tune_cli(tmp_path / "one", "--workers", "1", "--no-figures")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "one" / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
+    # without figures (--no-figures): the same claims
+    assert (tmp_path / "one" / "claims.json").read_bytes() == (reference / "claims.json").read_bytes()
+    assert (reference / "figures").is_dir() and not (tmp_path / "one" / "figures").exists()
 
 
 @pytest.mark.slow
@@ -124,8 +127,8 @@ def test_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
         assert not (out / TRIALS_FILE).exists()
 
     # past the rule points, inside the first batch; SIGINT to the group, as Ctrl-C
-    interrupt_then_resume(tune_args(out, "--workers", "1"),
-                          lambda: run_tune_cli(out, "--workers", "2", "--resume"),
+    interrupt_then_resume(tune_args(out, "--workers", "1", "--no-figures"),
+                          lambda: run_tune_cli(out, "--workers", "2", "--resume", "--no-figures"),
                           lambda: len(parts(out)), 8, "8 finished trials", stopped=stopped)
     assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
 
@@ -142,7 +145,7 @@ def test_scheduler_killed_mid_tune_is_one_line_and_resume_goes_on(
     assert process.returncode == 1, stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert stderr.startswith(f"error: scheduler {address}: lost mid-tune") and "--resume" in stderr
-    resumed = run_tune_cli(out, "--workers", "2", "--resume")
+    resumed = run_tune_cli(out, "--workers", "2", "--resume", "--no-figures")
     assert resumed.returncode == 0, resumed.stderr
     assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
 
