@@ -477,7 +477,7 @@ def one_worker(study, tmp_path_factory) -> Path:
     """The same tiny inference on 1 worker process (with early rejection, the default)."""
     params, _ = study
     out = tmp_path_factory.mktemp("infer-one") / "one"
-    done = run_cli(*infer_args(params, out, "--workers", "1", "--no-figures"))
+    done = run_cli(*infer_args(params, out, "--workers", "1"))
     assert done.returncode == 0, done.stderr
     return out
 
@@ -497,8 +497,7 @@ def without_early_rejection(study, tmp_path_factory) -> Path:
 @pytest.mark.slow
 def test_one_worker_gives_the_same_posterior(study, one_worker) -> None:
     _, reference = study
-    same_posterior(one_worker, reference)  # and without figures (--no-figures) the same files
-    assert (reference / "figures").is_dir() and not (one_worker / "figures").exists()
+    same_posterior(one_worker, reference)
 
 
 @pytest.mark.slow  # two inferences on Dask (one the fixture's of the test above)
@@ -528,7 +527,8 @@ def test_sigint_then_resume_gives_the_same_posterior(study, tmp_path) -> None:
                           lambda: run_cli(*infer_args(params, out, "--workers", "2", "--resume",
                                                       "--no-figures")),
                           lambda: len(parts(out)), 6, "6 finished setups", stopped=stopped)
-    same_posterior(out, reference)
+    same_posterior(out, reference)  # and without figures (--no-figures) the same files
+    assert (reference / "figures").is_dir() and not (out / "figures").exists()
 
 
 @pytest.mark.slow
