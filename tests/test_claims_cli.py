@@ -35,15 +35,18 @@ def tiny_sweep(run_stsmc, repo_params, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def tiny_claims(run_stsmc, repo_params, tiny_sweep, tmp_path_factory) -> Path:
+    """claims.json and tables/ of the tiny sweep (the claim figures of `stsmc claims`, drawn by
+    DVC's claims stage of an experiment's sweep: test_dvc; their bytes: test_claims)."""
     out = tmp_path_factory.mktemp("tiny_claims") / "sweep"
-    result = run_stsmc("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out)
+    result = run_stsmc("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
+                       "--no-figures")
     assert result.returncode == 0, result.stderr
     assert "(a) HOSTSMC < ESMC < TSMC: RMS and average error" in result.stdout
     return out
 
 
 @pytest.mark.slow
-def test_claims_writes_claims_json_tables_and_figures(tiny_claims, tiny_sweep, repo_params):
+def test_claims_writes_claims_json_and_tables(tiny_claims, tiny_sweep, repo_params):
     document = json.loads((tiny_claims / "claims.json").read_text())
     assert document["provenance"]["scenarios"] == TINY_SCENARIOS
     assert document["provenance"]["duration_s"] == TINY_DURATION_S
@@ -55,31 +58,10 @@ def test_claims_writes_claims_json_tables_and_figures(tiny_claims, tiny_sweep, r
     for stem in ("claims", "runs", "ratios", "sensitivity", "factor_bins", "nearest_to_paper"):
         assert (tiny_claims / "tables" / f"{stem}.md").is_file()
         assert (tiny_claims / "tables" / f"{stem}.csv").is_file()
-    assert len(list((tiny_claims / "figures").glob("*.png"))) == 28
+    assert not (tiny_claims / "figures").exists()  # --no-figures
     # claims.json is a function of runs.parquet (and T₀) alone: recomputed, byte for byte
     analysis = analyse_sweep(read_sweep_table(tiny_sweep), steady_state_from_s=1.0)
     assert metrics_json_text(claims_document(analysis)) == (tiny_claims / "claims.json").read_text()
-
-
-@pytest.mark.slow  # the tiny sweep's fixture
-def test_claims_without_figures_are_the_same_claims_and_tables(tiny_claims, tiny_sweep,
-                                                               repo_params, tmp_path):
-    out = tmp_path / "sweep"
-    done = stsmc_in_process("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
-                            "--no-figures")
-    assert done.returncode == 0, done.stderr
-    assert sorted(p.name for p in out.iterdir()) == ["claims.json", "tables"]
-    assert (out / "claims.json").read_bytes() == (tiny_claims / "claims.json").read_bytes()
-    for table in (tiny_claims / "tables").iterdir():
-        assert (out / "tables" / table.name).read_bytes() == table.read_bytes(), table.name
-    # figures of an earlier table are left as they are, and the user is told
-    shutil.copytree(tiny_claims / "figures", out / "figures")
-    again = stsmc_in_process("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
-                             "--no-figures", "-q")
-    assert again.returncode == 0, again.stderr
-    assert again.stderr.strip() == (f"note: {out}/figures/ left as it was (--no-figures): its "
-                                    "figures may be of another table")
-    assert len(list((out / "figures").glob("*.png"))) == 28
 
 
 @pytest.mark.slow
