@@ -125,6 +125,7 @@ bench: $(BIN)/.stsmc-installed
 	$(BIN)/python benchmarks/bench_sweep.py --scenarios 16 --workers 2 --engines compiled --json benchmarks/results/bench_sweep.json
 	$(BIN)/python benchmarks/bench_logs.py
 	$(BIN)/python benchmarks/bench_inference.py --json benchmarks/results/bench_inference.json
+	$(BIN)/python benchmarks/bench_analyses.py --json benchmarks/results/bench_analyses.json
 	$(BIN)/python benchmarks/performance.py
 
 # docs/cli.md from the Typer app (tests/test_docs.py fails when it is stale)
