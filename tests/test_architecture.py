@@ -76,11 +76,11 @@ def test_the_private_import_check_fails_on_one(tmp_path):
 # What needs no robot does not load Drake: a parameter file read and checked (every command
 # does it first: its joint limits come from the URDF's text) and the claims of a sweep.
 WITHOUT_DRAKE = """
-import sys
+import json, sys
 from stsmc.pipeline.config import load_params
 from stsmc.pipeline.studies.sweep.factors import analyse_sweep  # noqa: F401
 load_params(sys.argv[1])
-print(sorted(m for m in sys.modules if m == "pydrake" or m.startswith("pydrake.")))
+print(json.dumps(sorted(m for m in sys.modules if m == "pydrake" or m.startswith("pydrake."))))
 """
 
 
@@ -88,4 +88,4 @@ def test_a_parameter_file_is_read_and_checked_without_drake():
     done = subprocess.run([sys.executable, "-c", WITHOUT_DRAKE, str(REPO / "params.yaml")],
                           capture_output=True, text=True, cwd=REPO, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout.replace("'", '"')) == []
+    assert json.loads(done.stdout) == []

@@ -202,13 +202,13 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
     assert len(figures) == 28 and {"sensitivity_whole_run.png", "sensitivity_steady.png",
                                    "claim_paper_error_ranking.png"} <= figures
     # and without figures (--no-figures) the same claims.json and tables, byte for byte
-    sweep = clone / "results" / "sweep"
-    bare = run(BIN / "stsmc", "claims", "--params", "params.yaml", "--runs", sweep / "runs.parquet",
-               "--out", clone.parent / "bare", "--no-figures", "--quiet", cwd=clone)
-    assert bare.returncode == 0, bare.stderr
-    assert sorted(p.name for p in (clone.parent / "bare").iterdir()) == ["claims.json", "tables"]
-    assert (clone.parent / "bare" / "claims.json").read_bytes() == (sweep / "claims.json").read_bytes()
+    sweep, bare = clone / "results" / "sweep", clone.parent / "bare"
+    done = run(BIN / "stsmc", "claims", "--params", "params.yaml", "--runs", sweep / "runs.parquet",
+               "--out", bare, "--no-figures", "--quiet", cwd=clone)
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in bare.iterdir()) == ["claims.json", "tables"]
+    assert (bare / "claims.json").read_bytes() == (sweep / "claims.json").read_bytes()
     for table in (sweep / "tables").iterdir():
-        assert (clone.parent / "bare" / "tables" / table.name).read_bytes() == table.read_bytes()
+        assert (bare / "tables" / table.name).read_bytes() == table.read_bytes(), table.name
     calibration = json.loads((clone / "results" / "calibration" / "calibration.json").read_text())
     assert calibration["trials_used"] == 2
