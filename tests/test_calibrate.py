@@ -109,16 +109,10 @@ def test_tiny_calibration_writes_every_setup_and_its_summary(study) -> None:
 
 
 @pytest.mark.slow
-def test_one_worker_gives_the_same_bytes(study, tmp_path) -> None:
-    params, reference = study
-    done = run_cli(*calibrate_args(params, tmp_path / "one", "--workers", "1", "--no-figures"))
-    assert done.returncode == 0, done.stderr
-    same_tables(tmp_path / "one", reference)
-    assert (reference / "figures").is_dir() and not (tmp_path / "one" / "figures").exists()
-
-
-@pytest.mark.slow
-def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
+def test_one_worker_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
+    """On 1 worker process, interrupted inside the first search batch and resumed (on 1 worker
+    again), without figures: the tables of the uninterrupted run on 2 workers, with figures —
+    what a worker count, a resume and --no-figures leave the same, in one calibration."""
     params, reference = study
     out = tmp_path / "interrupted"
 
@@ -127,10 +121,11 @@ def test_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> None:
 
     # past the warm start, inside the first search batch
     interrupt_then_resume(calibrate_args(params, out, "--workers", "1", "--no-figures"),
-                          lambda: run_cli(*calibrate_args(params, out, "--workers", "2", "--resume",
+                          lambda: run_cli(*calibrate_args(params, out, "--workers", "1", "--resume",
                                                           "--no-figures")),
                           lambda: len(parts(out)), 4, "4 finished setups", stopped=stopped)
     same_tables(out, reference)
+    assert (reference / "figures").is_dir() and not (out / "figures").exists()
 
 
 @pytest.mark.slow

@@ -1,10 +1,10 @@
 """Exact early rejection in `stsmc infer` (`pipeline/studies/infer/early.py`, method §13's cost).
 
 The bounds against the exact distance on committed setups; the checks of a tiny inference
-(population 4, 2 generations and the resample-move, 1 s runs, 1 worker) with and without early
+(population 4, 2 generations and the resample-move, 1 s runs) with and without early
 rejection: the same particles, weights, ε schedule and files, every recorded lower bound below
 the exact distance of the same proposal and above its generation's ε, and runs saved. The two
-inferences are tests/test_infer.py's (its 1-worker run is one of them), which runs these checks."""
+inferences are tests/test_infer.py's (its reference run is one of them), which runs these checks."""
 
 from __future__ import annotations
 

@@ -473,19 +473,9 @@ def test_tiny_inference_writes_its_posterior_and_what_it_says(study) -> None:
 
 
 @pytest.fixture(scope="module")
-def one_worker(study, tmp_path_factory) -> Path:
-    """The same tiny inference on 1 worker process (with early rejection, the default)."""
-    params, _ = study
-    out = tmp_path_factory.mktemp("infer-one") / "one"
-    done = run_cli(*infer_args(params, out, "--workers", "1"))
-    assert done.returncode == 0, done.stderr
-    return out
-
-
-@pytest.fixture(scope="module")
 def without_early_rejection(study, tmp_path_factory) -> Path:
     """The same tiny inference on 1 worker process with --no-early-rejection: every run of
-    every proposal to its end (tests/test_early_rejection.py compares it with `one_worker`)."""
+    every proposal to its end (tests/test_early_rejection.py compares it with `study`'s)."""
     params, _ = study
     out = tmp_path_factory.mktemp("infer-full") / "full"
     done = run_cli(*infer_args(params, out, "--workers", "1", "--no-early-rejection",
@@ -494,28 +484,25 @@ def without_early_rejection(study, tmp_path_factory) -> Path:
     return out
 
 
-@pytest.mark.slow
-def test_one_worker_gives_the_same_posterior(study, one_worker) -> None:
-    _, reference = study
-    same_posterior(one_worker, reference)
-
-
-@pytest.mark.slow  # two inferences on Dask (one the fixture's of the test above)
-def test_early_rejection_changes_nothing_but_the_cost(one_worker, without_early_rejection) -> None:
+@pytest.mark.slow  # two inferences on Dask (one the fixture's of the tests above)
+def test_early_rejection_changes_nothing_but_the_cost(study, without_early_rejection) -> None:
     from tests.test_early_rejection import check_same_but_the_cost
 
-    check_same_but_the_cost(one_worker, without_early_rejection)
+    check_same_but_the_cost(study[1], without_early_rejection)
 
 
-@pytest.mark.slow  # the same inference with early rejection
-def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(one_worker) -> None:
+@pytest.mark.slow  # the inference with early rejection (the default)
+def test_the_analysis_counts_the_runs_saved_and_tightens_the_claims(study) -> None:
     from tests.test_early_rejection import check_the_counts_and_the_tightening
 
-    check_the_counts_and_the_tightening(one_worker)
+    check_the_counts_and_the_tightening(study[1])
 
 
 @pytest.mark.slow
-def test_sigint_then_resume_gives_the_same_posterior(study, tmp_path) -> None:
+def test_one_worker_sigint_then_resume_gives_the_same_posterior(study, tmp_path) -> None:
+    """On 1 worker process, interrupted mid-generation 1 and resumed (on 1 worker again): the
+    posterior bytes of the uninterrupted run on 2 workers — what a worker count and a resume
+    leave the same, in one inference (each alone took a tiny inference of its own)."""
     params, reference = study
     out = tmp_path / "interrupted"
 
@@ -524,7 +511,7 @@ def test_sigint_then_resume_gives_the_same_posterior(study, tmp_path) -> None:
 
     # generation 0's 4 setups and 2 of generation 1's first batch: mid-generation 1
     interrupt_then_resume(infer_args(params, out, "--workers", "1", "--no-figures"),
-                          lambda: run_cli(*infer_args(params, out, "--workers", "2", "--resume",
+                          lambda: run_cli(*infer_args(params, out, "--workers", "1", "--resume",
                                                       "--no-figures")),
                           lambda: len(parts(out)), 6, "6 finished setups", stopped=stopped)
     same_posterior(out, reference)  # and without figures (--no-figures) the same files

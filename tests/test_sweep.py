@@ -274,20 +274,14 @@ def test_local_cluster_sweep_writes_every_run_with_factors_and_metrics(reference
 
 
 @pytest.mark.slow
-def test_one_worker_gives_the_same_table_bit_for_bit(reference_table, tmp_path) -> None:
-    out = tmp_path / "one-worker"
-    done = run_sweep_cli(out, "--workers", "1")
-    assert done.returncode == 0, done.stderr
-    assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize(("signum", "to_group"),  # exit codes 130, 143: 128 + signum
-                         [(signal.SIGINT, True), (signal.SIGTERM, False)],
+@pytest.mark.parametrize(("signum", "to_group", "resumed_on"),  # exit codes 130, 143: 128 + signum
+                         [(signal.SIGINT, True, "2"), (signal.SIGTERM, False, "1")],
                          ids=["SIGINT-to-group", "SIGTERM-to-parent"])
 def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
-    reference_table, tmp_path, signum, to_group
+    reference_table, tmp_path, signum, to_group, resumed_on
 ) -> None:
+    """Interrupted on 1 worker process, resumed on 2 (SIGINT) or on 1 again (SIGTERM: the whole
+    sweep on one worker): the table of the uninterrupted sweep on 2 workers, bit for bit."""
     out = tmp_path / "interrupted"
 
     def stopped(stderr: str) -> None:
@@ -299,7 +293,8 @@ def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
 
     # SIGINT to the group as Ctrl-C in a terminal (every process of it), SIGTERM to the parent
     _, kept, resumed = interrupt_then_resume(
-        sweep_args(out, "--workers", "1"), lambda: run_sweep_cli(out, "--workers", "2", "--resume"),
+        sweep_args(out, "--workers", "1"),
+        lambda: run_sweep_cli(out, "--workers", resumed_on, "--resume"),
         lambda: len(parts(out)), 1, "the first finished scenario", signum=signum,
         to_group=to_group, timeout=120, stopped=stopped)
     assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout

@@ -110,17 +110,10 @@ def test_the_claims_without_figures_are_the_same_claims(reference, tmp_path) -> 
 
 
 @pytest.mark.slow
-def test_one_worker_gives_the_same_bytes(reference, tmp_path) -> None:
-    done = run_tune_cli(tmp_path / "one", "--workers", "1", "--no-figures")
-    assert done.returncode == 0, done.stderr
-    assert (tmp_path / "one" / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
-    # without figures (--no-figures): the same claims
-    assert (tmp_path / "one" / "claims.json").read_bytes() == (reference / "claims.json").read_bytes()
-    assert (reference / "figures").is_dir() and not (tmp_path / "one" / "figures").exists()
-
-
-@pytest.mark.slow
-def test_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
+def test_one_worker_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
+    """On 1 worker process, interrupted inside the first batch and resumed (on 1 worker again),
+    without figures: the trials and claims of the uninterrupted run on 2 workers, with figures
+    — what a worker count, a resume and --no-figures leave the same, in one tune."""
     out = tmp_path / "interrupted"
 
     def stopped(stderr: str) -> None:
@@ -128,9 +121,11 @@ def test_sigint_then_resume_gives_the_same_bytes(reference, tmp_path) -> None:
 
     # past the rule points, inside the first batch; SIGINT to the group, as Ctrl-C
     interrupt_then_resume(tune_args(out, "--workers", "1", "--no-figures"),
-                          lambda: run_tune_cli(out, "--workers", "2", "--resume", "--no-figures"),
+                          lambda: run_tune_cli(out, "--workers", "1", "--resume", "--no-figures"),
                           lambda: len(parts(out)), 8, "8 finished trials", stopped=stopped)
     assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
+    assert (out / "claims.json").read_bytes() == (reference / "claims.json").read_bytes()
+    assert (reference / "figures").is_dir() and not (out / "figures").exists()
 
 
 @pytest.mark.slow
