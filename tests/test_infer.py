@@ -358,6 +358,46 @@ def test_weighted_statistics_against_hand_computations() -> None:
                               (0.1, 0.5, 0.9)) == [1.0, 2.0, 3.0]
 
 
+
+
+def _ks_row(u: np.ndarray, w: np.ndarray, bins: int | None) -> float:
+    """The KS distance of one coordinate written out: sorted points and their cumulative
+    weight (continuous), or the cumulative shares of equal bins at their inner edges."""
+    w = w / w.sum()
+    if bins is not None:
+        shares = np.zeros(bins)
+        for x, weight in zip(u, w):
+            shares[min(int(x * bins), bins - 1)] += weight
+        return max((abs(c - e) for c, e in zip(np.cumsum(shares)[:-1], np.arange(1, bins) / bins)),
+                   default=0.0)
+    order = np.argsort(u, kind="stable")
+    cumulative = np.cumsum(w[order])
+    before = np.concatenate([[0.0], cumulative[:-1]])
+    return max(np.max(np.abs(cumulative - u[order])), np.max(np.abs(before - u[order])))
+
+
+def test_the_batched_ks_distances_are_the_row_by_row_ones_bit_for_bit() -> None:
+    """`ks_distances` (every row in one array operation: the null threshold's 2 000 draws ×
+    34 dimensions) against the distance written out row by row: atol = rtol = 0, ties, one
+    particle, one bin and unequal weights included; then `null_threshold` against its loop
+    over the draws, one (dimensions, n) array each from the same stream."""
+    from stsmc.pipeline.studies.infer.posterior import null_threshold
+    from stsmc.pipeline.studies.infer.weighted import ks_distance, ks_distances
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 5, 17, 64):
+        weights = rng.random(n) * rng.integers(1, 4, size=n)
+        u = rng.random((6, n))
+        u[:3] = np.round(u[:3], 1)  # ties, and points on the bins' edges
+        for bins in (None, 1, 2, 3, 7):
+            rows = [_ks_row(row, weights, bins) for row in u]
+            assert ks_distances(u, weights, bins).tolist() == rows, (n, bins)
+            assert [ks_distance(row, weights, bins) for row in u] == rows, (n, bins)
+    weights, bins = rng.random(40), [None, 2, None, 3, 5] * 4
+    stream = np.random.default_rng(np.random.SeedSequence(11))
+    largest = [max(_ks_row(u[k], weights, b) for k, b in enumerate(bins))
+               for u in (stream.random((len(bins), len(weights))) for _ in range(300))]
+    assert null_threshold(weights, bins, draws=300, seed=11) == float(np.quantile(largest, 0.95))
 # --------------------------------------------------------------------------------- the study
 
 

@@ -33,6 +33,7 @@ from stsmc.pipeline.studies.infer.weighted import (
     KS_CRITICAL,
     effective_size,
     ks_distance,
+    ks_distances,
     weighted_quantiles,
 )
 from stsmc.pipeline.studies.parts import StudyError
@@ -127,6 +128,7 @@ def dimension_values(study: Params, name: str, u: np.ndarray) -> list[Any]:
 NULL_DRAWS = 2000  # simulated sets of uninformative dimensions for the family-wise threshold
 NULL_SEED = 38  # their seed (a fixed stream: the threshold is a function of the weights alone)
 NULL_QUANTILE = 0.95
+NULL_CHUNK_VALUES = 1 << 20  # points of the simulated draws held at once (8 MiB)
 
 
 def dimension_bins(study: Params, name: str) -> int | None:
@@ -142,10 +144,18 @@ def null_threshold(weights: np.ndarray, bins: Sequence[int | None], *, draws: in
     the same `weights`, simulated: a factor whose D exceeds it is identified at 5 % for the
     whole family of tests, not 5 % each (34 tests at 5 % each flag ≈ 1.7 by chance)."""
     rng = np.random.default_rng(np.random.SeedSequence(seed))
+    groups: dict[int | None, list[int]] = {}  # the dimensions of each bin count
+    for k, b in enumerate(bins):
+        groups.setdefault(b, []).append(k)
+    n = len(weights)
+    chunk = max(1, NULL_CHUNK_VALUES // max(1, len(bins) * n))
     largest = np.empty(draws)
-    for i in range(draws):
-        u = rng.random((len(bins), len(weights)))
-        largest[i] = max(ks_distance(u[k], weights, b) for k, b in enumerate(bins))
+    for start in range(0, draws, chunk):
+        # the draws' points, consecutive in the stream: as drawn one (dims, n) array a draw
+        u = rng.random((min(chunk, draws - start), len(bins), n))
+        largest[start:start + len(u)] = np.max(
+            [ks_distances(u[:, dims, :].reshape(-1, n), weights, b).reshape(len(u), len(dims))
+             .max(axis=1) for b, dims in groups.items()], axis=0)
     return float(np.quantile(largest, quantile))
 
 

@@ -31,16 +31,28 @@ def ks_distance(u: np.ndarray, weights: np.ndarray, bins: int | None = None) -> 
     """The weighted Kolmogorov–Smirnov distance between coordinates `u` of the unit cube and
     their uniform prior: sup_u |F_w(u) − u| over every coordinate (continuous), or over the
     edges of `bins` equal bins (a choice factor: the KS distance of its values)."""
+    return float(ks_distances(np.asarray(u)[None, :], weights, bins)[0])
+
+
+def ks_distances(u: np.ndarray, weights: np.ndarray, bins: int | None = None) -> np.ndarray:
+    """`ks_distance` of each row of `u` (rows, n) under the same `weights` (n,), in one array
+    operation: the same sums in the same order as row by row (cumulative sums run along each
+    row; a bin's share adds its row's weights in order), so the same values, bit for bit."""
+    u = np.asarray(u, dtype=float)
+    rows, n = u.shape
     w = np.asarray(weights, dtype=float) / np.sum(weights)
     if bins is not None:
-        index = np.minimum((np.asarray(u) * bins).astype(int), bins - 1)
-        shares = np.bincount(index, weights=w, minlength=bins)
+        if bins <= 1:
+            return np.zeros(rows)
+        index = np.minimum((u * bins).astype(int), bins - 1) + bins * np.arange(rows)[:, None]
+        shares = np.bincount(index.ravel(), weights=np.broadcast_to(w, u.shape).ravel(),
+                             minlength=rows * bins).reshape(rows, bins)
         edges = np.arange(1, bins) / bins
-        return float(np.max(np.abs(np.cumsum(shares)[:-1] - edges))) if bins > 1 else 0.0
-    order = np.argsort(u, kind="stable")
-    x, cumulative = np.asarray(u)[order], np.cumsum(w[order])
-    before = np.concatenate([[0.0], cumulative[:-1]])
-    return float(max(np.max(np.abs(cumulative - x)), np.max(np.abs(before - x))))
+        return np.max(np.abs(np.cumsum(shares, axis=1)[:, :-1] - edges), axis=1)
+    order = np.argsort(u, axis=1, kind="stable")
+    x, cumulative = np.take_along_axis(u, order, axis=1), np.cumsum(w[order], axis=1)
+    before = np.concatenate([np.zeros((rows, 1)), cumulative[:, :-1]], axis=1)
+    return np.maximum(np.max(np.abs(cumulative - x), axis=1), np.max(np.abs(before - x), axis=1))
 
 
 def wilson(p: float, n: float, z: float = Z95) -> tuple[float, float]:
