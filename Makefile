@@ -8,7 +8,7 @@ BIN := $(VENV)/bin
 # claims are decided too)
 SWEEP_BASELINE := results/baselines/sweep-tiny/claims.json
 
-.PHONY: reproduce test test-fast check bench docs lint clean constraints results reproduce-results verify-results analyses sweep tune calibrate infer screenshot
+.PHONY: reproduce test test-fast bytecode check bench docs lint clean constraints results reproduce-results verify-results analyses sweep tune calibrate infer screenshot
 
 # constraints.txt pins every dependency to the versions the committed results were made
 # with, so a fresh machine reproduces them bit for bit (regenerate it with `make constraints`).
@@ -55,14 +55,23 @@ infer: $(BIN)/.stsmc-installed
 # The suite in tiers (the `slow` marker, pyproject.toml): `make test` runs every test — the
 # README's and CI's command; `make test-fast` leaves out the slow tier (Dask clusters, DVC clones,
 # full-length runs), for the loop after a small change.
+# Both first write the bytecode of the package's own modules (`bytecode`).
 PYTEST_PARALLEL := -n auto --maxprocesses 4 --dist loadscope --no-loadscope-reorder
-test: $(BIN)/.stsmc-installed
+test: bytecode
 	$(BIN)/ruff check api cli pipeline models tests benchmarks examples
 	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL)
 
-test-fast: $(BIN)/.stsmc-installed
+test-fast: bytecode
 	$(BIN)/ruff check api cli pipeline models tests benchmarks examples
 	$(BIN)/python -m pytest -q $(PYTEST_PARALLEL) -m "not slow"
+
+# The editable install leaves the package's own modules (api/, cli/, pipeline/, models/)
+# uncompiled (pip compiles only what it copies); where PYTHONDONTWRITEBYTECODE is set, no
+# process writes their bytecode either, so every `stsmc` command and Dask worker the suite
+# starts would compile them from source again. compileall writes only what is missing or
+# stale; git ignores __pycache__/.
+bytecode: $(BIN)/.stsmc-installed
+	$(BIN)/python -m compileall -q api cli pipeline models > /dev/null
 
 # After any change to the source: rebuild the committed results (dvc repro: logs, metrics,
 # tables, figures, report, dvc.lock) and the short CI baseline, then commit them.
