@@ -89,3 +89,22 @@ def test_a_parameter_file_is_read_and_checked_without_drake():
                           capture_output=True, text=True, cwd=REPO, timeout=120, check=False)
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout) == []
+
+
+# What reads or analyses a study's files does not load Dask: the single runs' report and its
+# study sections, a sweep's claims, the analyses of `--analyse-only` (the local cluster is
+# `studies.local_cluster`, imported when a study starts one).
+WITHOUT_DASK = """
+import json, sys
+import stsmc.cli.main, stsmc.pipeline.report.install, stsmc.pipeline.studies.sweep.factors
+import stsmc.pipeline.studies.tune.analysis, stsmc.pipeline.studies.calibrate.analysis
+import stsmc.pipeline.studies.infer.analysis, stsmc.pipeline.studies.engine
+print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in ("dask", "distributed"))))
+"""
+
+
+def test_the_report_and_the_analyses_load_without_dask():
+    done = subprocess.run([sys.executable, "-c", WITHOUT_DASK], capture_output=True, text=True,
+                          cwd=REPO, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == []

@@ -133,7 +133,7 @@ def test_a_full_disk_names_the_part_and_how_many_are_kept(tmp_path) -> None:
 def _worker_config() -> dict:
     import dask
 
-    from stsmc.pipeline.studies.engine import LOCAL_CLUSTER_CONFIG
+    from stsmc.pipeline.studies.local_cluster import LOCAL_CLUSTER_CONFIG
 
     return {key: dask.config.get(key) for key in LOCAL_CLUSTER_CONFIG}
 
@@ -150,7 +150,8 @@ def test_local_cluster_runs_with_its_light_configuration() -> None:
     process keeps its configuration after."""
     import dask
 
-    from stsmc.pipeline.studies.engine import LOCAL_CLUSTER_CONFIG, connect, disconnect
+    from stsmc.pipeline.studies.engine import connect, disconnect
+    from stsmc.pipeline.studies.local_cluster import LOCAL_CLUSTER_CONFIG
 
     before = _worker_config()
     client, cluster = connect(None, 2, 30.0)
@@ -209,7 +210,7 @@ def test_a_local_worker_leaves_its_heap_out_of_pythons_shutdown() -> None:
     import subprocess
     import sys
 
-    probe = ("import gc; from stsmc.pipeline.studies.engine import LocalWorkerSetup\n"
+    probe = ("import gc; from stsmc.pipeline.studies.local_cluster import LocalWorkerSetup\n"
              "before = gc.get_freeze_count(); LocalWorkerSetup().teardown(None)\n"
              "print(before == 0, gc.get_freeze_count() > 0)")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
