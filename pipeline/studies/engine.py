@@ -81,6 +81,10 @@ class HeldLogs:
         self._holds: list[_Hold] = []
 
     def start(self) -> None:
+        # distributed makes its log handlers when imported: import it first, so that they exist
+        # to be held (the engine itself imports it only as a study connects)
+        import distributed  # noqa: F401
+
         for name in list(logging.Logger.manager.loggerDict):
             logger = logging.getLogger(name)
             if name.split(".")[0] in self.PREFIXES:
