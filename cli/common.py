@@ -41,8 +41,8 @@ DrakeCheckOption = Annotated[int | None, typer.Option(
     "--drake-check", help="Units re-run on Drake to check the compiled twin (default and "
     "least: 2 % of them, at least 2).", show_default=False)]
 FiguresOption = Annotated[bool, typer.Option(
-    "--figures/--no-figures", help="Draw figures/ (--no-figures: the study's other files "
-    "only, byte for byte the same; an existing figures/ left as it is).")]
+    "--figures/--no-figures", help="Draw figures/ (--no-figures: the other files only, byte "
+    "for byte the same; an existing figures/ left as it is).")]
 TolerancesOption = Annotated[Path | None, typer.Option(
     "--tolerances", help="Per-metric tolerances of the Drake check (YAML; default: the "
     "repository's results/tolerances.yaml).", show_default=False)]

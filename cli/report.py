@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from stsmc.cli.common import ParamsOption, fail, handles_errors
+from stsmc.cli.common import FiguresOption, ParamsOption, fail, handles_errors
 from stsmc.pipeline.config import ParamsError, load_params
 
 LogsOption = Annotated[Path, typer.Option("--logs", "-l", help="Folder of MCAP run logs.")]
@@ -105,7 +105,8 @@ def load_tuned_analysis(params_path: Path, trials: Path):
 
 def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: bool = False,
                  sweep_runs: Path | None = None, tune_trials: Path | None = None,
-                 calibration: Path | None = None, inference: Path | None = None) -> dict:
+                 calibration: Path | None = None, inference: Path | None = None,
+                 figures: bool = True) -> dict:
     """Read every log in `logs_dir`, write the report into `out_dir` (atomically); with
     `sweep_runs`, the report includes that sweep's claims."""
     from stsmc.cli.claims import load_sweep_analysis
@@ -138,10 +139,12 @@ def build_report(params_path: Path, logs_dir: Path, out_dir: Path, *, quiet: boo
         tuned=tuned,
         calibration=calibrated,
         inference=inferred,
+        figures=figures,
     )
     if not quiet:
+        drawn = f", {out_dir}/figures/" if figures else " (no figures)"
         typer.echo(f"report: {len(logs)} runs from {logs_dir} → {out_dir}/report.md, "
-                   f"{out_dir}/metrics.json, {out_dir}/tables/, {out_dir}/figures/")
+                   f"{out_dir}/metrics.json, {out_dir}/tables/{drawn}")
     return metrics
 
 
@@ -179,6 +182,7 @@ def register(app: typer.Typer) -> None:
         calibration: CalibrationOption = None,
         inference: InferenceOption = None,
         readme: ReadmeOption = None,
+        figures: FiguresOption = True,
     ) -> None:
         """Compute metrics from the logs; write tables, figures and report.md (and README's
         results block, with --readme)."""
@@ -187,7 +191,7 @@ def register(app: typer.Typer) -> None:
         if readme is not None and not readme.is_file():
             raise fail(f"{readme}: --readme must be an existing file")
         build_report(params, logs, out, sweep_runs=sweep, tune_trials=tune,
-                     calibration=calibration, inference=inference)
+                     calibration=calibration, inference=inference, figures=figures)
         if readme is not None:
             from stsmc.pipeline.analysis.verdict_table import write_readme_block
 

@@ -224,7 +224,7 @@ def test_report_has_nearest_the_paper_from_the_calibration(study, short_logs, tm
     params, out = study
     report = tmp_path / "report"
     done = run_cli(STSMC, "report", "-p", params, "--logs", short_logs, "--out", report,
-                   "--calibration", out / SUMMARY_FILE)
+                   "--calibration", out / SUMMARY_FILE, "--no-figures")  # report.md is read
     assert done.returncode == 0, done.stderr
     text = (report / "report.md").read_text()
     section = text[text.index("## Nearest the paper"):]

@@ -70,8 +70,9 @@ def test_report_with_the_sweep_places_its_section_beside_the_verdicts(
 ):
     out = tmp_path / "results"
     result = run_stsmc("report", "-p", repo_params, "--logs", short_logs, "--out", out,
-                       "--sweep", tiny_sweep)
+                       "--sweep", tiny_sweep, "--no-figures")  # report.md is read
     assert result.returncode == 0, result.stderr
+    assert not (out / "figures").exists()
     text = (out / "report.md").read_text()
     verdicts = text.index("## Verdicts on the paper's claims")
     section = text.index("## Over the scenario space")

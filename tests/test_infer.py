@@ -605,7 +605,7 @@ def test_report_says_what_the_tables_imply(study, short_logs, tmp_path) -> None:
     params, out = study
     report = tmp_path / "report"
     done = run_cli(STSMC, "report", "-p", params, "--logs", short_logs, "--out", report,
-                   "--inference", out / "inference.json")
+                   "--inference", out / "inference.json", "--no-figures")  # report.md is read
     assert done.returncode == 0, done.stderr
     text = (report / "report.md").read_text()
     section = text[text.index("## What the paper's tables imply"):]

@@ -134,6 +134,27 @@ def test_report_writes_every_file(full_report):
     assert not [p for p in out_dir.parent.iterdir() if p.name.startswith(".")]  # no temp left
 
 
+def test_without_figures_the_other_files_are_the_same_and_figures_stay(full_report, tmp_path):
+    """`write_report(figures=False)` (`stsmc report --no-figures`): metrics.json, tables/ and
+    report.md byte for byte those drawn with figures (report.md links the same figures), no
+    figures/; into a folder that has figures/, they are left as they are."""
+    import shutil
+
+    out_dir, _ = full_report
+    drawn = snapshot(out_dir)
+    bare = tmp_path / "bare"
+    write_report(all_logs(), bare, chattering_cutoff_hz=CUTOFF_HZ, reaching_band=BAND,
+                 steady_state_from_s=T0, figures=False)
+    assert snapshot(bare) == {k: v for k, v in drawn.items() if not k.startswith("figures/")}
+    again = tmp_path / "again"
+    shutil.copytree(out_dir, again)
+    (again / "figures" / "torques_certain.png").write_bytes(b"not redrawn")
+    before = snapshot(again)
+    write_report(all_logs(), again, chattering_cutoff_hz=CUTOFF_HZ, reaching_band=BAND,
+                 steady_state_from_s=T0, figures=False)
+    assert snapshot(again) == before
+
+
 def test_table1_has_paper_values_ours_and_ratio(full_report):
     out_dir, metrics = full_report
     table = pd.read_csv(out_dir / "tables/table1_rms_error.csv", comment="#").set_index(

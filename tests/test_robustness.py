@@ -441,9 +441,10 @@ def test_same_parameters_give_identical_logs_and_metrics(
         assert (again / name).read_bytes() == (short_logs / name).read_bytes(), name
     out = tmp_path / "results"
     report = cli.invoke(app, ["report", "-p", str(repo_params), "--logs", str(again),
-                              "--out", str(out)])
+                              "--out", str(out), "--no-figures"])  # the numbers are compared
     assert report.exit_code == 0, report.output
     assert (out / "metrics.json").read_bytes() == (short_report / "metrics.json").read_bytes()
+    assert (out / "report.md").read_bytes() == (short_report / "report.md").read_bytes()
     for table in sorted((short_report / "tables").iterdir()):
         assert (out / "tables" / table.name).read_bytes() == table.read_bytes(), table.name
     metrics = json.loads((out / "metrics.json").read_text())

@@ -291,10 +291,13 @@ def write_figures(
     reaching_band: float,
     steady_state_from_s: float = 0.0,
     progress: ProgressCallback | None = None,
+    draw: bool = True,
 ) -> dict[str, list[tuple[str, str]]]:
     """Paper-style figures (Figs. 6–11) plus e_p(t) on a log scale (T₀ marked), torque
-    spectra and S₁(t), per condition. Returns {condition: [(caption, file name)]}."""
-    figures_dir.mkdir(parents=True, exist_ok=True)
+    spectra and S₁(t), per condition. Returns {condition: [(caption, file name)]}; with
+    `draw=False` the same list, nothing drawn (report.md links them all the same)."""
+    if draw:
+        figures_dir.mkdir(parents=True, exist_ok=True)
     written: dict[str, list[tuple[str, str]]] = {}
     for condition, runs in runs_by_condition.items():
         if not runs:
@@ -332,10 +335,11 @@ def write_figures(
         ]
         written[condition] = []
         with matplotlib.style.context("default"):  # independent of any user matplotlibrc
-            for caption, stem, draw, extra in plots:
+            for caption, stem, drawing, extra in plots:
                 file_name = f"{stem}_{condition}.png"
-                if progress:
-                    progress(f"figure {file_name}")
-                draw(runs, condition, figures_dir / file_name, *extra)
+                if draw:
+                    if progress:
+                        progress(f"figure {file_name}")
+                    drawing(runs, condition, figures_dir / file_name, *extra)
                 written[condition].append((caption, file_name))
     return written

@@ -107,6 +107,7 @@ def write_report(
     calibration: Mapping[str, Any] | None = None,
     inference: Mapping[str, Any] | None = None,
     progress: ProgressCallback | None = None,
+    figures: bool = True,
 ) -> dict[str, Any]:
     """Write metrics.json, tables/, figures/ and report.md into `out_dir` as a whole and
     return the all_metrics() dict. `chattering_cutoff_hz` [Hz], `reaching_band` [rad/s],
@@ -118,7 +119,8 @@ def write_report(
     read_summary`), for "Nearest the paper" (linking to `out_dir/calibration`); `inference`: an
     inference's inference.json (`infer.analysis.read_summary`), for "What the paper's tables
     imply" (linking to `out_dir/inference`); `progress(message)`
-    is called before each step. Raises (leaving `out_dir` untouched) on invalid logs."""
+    is called before each step; `figures=False`: the other files only, byte for byte the same,
+    an existing figures/ left as it is. Raises (leaving `out_dir` untouched) on invalid logs."""
     out_dir = Path(out_dir)
 
     def step(message: str) -> None:
@@ -144,13 +146,14 @@ def write_report(
         tables = report_tables(metrics, unavailable, chattering_cutoff_hz)
         write_tables(tables, folder / "tables", metrics["provenance"])
 
-        figures = write_figures(
+        drawn = write_figures(
             runs_by_condition(logs),
             folder / "figures",
             chattering_cutoff_hz=chattering_cutoff_hz,
             reaching_band=reaching_band,
             steady_state_from_s=steady_state_from_s,
             progress=progress,
+            draw=figures,
         )
 
         step("report.md")
@@ -197,10 +200,11 @@ def write_report(
         # and the inference's inference.json (results/inference)
         evidence = evidence_rows(out_dir, verdicts, versus_verdicts(metrics, unavailable=unavailable),
                                  added_in(metrics) or _added_in_sweep(out_dir))
-        forest_plot(evidence, folder / "figures" / VERDICTS_FIGURE)
+        if figures:
+            forest_plot(evidence, folder / "figures" / VERDICTS_FIGURE)
         atomic_write_text(
             folder / "report.md",
-            report_markdown(logs, metrics, tables, figures, verdicts, unavailable,
+            report_markdown(logs, metrics, tables, drawn, verdicts, unavailable,
                             sweep_section=section, calibration_section=calibration_section,
                             inference_section=inference_section,
                             tuned_section=tuned_section, baselines_section=baselines,
@@ -208,5 +212,5 @@ def write_report(
         )
 
         step(f"install into {out_dir}")
-        install_entries(folder, out_dir)
+        install_entries(folder, out_dir, owned(OWNED_ENTRIES, figures))
     return metrics
