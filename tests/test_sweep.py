@@ -340,7 +340,8 @@ def test_resume_replaces_another_sweeps_table_with_a_note(reference_table, tmp_p
     (out / RUNS_FILE).write_bytes(reference_table.read_bytes())
     changed = write_params({"sweep.seed": 7, "sweep.controllers": list(PAPER_CONTROLLER_NAMES)})
     done = subprocess.run([str(STSMC), "sweep", "-p", str(changed), "--scenarios", "1",
-                           "--duration", "0.3", "--out", str(out), "--resume", "-q"],
+                           "--duration", "0.3", "--workers", "1", "--out", str(out), "--resume",
+                           "-q"],
                           capture_output=True, text=True, timeout=120, cwd="/", check=False)
     assert done.returncode == 0, done.stderr
     assert "another sweep's table" in done.stderr and "(1 scenarios computed now, 0 kept)" in done.stdout
