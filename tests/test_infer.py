@@ -636,7 +636,7 @@ def verify_args(params: Path, results: Path, *extra: str) -> list[str]:
     # the committed tolerances (results/tolerances.yaml): the errors' rtol 1e-3, atol 1e-9
     return [str(STSMC), "verify", "-p", str(params), "--results", str(results), "--tolerances",
             str(REPO / "results" / "tolerances.yaml"), "--sweep", "0", "--tune", "0",
-            "--calibration", "0", "--workers", "2", "--quiet", *extra]
+            "--calibration", "0", "--workers", "1", "--quiet", *extra]  # 2 units: one worker
 
 
 def sampled_particles(results: Path, count: int) -> list[int]:
