@@ -177,6 +177,32 @@ def tree_bytes() -> Callable[[Path], dict[str, bytes]]:
     return _tree_bytes
 
 
+@pytest.fixture(scope="session")
+def shared_cluster() -> Iterator[tuple[str, str]]:
+    """`("--scheduler", address)` of one local Dask cluster of 2 worker processes — the
+    studies' own `local_cluster` with their worker plugin, in a process of its own
+    (tests/cluster_process.py) — that this test process's studies share, as a user's
+    long-lived cluster serves study after study. For the tests about what a study computes,
+    not about its cluster: a study that starts its own pays its workers' start (≈ 2 s of CPU
+    each: distributed, numba's first dispatch, pydrake; the issue notes have the numbers). The
+    tests of worker counts, signals, faults and the local cluster itself keep clusters of
+    their own (`--workers`). One per pytest-xdist worker, closed at the session's end."""
+    process = subprocess.Popen([sys.executable, "-m", "tests.cluster_process"], cwd=REPO,
+                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        address = process.stdout.readline().strip()
+        assert address.startswith("tcp://"), f"the shared cluster did not start ({address!r})"
+        yield "--scheduler", address
+    finally:
+        process.stdin.close()  # its signal to close the cluster
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
+
+
 DASK = Path(sys.executable).with_name("dask")
 
 

@@ -58,12 +58,13 @@ def parts(out: Path) -> list[Path]:
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory) -> tuple[Path, Path]:
-    """(params, out) of the uninterrupted tiny TPE calibration on 2 worker processes."""
+def study(tmp_path_factory, shared_cluster) -> tuple[Path, Path]:
+    """(params, out) of the uninterrupted tiny TPE calibration on 2 worker processes (the
+    session's shared cluster)."""
     folder = tmp_path_factory.mktemp("calibrate")
     params = tiny_params(folder)
     out = folder / "two-workers"
-    done = run_cli(*calibrate_args(params, out, "--workers", "2"))
+    done = run_cli(*calibrate_args(params, out, *shared_cluster))
     assert done.returncode == 0, done.stderr
     return params, out
 
@@ -129,11 +130,11 @@ def test_one_worker_sigint_then_resume_gives_the_same_bytes(study, tmp_path) -> 
 
 
 @pytest.mark.slow
-def test_cmaes_is_the_same_for_one_and_two_workers(tmp_path) -> None:
+def test_cmaes_is_the_same_for_one_and_two_workers(tmp_path, shared_cluster) -> None:
+    # 1: a local cluster of one worker process; 2: the session's shared cluster of two
     params = tiny_params(tmp_path, sampler="cmaes", duration=0.5)
-    for workers in ("1", "2"):
-        done = run_cli(*calibrate_args(params, tmp_path / workers, "--workers", workers,
-                                       "--no-figures"))
+    for workers, where in (("1", ("--workers", "1")), ("2", shared_cluster)):
+        done = run_cli(*calibrate_args(params, tmp_path / workers, *where, "--no-figures"))
         assert done.returncode == 0, done.stderr
     same_tables(tmp_path / "1", tmp_path / "2")
     trials, _ = read_calibration_table(tmp_path / "1" / TRIALS_FILE)
@@ -328,7 +329,7 @@ def test_best_yaml_check_fails_in_one_line_when_the_study_engine_does_not_reprod
 
 @pytest.mark.slow
 def test_the_tables_are_stamped_with_the_code_they_ran_not_a_commit_made_meanwhile(
-        monkeypatch, tmp_path) -> None:
+        monkeypatch, tmp_path, shared_cluster) -> None:
     """The source revision is read when the calibration starts (as the tune's): a source commit
     made while its setups run (here: the revision changes once the first is done) must not
     stamp its tables."""
@@ -343,8 +344,8 @@ def test_the_tables_are_stamped_with_the_code_they_ran_not_a_commit_made_meanwhi
         current["revision"] = "committed-meanwhile"
 
     params = load_params(tiny_params(tmp_path, trials=4, warm_start=0, around=0))
-    run_calibration(params, out=tmp_path / "calibration", sweep_runs=SWEEP, workers=1,
-                    progress=progress, drake_check=2)
+    run_calibration(params, out=tmp_path / "calibration", sweep_runs=SWEEP,
+                    scheduler=shared_cluster[1], progress=progress, drake_check=2)
     assert current["revision"] == "committed-meanwhile"  # the setups did report progress
     for name in (TRIALS_FILE, RUNS_FILE):
         _, metadata = read_calibration_table(tmp_path / "calibration" / name)

@@ -24,12 +24,12 @@ TINY_DURATION_S = 1.5  # past T₀ = 1 s: the t ≥ T₀ claims have values
 
 
 @pytest.fixture(scope="module")
-def tiny_sweep(run_stsmc, repo_params, tmp_path_factory) -> Path:
-    """runs.parquet of a real sweep with the repo's parameters, on 1 worker process (the table
-    is the same on 2: test_sweep). Read-only."""
+def tiny_sweep(run_stsmc, repo_params, tmp_path_factory, shared_cluster) -> Path:
+    """runs.parquet of a real sweep with the repo's parameters, on the session's shared
+    cluster (the table is the same on 1 or 2 workers: test_sweep). Read-only."""
     out = tmp_path_factory.mktemp("tiny_sweep")
     result = run_stsmc("sweep", "-p", repo_params, "--scenarios", TINY_SCENARIOS, "--duration",
-                       TINY_DURATION_S, "--workers", 1, "--out", out, "--quiet", timeout=300)
+                       TINY_DURATION_S, *shared_cluster, "--out", out, "--quiet", timeout=300)
     assert result.returncode == 0, result.stderr
     return out / "runs.parquet"
 

@@ -289,13 +289,15 @@ def _tiny(write_params, **edits):
 
 
 @pytest.mark.slow  # a study on Dask with its Drake check
-def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path) -> None:
+def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path,
+                                                      shared_cluster) -> None:
     """Three 0.5 s scenarios: two re-run on Drake (the least), every value within tolerance,
     the claims' k/n the same on both engines, the trajectories compared."""
     from stsmc.pipeline.studies.sweep.run import read_sweep_metadata
 
     out = tmp_path / "sweep"
-    done = stsmc("sweep", "-p", _tiny(write_params), "-o", out, "-w", "1", "-q", timeout=600)
+    done = stsmc("sweep", "-p", _tiny(write_params), "-o", out, *shared_cluster, "-q",
+                 timeout=600)
     assert done.returncode == 0, done.stderr
     assert "Drake check of 2 sweep units" in done.stdout
     metadata = read_sweep_metadata(out / "runs.parquet")
@@ -315,14 +317,14 @@ def test_a_sweep_on_the_twin_records_its_drake_check(write_params, tmp_path) -> 
 
 @pytest.mark.slow  # a study on Dask with its Drake check
 def test_a_drake_check_beyond_tolerance_is_one_line_exit_1_and_keeps_the_parts(
-        write_params, tmp_path) -> None:
+        write_params, tmp_path, shared_cluster) -> None:
     """Zero tolerances: the twin's last bits (another order of round-off than Drake's) are then
     beyond them, so the check must fail; the parts stay for --engine drake or --resume."""
     zero = tmp_path / "zero.yaml"
     zero.write_text(yaml.safe_dump({"default": {"rtol": 0.0, "atol": 0.0}}), encoding="utf-8")
     out = tmp_path / "sweep"
-    done = stsmc("sweep", "-p", _tiny(write_params, **{"sweep.scenarios": 2}), "-o", out, "-w",
-                 "1", "-q", "--tolerances", zero, timeout=600)
+    done = stsmc("sweep", "-p", _tiny(write_params, **{"sweep.scenarios": 2}), "-o", out,
+                 *shared_cluster, "-q", "--tolerances", zero, timeout=600)
     assert done.returncode == 1, done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: sweep: the compiled twin differs "
@@ -350,12 +352,12 @@ def test_bad_engine_options_are_one_line_and_exit_2(write_params, tmp_path, comm
 
 
 @pytest.mark.slow  # a study on Dask with its Drake check
-def test_a_study_on_drake_has_no_check(write_params, tmp_path) -> None:
+def test_a_study_on_drake_has_no_check(write_params, tmp_path, shared_cluster) -> None:
     from stsmc.pipeline.studies.sweep.run import read_sweep_metadata
 
     out = tmp_path / "sweep"
     done = stsmc("sweep", "-p", _tiny(write_params, **{"sweep.scenarios": 1}), "-o", out,
-                 "-w", "1", "-q", "--engine", "drake", "-d", "0.2", timeout=600)
+                 *shared_cluster, "-q", "--engine", "drake", "-d", "0.2", timeout=600)
     assert done.returncode == 0, done.stderr
     metadata = read_sweep_metadata(out / "runs.parquet")
     assert metadata["engine"] == "drake" and metadata["drake_check"] is None
@@ -492,12 +494,15 @@ def test_an_inference_on_a_twin_with_friction_5_percent_off_fails_its_check(tmp_
 
 @pytest.mark.slow  # a study on Dask with its Drake check
 def test_drake_check_makes_a_committed_check_again_its_values_untouched(write_params, tmp_path,
-                                                                        monkeypatch) -> None:
+                                                                        monkeypatch,
+                                                                        shared_cluster) -> None:
     """A 2-scenario 0.5 s sweep on the twin, its record replaced by an old-style one; `stsmc
     drake-check sweep` re-runs the recorded units and writes the new record: the table's Arrow
     data equal, the metadata but the record equal. With the twin's friction 5 % off (the
     committed values are the right twin's, but the trajectory Drake is held to is the wrong
-    twin's) it fails in one line, exit 1, and writes nothing."""
+    twin's) it fails in one line, exit 1, and writes nothing. The sweep and the right twin's
+    check on the session's shared cluster; the wrong twin's on a cluster of its own, whose
+    worker inherits the environment that makes it wrong."""
     import json
 
     import pyarrow.parquet as pq
@@ -508,13 +513,14 @@ def test_drake_check_makes_a_committed_check_again_its_values_untouched(write_pa
 
     params = _tiny(write_params, **{"sweep.scenarios": 2})
     results = tmp_path / "results"
-    done = stsmc("sweep", "-p", params, "-o", results / "sweep", "-w", "1", "-q", timeout=600)
+    done = stsmc("sweep", "-p", params, "-o", results / "sweep", *shared_cluster, "-q",
+                 timeout=600)
     assert done.returncode == 0, done.stderr
     path = results / "sweep" / "runs.parquet"
     units = read_sweep_metadata(path)["drake_check"]["units"]
     rewrite_metadata(path, {"drake_check": {"units": units, "switching_sensitive_reported": 3}})
     before, old = pq.read_table(path), read_sweep_metadata(path)
-    again = stsmc("drake-check", "sweep", "-p", params, "-r", results, "-w", "1", "-q",
+    again = stsmc("drake-check", "sweep", "-p", params, "-r", results, *shared_cluster, "-q",
                   timeout=600)
     assert again.returncode == 0, again.stderr
     assert f"Drake check of {len(units)} sweep units" in again.stdout

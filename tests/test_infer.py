@@ -457,12 +457,13 @@ def same_posterior(a: Path, b: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory) -> tuple[Path, Path]:
-    """(params, out) of the uninterrupted tiny inference on 2 worker processes."""
+def study(tmp_path_factory, shared_cluster) -> tuple[Path, Path]:
+    """(params, out) of the uninterrupted tiny inference on 2 worker processes (the session's
+    shared cluster)."""
     folder = tmp_path_factory.mktemp("infer")
     params = tiny_params(folder)
     out = folder / "two-workers"
-    done = run_cli(*infer_args(params, out, "--workers", "2"))
+    done = run_cli(*infer_args(params, out, *shared_cluster))
     assert done.returncode == 0, done.stderr
     return params, out
 
@@ -513,12 +514,12 @@ def test_tiny_inference_writes_its_posterior_and_what_it_says(study) -> None:
 
 
 @pytest.fixture(scope="module")
-def without_early_rejection(study, tmp_path_factory) -> Path:
-    """The same tiny inference on 1 worker process with --no-early-rejection: every run of
-    every proposal to its end (tests/test_early_rejection.py compares it with `study`'s)."""
+def without_early_rejection(study, tmp_path_factory, shared_cluster) -> Path:
+    """The same tiny inference with --no-early-rejection: every run of every proposal to its
+    end (tests/test_early_rejection.py compares it with `study`'s)."""
     params, _ = study
     out = tmp_path_factory.mktemp("infer-full") / "full"
-    done = run_cli(*infer_args(params, out, "--workers", "1", "--no-early-rejection",
+    done = run_cli(*infer_args(params, out, *shared_cluster, "--no-early-rejection",
                                "--no-figures"))
     assert done.returncode == 0, done.stderr
     return out
@@ -633,10 +634,11 @@ def committed_results(out: Path, folder: Path) -> Path:
 
 
 def verify_args(params: Path, results: Path, *extra: str) -> list[str]:
-    # the committed tolerances (results/tolerances.yaml): the errors' rtol 1e-3, atol 1e-9
+    # the committed tolerances (results/tolerances.yaml): the errors' rtol 1e-3, atol 1e-9;
+    # `extra` names the cluster (the session's shared one)
     return [str(STSMC), "verify", "-p", str(params), "--results", str(results), "--tolerances",
             str(REPO / "results" / "tolerances.yaml"), "--sweep", "0", "--tune", "0",
-            "--calibration", "0", "--workers", "1", "--quiet", *extra]  # 2 units: one worker
+            "--calibration", "0", "--quiet", *extra]
 
 
 def sampled_particles(results: Path, count: int) -> list[int]:
@@ -650,7 +652,8 @@ def sampled_particles(results: Path, count: int) -> list[int]:
 
 
 @pytest.mark.slow
-def test_verify_finds_the_committed_inference_bit_identical(study, tmp_path) -> None:
+def test_verify_finds_the_committed_inference_bit_identical(study, tmp_path,
+                                                           shared_cluster) -> None:
     """`stsmc verify`'s inference unit: the default sample (2 of the 4 particles, seeded) run
     again on the inference's engine — each particle's six runs and its four baselines' — and
     its distance against the history's, then the analysis made again from copies of history.db
@@ -660,7 +663,8 @@ def test_verify_finds_the_committed_inference_bit_identical(study, tmp_path) -> 
     results = committed_results(out, tmp_path)
     before = (results / "inference" / "history.db").read_bytes()
     files = sorted(p.relative_to(results) for p in results.rglob("*"))
-    done = run_cli(*verify_args(params, results, "--json", str(tmp_path / "verify.json")))
+    done = run_cli(*verify_args(params, results, *shared_cluster,
+                                "--json", str(tmp_path / "verify.json")))
     assert done.returncode == 0, done.stdout + done.stderr
     assert "verify passed" in done.stdout
     reports = {r["study"]: r for r in json.loads((tmp_path / "verify.json").read_text())}
@@ -680,7 +684,7 @@ def test_verify_finds_the_committed_inference_bit_identical(study, tmp_path) -> 
 
 
 @pytest.mark.slow
-def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
+def test_verify_names_a_changed_value_of_the_inference(study, tmp_path, shared_cluster) -> None:
     """One stored value of runs.parquet altered: HOSTSMC's uncertain RMS error of the sampled
     particle 1 % larger, ten times the committed tolerance (rtol 1e-3 + atol 1e-9). The unit's
     comparison names it in one line and exits 1 (the runs, `--units-only`); with the analyses,
@@ -702,7 +706,8 @@ def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
     with path.open("wb") as stream:
         write_parquet(runs, stream, metadata, key=PARQUET_METADATA_KEY)
 
-    done = run_cli(*verify_args(params, results, "--inference", "1", "--units-only"))
+    done = run_cli(*verify_args(params, results, *shared_cluster,
+                                "--inference", "1", "--units-only"))
     assert done.returncode == 1, done.stdout + done.stderr
     assert "inference (computed at " in done.stdout and "1 BEYOND TOLERANCE" in done.stdout
     lines = done.stderr.strip().splitlines()
@@ -714,7 +719,7 @@ def test_verify_names_a_changed_value_of_the_inference(study, tmp_path) -> None:
                                f"particle {key}: the committed results are stale"), lines
     assert "remove " in lines[1] and "then `make infer`" in lines[1]
 
-    done = run_cli(*verify_args(params, results, "--inference", "1"))
+    done = run_cli(*verify_args(params, results, *shared_cluster, "--inference", "1"))
     assert done.returncode == 1, done.stdout + done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and f"particle {key}'s runs give distance" in lines[0], lines
@@ -816,7 +821,7 @@ def test_an_existing_history_is_refused_and_a_damaged_one_named(tmp_path) -> Non
 
 @pytest.mark.slow
 def test_the_table_is_stamped_with_the_code_it_ran_not_a_commit_made_meanwhile(
-        monkeypatch, tmp_path) -> None:
+        monkeypatch, tmp_path, shared_cluster) -> None:
     """The source revision is read when the inference starts (as the tune's): a source commit
     made while its setups run (here: the revision changes once the first is done) must not
     stamp runs.parquet."""
@@ -831,8 +836,8 @@ def test_the_table_is_stamped_with_the_code_it_ran_not_a_commit_made_meanwhile(
         current["revision"] = "committed-meanwhile"
 
     params = load_params(tiny_params(tmp_path, max_generations=1))
-    run_inference(params, out=tmp_path / "inference", workers=1, progress=progress,
-                  drake_check=2)
+    run_inference(params, out=tmp_path / "inference", scheduler=shared_cluster[1],
+                  progress=progress, drake_check=2)
     assert current["revision"] == "committed-meanwhile"  # the setups did report progress
     _, metadata = read_runs(tmp_path / "inference" / RUNS_FILE)
     assert metadata["git_revision"] == "the-code-it-ran"

@@ -334,13 +334,13 @@ def test_resume_refuses_parts_of_another_sweep(reference_table, params, tmp_path
 
 @pytest.mark.slow
 def test_resume_replaces_another_sweeps_table_with_a_note(reference_table, tmp_path,
-                                                          write_params) -> None:
+                                                          write_params, shared_cluster) -> None:
     out = tmp_path / "other"
     out.mkdir()
     (out / RUNS_FILE).write_bytes(reference_table.read_bytes())
     changed = write_params({"sweep.seed": 7, "sweep.controllers": list(PAPER_CONTROLLER_NAMES)})
     done = subprocess.run([str(STSMC), "sweep", "-p", str(changed), "--scenarios", "1",
-                           "--duration", "0.3", "--workers", "1", "--out", str(out), "--resume",
+                           "--duration", "0.3", *shared_cluster, "--out", str(out), "--resume",
                            "-q"],
                           capture_output=True, text=True, timeout=120, cwd="/", check=False)
     assert done.returncode == 0, done.stderr
@@ -515,12 +515,12 @@ def test_a_damaged_part_is_named_with_the_way_to_recover(reference_table, params
 
 
 @pytest.mark.slow
-def test_logs_option_writes_every_run_with_its_true_lambda(tmp_path) -> None:
+def test_logs_option_writes_every_run_with_its_true_lambda(tmp_path, shared_cluster) -> None:
     from stsmc.pipeline.io.logs import read_run_log
 
     out, logs = tmp_path / "out", tmp_path / "logs"
     done = subprocess.run([str(STSMC), "sweep", "-p", str(PARAMS_FILE), "--scenarios",
-                           "1", "--duration", "0.3", "--workers", "1", "--out", str(out),
+                           "1", "--duration", "0.3", *shared_cluster, "--out", str(out),
                            "--logs", str(logs), "-q"], capture_output=True, text=True,
                           timeout=120, cwd="/", check=False)
     assert done.returncode == 0, done.stderr

@@ -50,10 +50,11 @@ def parts(out: Path) -> list[Path]:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory) -> Path:
-    """The uninterrupted tiny study on a LocalCluster of 2 worker processes."""
+def reference(tmp_path_factory, shared_cluster) -> Path:
+    """The uninterrupted tiny study on a LocalCluster of 2 worker processes (the session's
+    shared cluster)."""
     out = tmp_path_factory.mktemp("tune") / "two-workers"
-    done = run_tune_cli(out, "--workers", "2")
+    done = run_tune_cli(out, *shared_cluster)
     assert done.returncode == 0, done.stderr
     return out
 
@@ -332,7 +333,7 @@ def test_a_bad_study_file_is_raised_by_the_trial_not_cached() -> None:
 
 @pytest.mark.slow
 def test_the_table_is_stamped_with_the_code_it_ran_not_a_commit_made_meanwhile(
-        monkeypatch, tmp_path) -> None:
+        monkeypatch, tmp_path, shared_cluster) -> None:
     """The source revision is read when the study starts: a source commit made while its trials
     run (here: the revision changes once the first trial is done) must not stamp the table."""
     from stsmc.pipeline.config import load_params, with_values
@@ -348,8 +349,8 @@ def test_the_table_is_stamped_with_the_code_it_ran_not_a_commit_made_meanwhile(
     params = with_values(load_params(PARAMS_FILE), {"tune.trials": 2, "tune.batch": 2,
                                                     "tune.duration": 0.2,
                                                     "tune.controllers": ["tsmc"]}, "test")
-    result = run_tune(params, out=tmp_path / "tune", setups=["default"], workers=1,
-                      progress=progress, drake_check=2)
+    result = run_tune(params, out=tmp_path / "tune", setups=["default"],
+                      scheduler=shared_cluster[1], progress=progress, drake_check=2)
     assert current["revision"] == "committed-meanwhile"  # the trials did report progress
     _, metadata = read_trials(result.path)
     assert metadata["git_revision"] == "the-code-it-ran"

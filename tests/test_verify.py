@@ -40,14 +40,15 @@ def invoke(*args: str):
 
 
 @pytest.mark.slow
-def test_the_committed_studies_hold_with_this_code() -> None:
-    # one unit of each study, evaluated on a local cluster of 2 workers: the staleness test.
+def test_the_committed_studies_hold_with_this_code(shared_cluster) -> None:
+    # one unit of each study, evaluated on 2 workers (the session's shared cluster): the
+    # staleness test.
     # A refactor passes it; a change that moves a number fails it (the next tests).
     # The inference (its DVC stage frozen, committed by `make infer`) is in it once committed;
     # a tiny one is verified in test_infer.py.
     inference = (RESULTS / "inference" / "runs.parquet").is_file()
     result = invoke("--sweep", "1", "--tune", "2", "--calibration", "1",
-                    "--inference", "1" if inference else "0", "--workers", "2", "--quiet")
+                    "--inference", "1" if inference else "0", *shared_cluster, "--quiet")
     assert result.exit_code == 0, result.output
     assert "verify passed" in result.output
     studies = ["sweep", "tune", "calibration", "tune analysis", "calibration analysis"]
