@@ -36,8 +36,9 @@ def tiny_sweep(run_stsmc, repo_params, tmp_path_factory, shared_cluster) -> Path
 
 @pytest.fixture(scope="module")
 def tiny_claims(run_stsmc, repo_params, tiny_sweep, tmp_path_factory) -> Path:
-    """claims.json and tables/ of the tiny sweep (the claim figures of `stsmc claims`, drawn by
-    DVC's claims stage of an experiment's sweep: test_dvc; their bytes: test_claims)."""
+    """claims.json and tables/ of the tiny sweep. The claim figures, which `stsmc claims` draws
+    by `write_sweep_figures` unless --no-figures: their count, bytes and layout in test_claims
+    (28 figures, ≈ 30 s of CPU, drawn again here would prove only the option's wiring)."""
     out = tmp_path_factory.mktemp("tiny_claims") / "sweep"
     result = run_stsmc("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
                        "--no-figures")

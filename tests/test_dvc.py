@@ -175,40 +175,28 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
             ("tune", "tune_claims"), ("tune_claims", "report")} <= edges
     assert {b for a, b in edges if a.startswith("simulate@")} == {
         "report", "replay@certain", "replay@uncertain"}
-    # an experiment on the sweep's size re-runs the sweep, its claims, the calibration (in the
-    # sweep's space, warm-started from the sweep) and the report, never the single runs (every
-    # `report` key is read by the sweep's metrics too, so a report-only experiment does not
-    # exist; 2 scenarios of 1.5 s and a calibration of 2 setups of 1 s keep it short)
-    experiment = run(DVC, "exp", "run", "-S", "sweep.scenarios=2", "-S", "sweep.duration=1.5",
-                     "-S", "calibrate.trials=2", "-S", "calibrate.warm_start=2",
-                     "-S", "calibrate.space=sweep",
-                     "-S", "calibrate.around=1", "-S", "calibrate.duration=1.0",
+    # an experiment on the calibration re-runs it, its report, the inference's analysis (which
+    # places the calibration's best in the posterior) and the report — never the sweep, its
+    # claims or the single runs (2 setups of 1 s in the sweep's space, whose runs' duration is
+    # the calibration's, keep it short). What a change to the sweep re-runs is the edges above:
+    # an experiment on it (2 scenarios of 1.5 s) took 179 s of CPU where this takes 78, most of
+    # the difference the claims stage's 28 figures, which test_claims draws.
+    experiment = run(DVC, "exp", "run", "-S", "calibrate.trials=2", "-S", "calibrate.around=1",
+                     "-S", "calibrate.duration=1.0", "-S", "calibrate.space=sweep",
                      cwd=clone, timeout=900)
     assert experiment.returncode == 0, experiment.stdout + experiment.stderr
     ran = {line.split("'")[1] for line in experiment.stdout.splitlines()
            if line.startswith("Running stage")}
-    assert ran == {"fingerprint", "sweep", "claims", "calibrate", "calibrate_report",
-                   "infer_report", "report"}, ran
+    assert ran == {"fingerprint", "calibrate", "calibrate_report", "infer_report", "report"}, ran
     # best.yaml is a complete parameter file: both copies carry the experiment's values (their
     # stages declare the whole params.yaml, not only the keys their analyses read)
     for study in ("calibration", "inference"):
         best = yaml.safe_load((clone / "results" / study / "best.yaml").read_text())
-        assert best["sweep"]["scenarios"] == 2, study
-        assert best["calibrate"]["trials"] == 2, study
-    claims = json.loads((clone / "results" / "sweep" / "claims.json").read_text())
-    assert claims["provenance"]["scenarios"] == 2
-    # the claims stage is `stsmc claims` with its figures: one per claim drawn, and the maps
-    figures = {p.name for p in (clone / "results" / "sweep" / "figures").glob("*.png")}
-    assert len(figures) == 28 and {"sensitivity_whole_run.png", "sensitivity_steady.png",
-                                   "claim_paper_error_ranking.png"} <= figures
-    # and without figures (--no-figures) the same claims.json and tables, byte for byte
-    sweep, bare = clone / "results" / "sweep", clone.parent / "bare"
-    done = run(BIN / "stsmc", "claims", "--params", "params.yaml", "--runs", sweep / "runs.parquet",
-               "--out", bare, "--no-figures", "--quiet", cwd=clone)
-    assert done.returncode == 0, done.stderr
-    assert sorted(p.name for p in bare.iterdir()) == ["claims.json", "tables"]
-    assert (bare / "claims.json").read_bytes() == (sweep / "claims.json").read_bytes()
-    for table in (sweep / "tables").iterdir():
-        assert (bare / "tables" / table.name).read_bytes() == table.read_bytes(), table.name
+        assert best["calibrate"]["trials"] == 2 and best["calibrate"]["space"] == "sweep", study
     calibration = json.loads((clone / "results" / "calibration" / "calibration.json").read_text())
     assert calibration["trials_used"] == 2
+    # the metrics that moved (against HEAD): the calibration's and what reads it, not the
+    # sweep's (whose claims.json, made by the claims stage with its figures, is what its table
+    # gives without them: test_regression)
+    moved = json.loads(run(DVC, "metrics", "diff", "--json", cwd=clone).stdout or "{}")
+    assert "results/calibration/calibration.json" in moved and "results/sweep/claims.json" not in moved

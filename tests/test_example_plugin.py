@@ -119,7 +119,7 @@ def test_the_plugin_in_a_tiny_sweep_with_its_design_factor(plugin_env, tmp_path)
     assert set(mine.engine) == {"drake"}
     assert set(table[table.controller == "hostsmc"].engine) == {"compiled"}
     claims = stsmc(plugin_env, "claims", "-p", params, "--runs", out / "runs.parquet", "--out",
-                   out, "--no-figures", "-q")  # the claims' figures: test_dvc's claims stage
+                   out, "--no-figures", "-q")  # the claims' figures: test_claims
     assert claims.returncode == 0, claims.stderr
     document = json.loads((out / "claims.json").read_text())
     assert "versus/pd_gravity/rms_error_m/uncertain" in document["claims"]
