@@ -11,7 +11,13 @@ from typing import Annotated
 
 import typer
 
-from stsmc.cli.common import EXIT_FAILED, ParamsOption, fail, handles_errors
+from stsmc.cli.common import (
+    EXIT_FAILED,
+    ConnectTimeoutOption,
+    ParamsOption,
+    fail,
+    handles_errors,
+)
 from stsmc.cli.run import DurationOption, JobsOption, default_jobs, execute, prepare
 from stsmc.pipeline.config import load_params
 
@@ -107,9 +113,11 @@ def _read_claims(path: Path, what: str) -> dict:
     return data
 
 
-def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: int) -> dict:
-    """Run a sweep of `scenarios` × `duration` s in a temporary folder; its claims.json content
-    (as written: through JSON, so NaN is null like in the baseline)."""
+def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: int,
+                 scheduler: str | None = None, connect_timeout_s: float = 10.0) -> dict:
+    """Run a sweep of `scenarios` × `duration` s in a temporary folder, on a local cluster of
+    `workers` processes or the Dask scheduler at `scheduler`; its claims.json content (as
+    written: through JSON, so NaN is null like in the baseline)."""
     from stsmc.cli.claims import load_sweep_analysis
     from stsmc.pipeline.analysis.metrics import metrics_json_text
     from stsmc.pipeline.studies.parts import StudyError
@@ -119,7 +127,8 @@ def fresh_claims(params_path: Path, scenarios: int, duration: float, workers: in
     params = with_overrides(load_params(params_path), scenarios=scenarios, duration=duration)
     with tempfile.TemporaryDirectory(prefix="stsmc-check-sweep-") as tmp:
         try:
-            result = run_sweep(params=params, out_dir=Path(tmp), workers=workers)
+            result = run_sweep(params=params, out_dir=Path(tmp), workers=workers,
+                               scheduler=scheduler, connect_timeout_s=connect_timeout_s)
         except StudyError as exc:
             raise fail(str(exc), EXIT_FAILED) from None
         analysis = load_sweep_analysis(params_path, result.path)
@@ -175,7 +184,8 @@ def metrics_check(params: Path, duration: float | None, jobs: int) -> CheckKind:
 
 
 def sweep_check(params: Path, scenarios: int | None, duration: float | None,
-                workers: int) -> CheckKind:
+                workers: int, scheduler: str | None = None,
+                connect_timeout_s: float = 10.0) -> CheckKind:
     """A sweep's claims.json; the fresh sweep has the baseline's N and duration unless given
     (a first baseline: TINY_SWEEP_*)."""
     from stsmc.pipeline.analysis.regression import claims_as_metrics
@@ -184,7 +194,7 @@ def sweep_check(params: Path, scenarios: int | None, duration: float | None,
         size = (reference or {}).get("provenance", {})
         return fresh_claims(params, scenarios or int(size.get("scenarios", TINY_SWEEP_SCENARIOS)),
                             duration or float(size.get("duration_s", TINY_SWEEP_DURATION_S)),
-                            workers)
+                            workers, scheduler, connect_timeout_s)
 
     return CheckKind("sweep values", "--claims", _read_claims, fresh, claims_as_metrics)
 
@@ -227,15 +237,23 @@ def register(app: typer.Typer) -> None:
             typer.Option("--scenarios", "-n", min=1, show_default=False,
                          help="With --sweep-baseline: scenarios of the fresh sweep."),
         ] = None,
+        scheduler: Annotated[
+            str | None,
+            typer.Option("--scheduler", show_default=False,
+                         help="With --sweep-baseline: the fresh sweep on the running Dask "
+                         "scheduler at this address (tcp://HOST:PORT); default: a local cluster "
+                         "of --jobs workers."),
+        ] = None,
+        connect_timeout: ConnectTimeoutOption = 10.0,
     ) -> None:
         """Compare metrics with a baseline; non-zero exit naming every metric that moved."""
         if sweep_baseline is not None:
             if metrics is not None:
                 raise fail("--metrics is for run metrics; with --sweep-baseline use --claims")
-            run_check(sweep_check(params, scenarios, duration, jobs), sweep_baseline, tolerances,
-                      claims, write_baseline)
+            run_check(sweep_check(params, scenarios, duration, jobs, scheduler, connect_timeout),
+                      sweep_baseline, tolerances, claims, write_baseline)
             return
-        if claims is not None or scenarios is not None:
-            raise fail("--claims and --scenarios need --sweep-baseline")
+        if claims is not None or scenarios is not None or scheduler is not None:
+            raise fail("--claims, --scenarios and --scheduler need --sweep-baseline")
         run_check(metrics_check(params, duration, jobs), baseline, tolerances, metrics,
                   write_baseline)

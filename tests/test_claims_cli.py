@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import socket
 from pathlib import Path
 
 import pyarrow as pa
@@ -17,7 +18,7 @@ from stsmc.pipeline.studies.sweep.factors import analyse_sweep
 from stsmc.pipeline.studies.sweep.run import PARQUET_METADATA_KEY
 from stsmc.pipeline.studies.sweep.table import read_sweep_table
 from stsmc.pipeline.studies.sweep.tables import claims_document
-from tests.conftest import stsmc_in_process
+from tests.conftest import REPO, stsmc_in_process
 
 TINY_SCENARIOS = 2
 TINY_DURATION_S = 1.5  # past T₀ = 1 s: the t ≥ T₀ claims have values
@@ -165,6 +166,16 @@ def test_report_refuses_a_broken_sweep_and_keeps_the_results(
 def test_check_sweep_options_refuse_bad_combinations_and_files(run_stsmc, repo_params, tmp_path):
     result = run_stsmc("check", "-p", repo_params, "--claims", tmp_path / "claims.json")
     one_line_failure(result, 2, "need --sweep-baseline")
+    result = stsmc_in_process("check", "-p", repo_params, "--scheduler", "tcp://127.0.0.1:1")
+    one_line_failure(result, 2, "--claims, --scenarios and --scheduler need --sweep-baseline")
+    # the fresh sweep goes to --scheduler: one that does not answer is the sweep's one line
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    result = stsmc_in_process("check", "-p", repo_params, "--sweep-baseline",
+                              REPO / "results" / "baselines" / "sweep-tiny" / "claims.json",
+                              "--scheduler", f"tcp://127.0.0.1:{port}", "--connect-timeout", "1")
+    one_line_failure(result, 1, f"scheduler tcp://127.0.0.1:{port}: did not answer within 1 s")
     not_claims = tmp_path / "metrics.json"
     not_claims.write_text(json.dumps({"tsmc": {"certain": {"rms_error_m": 1.0}}}))
     result = run_stsmc("check", "-p", repo_params, "--sweep-baseline", not_claims)

@@ -70,11 +70,12 @@ COMMITTED_SWEEP = REPO / "results" / "sweep"
 
 
 @pytest.mark.slow
-def test_tiny_sweep_claims_match_the_committed_baseline(tmp_path: Path) -> None:
-    # a fresh sweep of the baseline's size (3 scenarios × 1.5 s): any change to a controller,
-    # the model, a metric or a claim moves a count, ratio or distance. It runs the controllers
-    # the baseline has (its "runs"): a baseline made before the method §11 baselines joined the
-    # sweep has the paper's three, whose scenarios and rows those do not change.
+def test_tiny_sweep_claims_match_the_committed_baseline(tmp_path: Path, shared_cluster) -> None:
+    # a fresh sweep of the baseline's size (3 scenarios × 1.5 s, on the session's shared
+    # cluster): any change to a controller, the model, a metric or a claim moves a count, ratio
+    # or distance. It runs the controllers the baseline has (its "runs"): a baseline made
+    # before the method §11 baselines joined the sweep has the paper's three, whose scenarios
+    # and rows those do not change.
     import yaml
 
     from stsmc.pipeline.control.registry import controller_names
@@ -85,7 +86,8 @@ def test_tiny_sweep_claims_match_the_committed_baseline(tmp_path: Path) -> None:
     params.write_text(yaml.safe_dump(edited_params(
         {"sweep.controllers": [c for c in controller_names() if c in present]}), sort_keys=False))
     result = CliRunner().invoke(app, ["check", "--params", str(params), "--sweep-baseline",
-                                      str(SWEEP_BASELINE), "--tolerances", str(TOLERANCES)])
+                                      str(SWEEP_BASELINE), "--tolerances", str(TOLERANCES),
+                                      *shared_cluster])
     assert result.exit_code == 0, result.output
     assert "check passed" in result.output
 
