@@ -28,10 +28,10 @@ SHORT_DURATION = 0.5  # s of simulated time per run of the shared session run (5
 # longest first, so that the short ones fill in after and none is left to run alone at the end;
 # then the modules that hold most of `make test-fast` (-m "not slow": the slow tests of the
 # modules above left out), longest first.
-LONGEST_MODULES_FIRST = ("test_dvc", "test_infer", "test_calibrate", "test_sweep",
-                         "test_claims_cli", "test_drake_check", "test_tune", "test_regression",
-                         "test_verify", "test_robustness", "test_example_plugin", "test_claims",
-                         "test_moves", "test_twin", "test_mechanisms", "test_report",
+LONGEST_MODULES_FIRST = ("test_dvc", "test_sweep", "test_infer", "test_calibrate",
+                         "test_drake_check", "test_tune", "test_regression", "test_claims",
+                         "test_claims_cli", "test_robustness", "test_verify", "test_moves",
+                         "test_example_plugin", "test_report", "test_twin", "test_mechanisms",
                          "test_replay", "test_cli", "test_controllers")
 
 

@@ -17,7 +17,7 @@ import pytest
 from stsmc.pipeline.studies.engine import Session
 from stsmc.pipeline.studies.parts import JsonFormat, PartStore, StudyError, Task
 
-pytestmark = pytest.mark.slow  # every test starts a local Dask cluster (or a worker process)
+pytestmark = pytest.mark.slow  # on Dask: the session's shared cluster, or a local one
 
 IDENTITY = {"study_hash": "abc", "source_hash": "def"}
 
@@ -31,11 +31,13 @@ def doubled(keys) -> list[Task]:
 
 
 @pytest.fixture(scope="module")
-def resumed(tmp_path_factory):
-    """Two batches in one session, then a resumed session asking for more."""
+def resumed(tmp_path_factory, shared_cluster):
+    """Two batches in one session, then a resumed session asking for more (on the session's
+    shared cluster)."""
+    scheduler = shared_cluster[1]
     folder = tmp_path_factory.mktemp("engine") / "parts"
     calls: list[tuple[int, int]] = []
-    with Session(store(folder), workers=1, progress=lambda *a: calls.append(a)) as session:
+    with Session(store(folder), scheduler=scheduler, progress=lambda *a: calls.append(a)) as session:
         first = session.run(doubled([2, 0, 1]))
         client = session._connection[0]
         second = session.run(doubled([3, 4]))
@@ -43,7 +45,7 @@ def resumed(tmp_path_factory):
         counts = (session.kept, session.computed)
     names = sorted(p.name for p in folder.iterdir())
     (folder / "trial-000004.json").unlink()  # as if the first session had stopped before it
-    with Session(store(folder), workers=1, resume=True, total=6) as again:
+    with Session(store(folder), scheduler=scheduler, resume=True, total=6) as again:
         third = again.run(doubled(range(6)))
         again_counts = (again.kept, again.computed)
     return dict(first=first, second=second, same_client=same_client, counts=counts, names=names,
@@ -86,8 +88,8 @@ def test_another_studys_parts_are_refused_in_one_line(resumed) -> None:
     assert store(resumed["folder"]).finished(resume=False) == {}  # without resume: nothing
 
 
-def test_a_failing_task_is_one_line_and_a_key_is_asked_for_once(tmp_path) -> None:
-    with Session(store(tmp_path / "parts"), workers=1) as session:
+def test_a_failing_task_is_one_line_and_a_key_is_asked_for_once(tmp_path, shared_cluster) -> None:
+    with Session(store(tmp_path / "parts"), scheduler=shared_cluster[1]) as session:
         with pytest.raises(ValueError, match="trial 1: asked for twice"):
             session.run(doubled([1, 1]))
         assert session.run(doubled([1])) == {1: 2}
@@ -112,11 +114,11 @@ class FullDisk(JsonFormat):
         super().write(value, stream, stamp)
 
 
-def test_a_full_disk_names_the_part_and_how_many_are_kept(tmp_path) -> None:
+def test_a_full_disk_names_the_part_and_how_many_are_kept(tmp_path, shared_cluster) -> None:
     folder = tmp_path / "parts"
     full = PartStore(folder, IDENTITY, format=FullDisk(room=2), task="trial", study="search")
     with pytest.raises(StudyError) as stopped:
-        with Session(full, workers=1) as session:
+        with Session(full, scheduler=shared_cluster[1]) as session:
             session.run(doubled(range(4)))
     kept = sorted(path.name for path in folder.iterdir())
     assert len(kept) == 2 and not list(folder.glob(".*.tmp"))  # the half-written part removed
@@ -125,7 +127,7 @@ def test_a_full_disk_names_the_part_and_how_many_are_kept(tmp_path) -> None:
                          r"and rerun with --resume", message)
     assert match, message
     assert Path(match[1]).parent == folder and Path(match[1]).name not in kept
-    with Session(store(folder), workers=1, resume=True) as again:  # space freed
+    with Session(store(folder), scheduler=shared_cluster[1], resume=True) as again:  # space freed
         assert again.run(doubled(range(4))) == {k: 2 * k for k in range(4)}
         assert (again.kept, again.computed) == (2, 2)
 

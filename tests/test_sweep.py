@@ -275,13 +275,15 @@ def test_local_cluster_sweep_writes_every_run_with_factors_and_metrics(reference
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("signum", "to_group", "resumed_on"),  # exit codes 130, 143: 128 + signum
-                         [(signal.SIGINT, True, "2"), (signal.SIGTERM, False, "1")],
+                         [(signal.SIGINT, True, "shared"), (signal.SIGTERM, False, "1")],
                          ids=["SIGINT-to-group", "SIGTERM-to-parent"])
 def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
-    reference_table, tmp_path, signum, to_group, resumed_on
+    reference_table, tmp_path, signum, to_group, resumed_on, shared_cluster
 ) -> None:
-    """Interrupted on 1 worker process, resumed on 2 (SIGINT) or on 1 again (SIGTERM: the whole
-    sweep on one worker): the table of the uninterrupted sweep on 2 workers, bit for bit."""
+    """Interrupted on 1 worker process, resumed on 2 (SIGINT: the session's shared cluster) or
+    on 1 again (SIGTERM: the whole sweep on one worker): the table of the uninterrupted sweep
+    on 2 workers, bit for bit."""
+    resumed_where = shared_cluster if resumed_on == "shared" else ("--workers", resumed_on)
     out = tmp_path / "interrupted"
 
     def stopped(stderr: str) -> None:
@@ -294,7 +296,7 @@ def test_resume_after_a_signal_recomputes_nothing_and_duplicates_nothing(
     # SIGINT to the group as Ctrl-C in a terminal (every process of it), SIGTERM to the parent
     _, kept, resumed = interrupt_then_resume(
         sweep_args(out, "--workers", "1"),
-        lambda: run_sweep_cli(out, "--workers", resumed_on, "--resume"),
+        lambda: run_sweep_cli(out, *resumed_where, "--resume"),
         lambda: len(parts(out)), 1, "the first finished scenario", signum=signum,
         to_group=to_group, timeout=120, stopped=stopped)
     assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
@@ -435,11 +437,12 @@ def small_disk(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_full_disk_mid_sweep_names_the_part_and_resume_goes_on(reference_table,
-                                                                  small_disk) -> None:
+def test_a_full_disk_mid_sweep_names_the_part_and_resume_goes_on(reference_table, small_disk,
+                                                                  shared_cluster) -> None:
+    # the parent writes the parts: the sweep and its resume on the session's shared cluster
     disk, grow = small_disk
     out = disk / "sweep"
-    done = run_sweep_cli(out, "--workers", "1")
+    done = run_sweep_cli(out, *shared_cluster)
     assert done.returncode == 1, done.stderr
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
     match = re.fullmatch(r"error: no space left on device writing (\S+): (\d+) scenarios are kept; "
@@ -450,7 +453,7 @@ def test_a_full_disk_mid_sweep_names_the_part_and_resume_goes_on(reference_table
     assert kept < SCENARIOS and len(parts(out)) == kept
     assert not list((out / "parts").glob(".*.tmp"))  # the half-written part removed
     grow()  # space freed
-    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
+    resumed = run_sweep_cli(out, *shared_cluster, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()
@@ -458,10 +461,11 @@ def test_a_full_disk_mid_sweep_names_the_part_and_resume_goes_on(reference_table
 
 @pytest.mark.slow
 def test_scheduler_lost_mid_sweep_is_one_line_and_resume_goes_on(
-    reference_table, external_processes, tmp_path
+    reference_table, external_processes, tmp_path, shared_cluster
 ) -> None:
     """SIGTERM to the scheduler (it closes its connections: the client's reconnection attempts
-    were a page of distributed's tracebacks on stderr) once a scenario is finished."""
+    were a page of distributed's tracebacks on stderr) once a scenario is finished; resumed on
+    another cluster (the session's shared one)."""
     address, scheduler, _ = external_processes
     out = tmp_path / "lost"
     done = sweep_with_a_fault(out, address, lambda: os.killpg(scheduler.pid, signal.SIGTERM))
@@ -472,7 +476,7 @@ def test_scheduler_lost_mid_sweep_is_one_line_and_resume_goes_on(
     assert 1 <= kept < SCENARIOS
     assert stderr.startswith(f"error: scheduler {address}: lost mid-sweep; {kept} of {SCENARIOS} "
                              "scenarios finished and are kept") and "--resume" in stderr, stderr
-    resumed = run_sweep_cli(out, "--workers", "2", "--resume")
+    resumed = run_sweep_cli(out, *shared_cluster, "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert f"({SCENARIOS - kept} scenarios computed now, {kept} kept)" in resumed.stdout
     assert (out / RUNS_FILE).read_bytes() == reference_table.read_bytes()

@@ -131,8 +131,9 @@ def test_one_worker_sigint_then_resume_gives_the_same_bytes(reference, tmp_path)
 
 @pytest.mark.slow
 def test_scheduler_killed_mid_tune_is_one_line_and_resume_goes_on(
-    reference, external_processes, tmp_path
+    reference, external_processes, tmp_path, shared_cluster
 ) -> None:
+    # resumed on another cluster: the session's shared one
     address, scheduler, _ = external_processes
     out = tmp_path / "lost"
     process = start(tune_args(out, "--scheduler", address, "--connect-timeout", "60"), cwd="/")
@@ -141,7 +142,7 @@ def test_scheduler_killed_mid_tune_is_one_line_and_resume_goes_on(
     assert process.returncode == 1, stderr
     assert len(stderr.strip().splitlines()) == 1, stderr
     assert stderr.startswith(f"error: scheduler {address}: lost mid-tune") and "--resume" in stderr
-    resumed = run_tune_cli(out, "--workers", "2", "--resume", "--no-figures")
+    resumed = run_tune_cli(out, *shared_cluster, "--resume", "--no-figures")
     assert resumed.returncode == 0, resumed.stderr
     assert (out / TRIALS_FILE).read_bytes() == (reference / TRIALS_FILE).read_bytes()
 
