@@ -183,10 +183,10 @@ def shared_cluster() -> Iterator[tuple[str, str]]:
     studies' own `local_cluster` with their worker plugin, in a process of its own
     (tests/cluster_process.py) — that this test process's studies share, as a user's
     long-lived cluster serves study after study. For the tests about what a study computes,
-    not about its cluster: a study that starts its own pays its workers' start (≈ 2 s of CPU
-    each: distributed, numba's first dispatch, pydrake; the issue notes have the numbers). The
-    tests of worker counts, signals, faults and the local cluster itself keep clusters of
-    their own (`--workers`). One per pytest-xdist worker, closed at the session's end."""
+    not about its cluster: a study that starts its own pays its workers' start (distributed,
+    numba's first dispatch, pydrake). A fault's resume runs here; the tests of worker counts,
+    signals, the local cluster itself, plugins and the wrong twin keep clusters of their own
+    (`--workers`). One per pytest-xdist worker, closed at the session's end."""
     process = subprocess.Popen([sys.executable, "-m", "tests.cluster_process"], cwd=REPO,
                                stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                start_new_session=True)

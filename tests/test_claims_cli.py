@@ -39,7 +39,7 @@ def tiny_sweep(run_stsmc, repo_params, tmp_path_factory, shared_cluster) -> Path
 def tiny_claims(run_stsmc, repo_params, tiny_sweep, tmp_path_factory) -> Path:
     """claims.json and tables/ of the tiny sweep. The claim figures, which `stsmc claims` draws
     by `write_sweep_figures` unless --no-figures: their count, bytes and layout in test_claims
-    (28 figures, ≈ 30 s of CPU, drawn again here would prove only the option's wiring)."""
+    (its 28 figures drawn again here would prove only the option's wiring)."""
     out = tmp_path_factory.mktemp("tiny_claims") / "sweep"
     result = run_stsmc("claims", "-p", repo_params, "--runs", tiny_sweep, "--out", out,
                        "--no-figures")

@@ -179,7 +179,7 @@ def test_metrics_show_and_an_experiment(clone: Path) -> None:
     # places the calibration's best in the posterior) and the report — never the sweep, its
     # claims or the single runs (2 setups of 1 s in the sweep's space, whose runs' duration is
     # the calibration's, keep it short). What a change to the sweep re-runs is the edges above:
-    # an experiment on it (2 scenarios of 1.5 s) took 179 s of CPU where this takes 78, most of
+    # an experiment on it (2 scenarios of 1.5 s) took more than twice this one's CPU, most of
     # the difference the claims stage's 28 figures, which test_claims draws.
     experiment = run(DVC, "exp", "run", "-S", "calibrate.trials=2", "-S", "calibrate.around=1",
                      "-S", "calibrate.duration=1.0", "-S", "calibrate.space=sweep",
