@@ -1,9 +1,9 @@
 """A local Dask cluster in a process of its own, for the tests' `shared_cluster` fixture
-(tests/conftest.py): the studies' own `local_cluster` of 2 worker processes with their worker
-plugin. Prints the scheduler's address on one line, then serves until its stdin closes (the
-fixture's teardown, or the test process's exit, whichever comes first), and closes the
-cluster. Its own process: the test process itself forks (`stsmc run`'s worker pool) and
-handles signals, which a cluster's event-loop thread in it would share.
+(tests/conftest.py): the one a study starts itself (`engine.connect`: `local_cluster` and its
+worker plugin), of 2 worker processes. Prints the scheduler's address on one line, then serves
+until its stdin closes (the fixture's teardown, or the test process's exit, whichever comes
+first), and closes the cluster. Its own process: the test process itself forks (`stsmc run`'s
+worker pool) and handles signals, which a cluster's event-loop thread in it would share.
 
     python -m tests.cluster_process   # from the repository's root
 """
@@ -14,18 +14,14 @@ import sys
 
 
 def main() -> None:
-    from distributed import Client
+    from stsmc.pipeline.studies.engine import connect, disconnect
 
-    from stsmc.pipeline.studies.local_cluster import LocalWorkerSetup, local_cluster
-
-    cluster = local_cluster(2)
+    client, cluster = connect(None, 2, 10.0)
     try:
-        with Client(cluster, set_as_default=False) as client:
-            client.register_plugin(LocalWorkerSetup())
         print(cluster.scheduler_address, flush=True)
         sys.stdin.read()  # until EOF
     finally:
-        cluster.close()
+        disconnect(client, cluster)
 
 
 if __name__ == "__main__":

@@ -179,9 +179,9 @@ def tree_bytes() -> Callable[[Path], dict[str, bytes]]:
 
 @pytest.fixture(scope="session")
 def shared_cluster() -> Iterator[tuple[str, str]]:
-    """`("--scheduler", address)` of one local Dask cluster of 2 worker processes — the
-    studies' own `local_cluster` with their worker plugin, in a process of its own
-    (tests/cluster_process.py) — that this test process's studies share, as a user's
+    """`("--scheduler", address)` of one local Dask cluster of 2 worker processes — the one a
+    study starts itself (`engine.connect`), in a process of its own (tests/cluster_process.py)
+    — that this test process's studies share, as a user's
     long-lived cluster serves study after study. For the tests about what a study computes,
     not about its cluster: a study that starts its own pays its workers' start (distributed,
     numba's first dispatch, pydrake). A fault's resume runs here; the tests of worker counts,
